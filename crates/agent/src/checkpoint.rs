@@ -1,0 +1,213 @@
+//! Checkpoints as one byte blob: model and optimiser records, step counters, RNG state, configuration,
+//! and (optionally) the replay buffer and the running episode, so that training resumes identically.
+//!
+//! No file I/O here: the `experiments` binary writes the blob atomically (temporary file + rename).
+//!
+//! Format (little endian): the magic `MORLCKPT`, a `u32` version, then sections, each a `u64` length and
+//! its bytes: the JSON header ([`CheckpointHeader`]), the online model record, the target model record,
+//! the optimiser record, the replay buffer (empty when not saved).
+
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::replay::Replay;
+use crate::{Error, Result};
+
+const MAGIC: &[u8; 8] = b"MORLCKPT";
+const VERSION: u32 = 1;
+
+/// The exact position of a ChaCha8 stream (seed, stream id, word position).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RngState {
+    /// The 32-byte seed.
+    pub seed: [u8; 32],
+    /// The stream id.
+    pub stream: u64,
+    /// The word position inside the stream (as a decimal string: JSON has no u128).
+    pub word_pos: String,
+}
+
+impl RngState {
+    /// Captures the state of a generator.
+    pub fn capture(rng: &ChaCha8Rng) -> Self {
+        Self { seed: rng.get_seed(), stream: rng.get_stream(), word_pos: rng.get_word_pos().to_string() }
+    }
+
+    /// Rebuilds the generator at exactly the captured position.
+    pub fn restore(&self) -> Result<ChaCha8Rng> {
+        use rand::SeedableRng;
+        let pos: u128 = self.word_pos.parse().map_err(|_| Error::Checkpoint("bad RNG word position".into()))?;
+        let mut rng = ChaCha8Rng::from_seed(self.seed);
+        rng.set_stream(self.stream);
+        rng.set_word_pos(pos);
+        Ok(rng)
+    }
+}
+
+/// The episode running when a checkpoint was taken: replaying its actions from its seed restores the
+/// environment exactly.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeState {
+    /// Seed the environment was reset with.
+    pub seed: u64,
+    /// Actions taken so far in the episode.
+    pub actions: Vec<usize>,
+    /// Index of the episode's specification in the training set (0 for single-spec trainers).
+    pub spec: usize,
+    /// Weight vector of the episode (linear agent only).
+    pub weights: Vec<f32>,
+    /// Score accumulated so far.
+    pub score: f64,
+}
+
+/// Everything but the large records.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CheckpointHeader {
+    /// Which trainer wrote it: `"logic"`, `"linear"` or `"dqn"`.
+    pub kind: String,
+    /// The run's [`crate::config::TrainConfig`] as JSON.
+    pub config_json: String,
+    /// Environment steps done.
+    pub step: usize,
+    /// Episodes finished.
+    pub episodes: usize,
+    /// Gradient updates done.
+    pub updates: usize,
+    /// The trainer's random stream.
+    pub rng: RngState,
+    /// The running episode, if any.
+    pub episode: Option<EpisodeState>,
+    /// Last training loss.
+    pub last_loss: Option<f32>,
+    /// Last finished episode's score.
+    pub last_score: Option<f64>,
+}
+
+/// A training checkpoint.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Checkpoint {
+    /// Counters, RNG, configuration and running episode.
+    pub header: CheckpointHeader,
+    /// Online model record bytes (Burn `into_record().into_bytes()`).
+    pub model: Vec<u8>,
+    /// Target model record bytes (may be empty: then the target is the online model).
+    pub target: Vec<u8>,
+    /// Optimiser record bytes (may be empty: a fresh optimiser).
+    pub optimizer: Vec<u8>,
+    /// The replay buffer, if saved.
+    pub replay: Option<Replay>,
+}
+
+fn put(out: &mut Vec<u8>, bytes: &[u8]) {
+    out.extend_from_slice(&(bytes.len() as u64).to_le_bytes());
+    out.extend_from_slice(bytes);
+}
+
+fn take<'a>(bytes: &mut &'a [u8]) -> Result<&'a [u8]> {
+    if bytes.len() < 8 {
+        return Err(Error::Checkpoint("truncated section length".into()));
+    }
+    let n = u64::from_le_bytes(bytes[..8].try_into().expect("8 bytes")) as usize;
+    let rest = &bytes[8..];
+    if rest.len() < n {
+        return Err(Error::Checkpoint("truncated section".into()));
+    }
+    let (a, b) = rest.split_at(n);
+    *bytes = b;
+    Ok(a)
+}
+
+impl Checkpoint {
+    /// The checkpoint as one byte blob.
+    pub fn to_bytes(&self) -> Result<Vec<u8>> {
+        let header = serde_json::to_vec(&self.header).map_err(|e| Error::Checkpoint(e.to_string()))?;
+        let replay = match &self.replay {
+            Some(r) => r.to_bytes(),
+            None => Vec::new(),
+        };
+        let mut out = Vec::with_capacity(64 + header.len() + self.model.len() * 2 + self.optimizer.len() + replay.len());
+        out.extend_from_slice(MAGIC);
+        out.extend_from_slice(&VERSION.to_le_bytes());
+        put(&mut out, &header);
+        put(&mut out, &self.model);
+        put(&mut out, &self.target);
+        put(&mut out, &self.optimizer);
+        put(&mut out, &replay);
+        Ok(out)
+    }
+
+    /// Reads a blob written by [`Checkpoint::to_bytes`].
+    pub fn from_bytes(bytes: &[u8]) -> Result<Checkpoint> {
+        if bytes.len() < 12 || &bytes[..8] != MAGIC {
+            return Err(Error::Checkpoint("not a checkpoint (bad magic)".into()));
+        }
+        let version = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes"));
+        if version != VERSION {
+            return Err(Error::Checkpoint(format!("unsupported checkpoint version {version}")));
+        }
+        let mut rest = &bytes[12..];
+        let header: CheckpointHeader =
+            serde_json::from_slice(take(&mut rest)?).map_err(|e| Error::Checkpoint(e.to_string()))?;
+        let model = take(&mut rest)?.to_vec();
+        let target = take(&mut rest)?.to_vec();
+        let optimizer = take(&mut rest)?.to_vec();
+        let replay_bytes = take(&mut rest)?;
+        let replay = if replay_bytes.is_empty() { None } else { Some(Replay::from_bytes(replay_bytes)?) };
+        Ok(Checkpoint { header, model, target, optimizer, replay })
+    }
+
+    /// The configuration stored in the checkpoint.
+    pub fn config(&self) -> Result<crate::config::TrainConfig> {
+        crate::config::TrainConfig::from_json(&self.header.config_json)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn rng_state_restores_exactly() {
+        let mut rng = ChaCha8Rng::seed_from_u64(42);
+        for _ in 0..17 {
+            rng.next_u32();
+        }
+        let st = RngState::capture(&rng);
+        let mut back = st.restore().unwrap();
+        for _ in 0..100 {
+            assert_eq!(rng.next_u64(), back.next_u64());
+        }
+    }
+
+    #[test]
+    fn blob_round_trips_and_rejects_garbage() {
+        let mut replay = Replay::new(8, 3);
+        for t in 0..11 {
+            replay.push(t, t % 4, t + 1, &[0.1, 0.2, t as f32], false, t % 5 == 4);
+        }
+        let ck = Checkpoint {
+            header: CheckpointHeader {
+                kind: "logic".into(),
+                config_json: crate::config::TrainConfig::default().to_json(),
+                step: 123,
+                episodes: 4,
+                updates: 20,
+                rng: RngState::capture(&ChaCha8Rng::seed_from_u64(1)),
+                episode: Some(EpisodeState { seed: 9, actions: vec![1, 2, 3], spec: 5, weights: vec![], score: 1.5 }),
+                last_loss: Some(0.25),
+                last_score: None,
+            },
+            model: vec![1, 2, 3],
+            target: vec![],
+            optimizer: vec![9; 100],
+            replay: Some(replay),
+        };
+        let bytes = ck.to_bytes().unwrap();
+        let back = Checkpoint::from_bytes(&bytes).unwrap();
+        assert_eq!(back, ck);
+        assert_eq!(back.config().unwrap(), crate::config::TrainConfig::default());
+        assert!(Checkpoint::from_bytes(b"nonsense").is_err());
+        assert!(Checkpoint::from_bytes(&bytes[..bytes.len() - 3]).is_err());
+    }
+}

@@ -1,0 +1,23 @@
+//! The logic-conditioned DQN agent of the paper, in Burn.
+//!
+//! Model (backend-agnostic Burn modules): [`encoder`] (3-layer bidirectional GRU over spec tokens),
+//! [`qnet`] (the UVFA Q-network), [`model`] (the three conditionings), [`update`] (one DQN learning step).
+//! Training: [`config`], [`replay`], [`schedule`], [`curriculum`], [`train`], [`baseline`], [`eval`],
+//! [`checkpoint`].
+
+pub mod encoder;
+pub mod model;
+pub mod qnet;
+pub mod update;
+
+pub mod baseline;
+pub mod checkpoint;
+pub mod config;
+pub mod curriculum;
+pub mod error;
+pub mod eval;
+pub mod replay;
+pub mod schedule;
+pub mod train;
+
+pub use error::{Error, Result};

@@ -1,0 +1,497 @@
+//! One DQN learning step (the hot path), one learner per conditioning.
+//!
+//! Every learner holds the online model on `device.autodiff()`, a target copy without autodiff
+//! (the encoder included, for the logic agent) and an Adam optimiser. A step computes
+//! `y = r + bootstrap · Q̂(s', a*)` with `a* = argmax_a Q(s', a)` (Double DQN) or
+//! `argmax_a Q̂(s', a)` (plain DQN), the Huber loss of `Q(s, a)` against `y` (mean over all rows),
+//! backpropagates, optionally clips each parameter's gradient norm, and applies Adam.
+
+use burn::config::Config;
+use burn::module::Module;
+use burn::nn::loss::{HuberLossConfig, Reduction};
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::store::RecordError;
+use burn::tensor::{Bytes, Device, Int, Tensor, TensorData};
+
+use crate::encoder::token_batch;
+use crate::model::{
+    BatchedQ, BatchedQConfig, LogicQ, LogicQConfig, PlainQ, PlainQConfig, WeightQ, WeightQConfig,
+};
+use crate::qnet::to_host;
+
+/// Settings of a learning step.
+#[derive(Config, Debug)]
+pub struct UpdateConfig {
+    /// Adam learning rate.
+    #[config(default = 5e-4)]
+    pub lr: f64,
+    /// Double DQN: the online network picks the next action, the target network values it.
+    #[config(default = true)]
+    pub double_dqn: bool,
+    /// Huber loss threshold δ.
+    #[config(default = 1.0)]
+    pub huber_delta: f32,
+    /// Gradient clipping: maximum L2 norm of each parameter's gradient; `≤ 0` turns it off.
+    #[config(default = 10.0)]
+    pub grad_clip: f32,
+    /// Adam's ε (PyTorch's default).
+    #[config(default = 1e-8)]
+    pub adam_epsilon: f32,
+}
+
+/// A relabelled batch: `B` tuples × `M` conditions (specs or weight vectors).
+///
+/// For the single-network learners `M = 1`; for [`BatchedLearner`] the `N` networks play the
+/// role of `M` (each with its own tuples, see there).
+#[derive(Clone, Debug, Default)]
+pub struct PairBatch {
+    /// States, row-major `[B, S]`.
+    pub states: Vec<f32>,
+    /// Next states, row-major `[B, S]`.
+    pub next_states: Vec<f32>,
+    /// Actions taken, `[B]`.
+    pub actions: Vec<usize>,
+    /// Scalar rewards `[M·B]` (row `m` = condition `m`), already scalarised (and n-step summed)
+    /// by the caller.
+    pub rewards: Vec<f32>,
+    /// Factor on the bootstrapped value, `γ^k·(1 − terminated)`: `[M·B]`, or `[B]` shared by all
+    /// conditions.
+    pub bootstrap: Vec<f32>,
+}
+
+fn float2(values: &[f32], shape: [usize; 2], device: &Device) -> Tensor<2> {
+    Tensor::from_data(TensorData::new(values.to_vec(), shape), device)
+}
+
+fn adam(cfg: &UpdateConfig) -> ModuleOptimizer {
+    let clip = (cfg.grad_clip > 0.0).then(|| burn::grad_clipping::GradientClippingConfig::Norm(cfg.grad_clip));
+    AdamConfig::new()
+        .with_epsilon(cfg.adam_epsilon)
+        .with_grad_clipping(clip)
+        .init()
+}
+
+/// `bootstrap` repeated to `rows` values (it is either `[rows]` or `[rows / m]`).
+fn expand(bootstrap: &[f32], rows: usize) -> Vec<f32> {
+    if bootstrap.len() == rows || bootstrap.is_empty() {
+        let mut v = bootstrap.to_vec();
+        v.resize(rows, 0.0);
+        v
+    } else {
+        bootstrap.iter().copied().cycle().take(rows).collect()
+    }
+}
+
+/// TD targets `[R]` on the plain device: `r + bootstrap · Q̂(s', a*)`.
+///
+/// `q_next_target: [R, A]` from the target network; `q_next_online: [R, A]` from the online
+/// network (Double DQN) or `None` (max over the target's values).
+pub fn td_target(
+    q_next_target: Tensor<2>,
+    q_next_online: Option<Tensor<2>>,
+    rewards: &[f32],
+    bootstrap: &[f32],
+) -> Tensor<1> {
+    let device = q_next_target.device();
+    let [rows, _] = q_next_target.dims();
+    let next = match q_next_online {
+        Some(online) => q_next_target.gather(1, online.argmax(1)),
+        None => q_next_target.max_dim(1),
+    }
+    .reshape([rows]);
+    let mut r = rewards.to_vec();
+    r.resize(rows, 0.0);
+    let r: Tensor<1> = Tensor::from_data(TensorData::new(r, [rows]), &device);
+    let boot: Tensor<1> = Tensor::from_data(TensorData::new(expand(bootstrap, rows), [rows]), &device);
+    r + boot * next
+}
+
+/// The pieces every learner shares: the optimiser and the step settings.
+struct Core {
+    optim: ModuleOptimizer,
+    cfg: UpdateConfig,
+    lr: f64,
+    /// The plain device (targets, acting).
+    device: Device,
+    /// `device.autodiff()` (the online model).
+    ad: Device,
+}
+
+impl Core {
+    fn new(cfg: &UpdateConfig, device: &Device) -> Self {
+        let device = device.clone().inner();
+        Self {
+            optim: adam(cfg),
+            cfg: cfg.clone(),
+            lr: cfg.lr,
+            ad: device.clone().autodiff(),
+            device,
+        }
+    }
+
+    /// Huber loss of `q_sa: [R]` (autodiff) against `y: [R]` (constant), backward and Adam;
+    /// returns the updated module and the loss.
+    fn step<M: Module>(&mut self, online: M, q_sa: Tensor<1>, y: Tensor<1>) -> (M, f32) {
+        let loss = HuberLossConfig::new(self.cfg.huber_delta)
+            .init()
+            .forward(q_sa, y.autodiff(), Reduction::Mean);
+        let value = to_host(loss.clone().inner()).first().copied().unwrap_or(f32::NAN);
+        let grads = GradientsParams::from_grads(loss.backward(), &online);
+        let online = self.optim.step(self.lr, online, grads);
+        (online, value)
+    }
+
+    fn optimizer_bytes(&self) -> Result<Vec<u8>, RecordError> {
+        Ok(self.optim.to_record().into_bytes()?.to_vec())
+    }
+
+    fn load_optimizer_bytes(&mut self, bytes: &[u8]) -> Result<(), RecordError> {
+        let record = burn::optim::OptimizerRecord::from_bytes(Bytes::from_bytes_vec(bytes.to_vec()))?;
+        self.optim = adam(&self.cfg).load_record(record);
+        Ok(())
+    }
+}
+
+/// `Q(s, a)` of each row: `q: [R, A]`, `actions: [B]` repeated for the `R / B` conditions → `[R]`.
+fn q_taken(q: Tensor<2>, actions: &[usize], device: &Device) -> Tensor<1> {
+    let [rows, _] = q.dims();
+    let idx: Vec<i64> = actions
+        .iter()
+        .map(|&a| a as i64)
+        .cycle()
+        .take(rows)
+        .collect();
+    let idx: Tensor<2, Int> = Tensor::from_data(TensorData::new(idx, [rows, 1]), device);
+    q.gather(1, idx).reshape([rows])
+}
+
+macro_rules! learner_common {
+    ($model:ty) => {
+        /// Copies the online weights into the target network.
+        pub fn sync_target(&mut self) {
+            self.target = self.online.valid();
+        }
+
+        /// A copy of the online model without autodiff (for acting, evaluation and saving).
+        pub fn model(&self) -> $model {
+            self.online.valid()
+        }
+
+        /// A copy of the target model.
+        pub fn target_model(&self) -> $model {
+            self.target.clone()
+        }
+
+        /// Replaces the target model (e.g. when resuming from a checkpoint).
+        pub fn set_target(&mut self, target: $model) {
+            self.target = target.valid().to_device(&self.core.device);
+        }
+
+        /// Sets the learning rate of the following steps.
+        pub fn set_lr(&mut self, lr: f64) {
+            self.core.lr = lr;
+        }
+
+        /// The current learning rate.
+        pub fn lr(&self) -> f64 {
+            self.core.lr
+        }
+
+        /// The step settings.
+        pub fn config(&self) -> &UpdateConfig {
+            &self.core.cfg
+        }
+
+        /// The plain (non-autodiff) device the learner works on.
+        pub fn device(&self) -> &Device {
+            &self.core.device
+        }
+
+        /// The optimiser state as bytes (burnpack), for checkpoints.
+        pub fn optimizer_bytes(&self) -> Result<Vec<u8>, RecordError> {
+            self.core.optimizer_bytes()
+        }
+
+        /// Restores the optimiser state from [`Self::optimizer_bytes`].
+        pub fn load_optimizer_bytes(&mut self, bytes: &[u8]) -> Result<(), RecordError> {
+            self.core.load_optimizer_bytes(bytes)
+        }
+    };
+}
+
+// ---------------------------------------------------------------------------------------------
+
+/// Learner of the logic agent ([`LogicQ`]): the encoder trains end to end with the Q-network.
+pub struct LogicLearner {
+    online: LogicQ,
+    target: LogicQ,
+    core: Core,
+}
+
+impl LogicLearner {
+    /// A fresh model whose initial weights are fixed by `seed`.
+    pub fn new(model: &LogicQConfig, update: &UpdateConfig, device: &Device, seed: u64) -> Self {
+        let core = Core::new(update, device);
+        let online = model.init_seeded(&core.ad, seed);
+        Self {
+            target: online.valid(),
+            online,
+            core,
+        }
+    }
+
+    /// Starts from an existing model (warm start); the target starts as a copy of it.
+    pub fn from_model(model: LogicQ, update: &UpdateConfig, device: &Device) -> Self {
+        let core = Core::new(update, device);
+        let online = model.valid().to_device(&core.device).fork(&core.ad).train();
+        Self {
+            target: online.valid(),
+            online,
+            core,
+        }
+    }
+
+    learner_common!(LogicQ);
+
+    /// One learning step on `batch` relabelled with the `M = spec_tokens.len()` specs; returns
+    /// the loss. The specs are encoded once by each network; Q covers all `M × B` pairs.
+    pub fn update(&mut self, batch: &PairBatch, spec_tokens: &[Vec<u32>]) -> f32 {
+        let b = batch.actions.len();
+        let m = spec_tokens.len();
+        if b == 0 || m == 0 {
+            return 0.0;
+        }
+        let s = batch.states.len() / b;
+        let (dev, ad) = (self.core.device.clone(), self.core.ad.clone());
+
+        // Online: Q(s, a) over all pairs (autodiff).
+        let (tokens, lengths) = token_batch(spec_tokens, &ad);
+        let enc = self.online.encode(tokens, &lengths);
+        let states = float2(&batch.states, [b, s], &ad);
+        let q = self.online.q_pairs(states, enc.clone());
+        let [_, _, a] = q.dims();
+        let q_sa = q_taken(q.reshape([m * b, a]), &batch.actions, &ad);
+
+        // Targets (no autodiff).
+        let next = float2(&batch.next_states, [b, s], &dev);
+        let (tokens, lengths) = token_batch(spec_tokens, &dev);
+        let enc_t = self.target.encode(tokens, &lengths);
+        let q_next_t = self.target.q_pairs(next.clone(), enc_t).reshape([m * b, a]);
+        let q_next_o = self.core.cfg.double_dqn.then(|| {
+            self.online
+                .q
+                .valid()
+                .forward_pairs(next, enc.inner())
+                .reshape([m * b, a])
+        });
+        let y = td_target(q_next_t, q_next_o, &batch.rewards, &batch.bootstrap);
+
+        let online = self.online.clone();
+        let (online, loss) = self.core.step(online, q_sa, y);
+        self.online = online;
+        loss
+    }
+}
+
+/// Learner of the linear agent ([`WeightQ`]): conditions are weight vectors.
+pub struct WeightLearner {
+    online: WeightQ,
+    target: WeightQ,
+    core: Core,
+}
+
+impl WeightLearner {
+    /// A fresh model whose initial weights are fixed by `seed`.
+    pub fn new(model: &WeightQConfig, update: &UpdateConfig, device: &Device, seed: u64) -> Self {
+        let core = Core::new(update, device);
+        let online = model.init_seeded(&core.ad, seed);
+        Self {
+            target: online.valid(),
+            online,
+            core,
+        }
+    }
+
+    /// Starts from an existing model; the target starts as a copy of it.
+    pub fn from_model(model: WeightQ, update: &UpdateConfig, device: &Device) -> Self {
+        let core = Core::new(update, device);
+        let online = model.valid().to_device(&core.device).fork(&core.ad).train();
+        Self {
+            target: online.valid(),
+            online,
+            core,
+        }
+    }
+
+    learner_common!(WeightQ);
+
+    /// One learning step on `batch` relabelled with the `M = weights.len()` weight vectors
+    /// (each of length `k`); returns the loss.
+    pub fn update(&mut self, batch: &PairBatch, weights: &[Vec<f32>]) -> f32 {
+        let b = batch.actions.len();
+        let m = weights.len();
+        if b == 0 || m == 0 {
+            return 0.0;
+        }
+        let s = batch.states.len() / b;
+        let k = weights[0].len();
+        let flat: Vec<f32> = weights
+            .iter()
+            .flat_map(|w| {
+                let mut w = w.clone();
+                w.resize(k, 0.0);
+                w
+            })
+            .collect();
+        let (dev, ad) = (self.core.device.clone(), self.core.ad.clone());
+
+        let states = float2(&batch.states, [b, s], &ad);
+        let w_ad = float2(&flat, [m, k], &ad);
+        let q = self.online.q_pairs(states, w_ad);
+        let [_, _, a] = q.dims();
+        let q_sa = q_taken(q.reshape([m * b, a]), &batch.actions, &ad);
+
+        let next = float2(&batch.next_states, [b, s], &dev);
+        let w = float2(&flat, [m, k], &dev);
+        let q_next_t = self
+            .target
+            .q_pairs(next.clone(), w.clone())
+            .reshape([m * b, a]);
+        let q_next_o = self
+            .core
+            .cfg
+            .double_dqn
+            .then(|| self.online.valid().q_pairs(next, w).reshape([m * b, a]));
+        let y = td_target(q_next_t, q_next_o, &batch.rewards, &batch.bootstrap);
+
+        let online = self.online.clone();
+        let (online, loss) = self.core.step(online, q_sa, y);
+        self.online = online;
+        loss
+    }
+}
+
+/// Learner of the single-spec DQN ([`PlainQ`]): rewards and bootstrap are `[B]`.
+pub struct PlainLearner {
+    online: PlainQ,
+    target: PlainQ,
+    core: Core,
+}
+
+impl PlainLearner {
+    /// A fresh model whose initial weights are fixed by `seed`.
+    pub fn new(model: &PlainQConfig, update: &UpdateConfig, device: &Device, seed: u64) -> Self {
+        let core = Core::new(update, device);
+        let online = model.init_seeded(&core.ad, seed);
+        Self {
+            target: online.valid(),
+            online,
+            core,
+        }
+    }
+
+    /// Starts from an existing model; the target starts as a copy of it.
+    pub fn from_model(model: PlainQ, update: &UpdateConfig, device: &Device) -> Self {
+        let core = Core::new(update, device);
+        let online = model.valid().to_device(&core.device).fork(&core.ad).train();
+        Self {
+            target: online.valid(),
+            online,
+            core,
+        }
+    }
+
+    learner_common!(PlainQ);
+
+    /// One learning step; returns the loss.
+    pub fn update(&mut self, batch: &PairBatch) -> f32 {
+        let b = batch.actions.len();
+        if b == 0 {
+            return 0.0;
+        }
+        let s = batch.states.len() / b;
+        let (dev, ad) = (self.core.device.clone(), self.core.ad.clone());
+        let q = self.online.forward(float2(&batch.states, [b, s], &ad));
+        let q_sa = q_taken(q, &batch.actions, &ad);
+        let next = float2(&batch.next_states, [b, s], &dev);
+        let q_next_t = self.target.forward(next.clone());
+        let q_next_o = self
+            .core
+            .cfg
+            .double_dqn
+            .then(|| self.online.valid().forward(next));
+        let y = td_target(q_next_t, q_next_o, &batch.rewards, &batch.bootstrap);
+        let online = self.online.clone();
+        let (online, loss) = self.core.step(online, q_sa, y);
+        self.online = online;
+        loss
+    }
+}
+
+/// Learner of `N` independent single-spec networks ([`BatchedQ`]) trained together.
+///
+/// Batch layout: `states`, `next_states`: `[N·B·S]` (network-major); `actions`, `rewards`,
+/// `bootstrap`: `[N·B]`. The loss is the mean over all `N·B` rows, so each network's gradient is
+/// `1/N` of what it would be alone (Adam is invariant to that scale, up to ε).
+pub struct BatchedLearner {
+    online: BatchedQ,
+    target: BatchedQ,
+    core: Core,
+}
+
+impl BatchedLearner {
+    /// Fresh networks whose initial weights are fixed by `seed`.
+    pub fn new(model: &BatchedQConfig, update: &UpdateConfig, device: &Device, seed: u64) -> Self {
+        let core = Core::new(update, device);
+        let online = model.init_seeded(&core.ad, seed);
+        Self {
+            target: online.valid(),
+            online,
+            core,
+        }
+    }
+
+    /// Starts from existing networks; the target starts as a copy.
+    pub fn from_model(model: BatchedQ, update: &UpdateConfig, device: &Device) -> Self {
+        let core = Core::new(update, device);
+        let online = model.valid().to_device(&core.device).fork(&core.ad).train();
+        Self {
+            target: online.valid(),
+            online,
+            core,
+        }
+    }
+
+    learner_common!(BatchedQ);
+
+    /// One learning step of all networks; returns the mean loss.
+    pub fn update(&mut self, batch: &PairBatch) -> f32 {
+        let n = self.online.n_nets();
+        let rows = batch.actions.len();
+        if n == 0 || rows == 0 {
+            return 0.0;
+        }
+        let b = rows / n;
+        let s = batch.states.len() / rows;
+        let (dev, ad) = (self.core.device.clone(), self.core.ad.clone());
+        let shape = [n, b, s];
+        let states: Tensor<3> =
+            Tensor::from_data(TensorData::new(batch.states.clone(), shape), &ad);
+        let q = self.online.forward(states);
+        let a = q.dims()[2];
+        let q_sa = q_taken(q.reshape([n * b, a]), &batch.actions, &ad);
+        let next: Tensor<3> =
+            Tensor::from_data(TensorData::new(batch.next_states.clone(), shape), &dev);
+        let q_next_t = self.target.forward(next.clone()).reshape([n * b, a]);
+        let q_next_o = self
+            .core
+            .cfg
+            .double_dqn
+            .then(|| self.online.valid().forward(next).reshape([n * b, a]));
+        let y = td_target(q_next_t, q_next_o, &batch.rewards, &batch.bootstrap);
+        let online = self.online.clone();
+        let (online, loss) = self.core.step(online, q_sa, y);
+        self.online = online;
+        loss
+    }
+}

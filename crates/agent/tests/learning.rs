@@ -1,0 +1,83 @@
+//! Tests that the agents learn (fixed seeds; the figures are asserted, measured with the exact oracle).
+
+use agent::baseline::BaselineTrainer;
+use agent::config::{CurriculumConfig, TrainConfig};
+use agent::eval::{LogicEval, plain_policy, summarise};
+use agent::train::{DqnTrainer, LogicTrainer};
+use burn::tensor::Device;
+use morl_env::{GridMap, NavEnv, ObsKind, Oracle};
+use spec_lang::{Vocab, parse};
+
+fn env5() -> NavEnv {
+    NavEnv::new(GridMap::builtin(5).unwrap(), 2, ObsKind::OneHot).unwrap()
+}
+
+/// Settings for the small world (horizon 15): short schedules, the tuned DQN choices.
+fn cfg5(seed: u64, steps: usize) -> TrainConfig {
+    TrainConfig {
+        seed,
+        total_steps: steps,
+        learning_starts: 500,
+        buffer_size: 20_000,
+        eps_decay_steps: steps / 4,
+        curriculum: CurriculumConfig { period: steps / 40, ..Default::default() },
+        ..Default::default()
+    }
+}
+
+#[test]
+fn single_spec_dqn_reaches_09_on_5x5() {
+    let env = env5();
+    let oracle = Oracle::new(&env);
+    let dev = Device::flex();
+    let texts = ["o1", "o2", "o1 >= .5 & o2", "!o1 | o2 <= .5"];
+    let specs: Vec<_> = texts.iter().map(|t| parse(t).unwrap()).collect();
+    let cfg = cfg5(11, 6_000);
+
+    // Several baselines trained together (one batched network).
+    let mut b = BaselineTrainer::new(&env, &specs, &cfg, &dev).unwrap();
+    b.run(cfg.total_steps, &mut |_| {}).unwrap();
+    let recs = b.evaluate(&oracle, 50, 1).unwrap();
+    for r in &recs {
+        eprintln!("baseline {:<20} normalised {:.3} (exact {:.2}, opt {:.2})", r.spec, r.normalised, r.exact, r.optimum);
+    }
+    assert!(recs.iter().all(|r| r.normalised >= 0.9), "{recs:?}");
+
+    // The plain single-spec trainer on its own.
+    let mut t = DqnTrainer::new(&env, &specs[2], &cfg, &dev).unwrap();
+    t.run(cfg.total_steps, &mut |_| {}).unwrap();
+    let policy = plain_policy(&t.model(), &env, &dev).unwrap();
+    let s = oracle.scores(&specs[2], &policy);
+    eprintln!("dqn {} normalised {:.3}", specs[2], s.normalised);
+    assert!(s.normalised >= 0.9, "{s:?}");
+}
+
+#[test]
+fn logic_agent_generalises_to_unseen_specs_on_5x5() {
+    let env = env5();
+    let oracle = Oracle::new(&env);
+    let dev = Device::flex();
+    let vocab = Vocab::new(2);
+    let set = spec_lang::spec_set(2, 5_000, 3);
+    let test: Vec<_> = set.test.iter().take(50).cloned().collect();
+    let cfg = cfg5(5, 15_000);
+    let mut t = LogicTrainer::new(&env, &set.train, &vocab, &cfg, &dev).unwrap();
+    t.run(cfg.total_steps, &mut |_| {}).unwrap();
+    let ev = LogicEval::new(t.model(), &env, &vocab, &dev).unwrap();
+    let recs = ev.evaluate(&test, &oracle, t.step(), 20, 9).unwrap();
+    let s = summarise(&recs);
+    eprintln!("logic agent on {} unseen specs: mean {:.3} median {:.3} min {:.3}", s.n, s.mean, s.median, s.min);
+    assert!(test.iter().all(|x| !set.train.contains(x)));
+    assert!(s.mean >= 0.8, "{s:?}");
+
+    // Warm start from the trained model on one spec keeps (or improves) its score.
+    let spec = &test[0];
+    let before = recs[0].normalised;
+    let wcfg = TrainConfig { eps_start: 0.2, learning_starts: 200, ..cfg5(6, 2_000) };
+    let mut w = LogicTrainer::warm_start(t.model(), &env, spec, &vocab, &wcfg, &dev).unwrap();
+    w.run(2_000, &mut |_| {}).unwrap();
+    let ev = LogicEval::new(w.model(), &env, &vocab, &dev).unwrap();
+    let after = ev.evaluate(std::slice::from_ref(spec), &oracle, w.step(), 0, 0).unwrap()[0].normalised;
+    eprintln!("warm start on {spec}: {before:.3} -> {after:.3}");
+    assert!(after >= 0.9_f64.min(before) - 0.05, "{before} -> {after}");
+}

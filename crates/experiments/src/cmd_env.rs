@@ -1,0 +1,215 @@
+//! `env show`, `env dump` and `oracle`.
+
+use std::path::PathBuf;
+
+use clap::{Args, Subcommand};
+use morl_env::{CellKind, GridMap, NavEnv, Oracle, RewardTable, objective_name};
+use serde_json::json;
+
+use crate::common::{self, EnvArgs};
+use crate::plot::{self, GridPanel, Mark};
+use crate::{CmdResult, Failure, runfs};
+
+/// Work with an environment.
+#[derive(Subcommand, Debug)]
+pub enum EnvCmd {
+    /// Draw the reward map of each objective as a heat map (PNG + SVG).
+    Show(ShowArgs),
+    /// Write the reward table (cell → reward vector) and the map.
+    Dump(DumpArgs),
+}
+
+/// `env show`.
+#[derive(Args, Debug)]
+pub struct ShowArgs {
+    #[command(flatten)]
+    pub env: EnvArgs,
+    /// Output folder (default `runs/env-show`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// `env dump`.
+#[derive(Args, Debug)]
+pub struct DumpArgs {
+    #[command(flatten)]
+    pub env: EnvArgs,
+    /// Print JSON (`{"size", "objectives", "map", "cells": [{cell, row, col, kind, reward}]}`).
+    #[arg(long)]
+    pub json: bool,
+    /// Write to this file (atomically) instead of stdout.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// `oracle`.
+#[derive(Args, Debug)]
+pub struct OracleArgs {
+    #[command(flatten)]
+    pub env: EnvArgs,
+    /// The specification, e.g. "o2 >= 1 & o3".
+    #[arg(long)]
+    pub spec: String,
+    /// Print one JSON object `{"spec", "optimum", "random", "policy", ...}` on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Also draw the spec's reward map with the optimal policy into this folder.
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+}
+
+/// Road and hazard marks of a map, for heat maps.
+pub fn marks(map: &GridMap) -> Vec<Mark> {
+    map.cells()
+        .iter()
+        .map(|c| match c {
+            CellKind::Road => Mark::Road,
+            CellKind::Hazard => Mark::Hazard,
+            CellKind::Plain => Mark::None,
+        })
+        .collect()
+}
+
+/// The reward of objective `i` (1-based) per cell.
+pub fn objective_rewards(env: &NavEnv, i: usize) -> Vec<f64> {
+    let k = env.n_objectives();
+    env.rewards()
+        .chunks(k)
+        .map(|r| f64::from(r[i - 1]))
+        .collect()
+}
+
+/// Runs an `env` subcommand.
+pub fn run_env(cmd: EnvCmd) -> CmdResult {
+    match cmd {
+        EnvCmd::Show(a) => show(a),
+        EnvCmd::Dump(a) => dump(a),
+    }
+}
+
+fn show(a: ShowArgs) -> CmdResult {
+    let env = a.env.load()?;
+    let n = env.size();
+    let out = common::out_dir(&a.out, "env-show");
+    let panels: Vec<GridPanel> = (1..=env.n_objectives())
+        .map(|i| GridPanel {
+            title: format!("o{i}: {}", objective_name(i)),
+            size: n,
+            values: objective_rewards(&env, i),
+            arrows: None,
+            marks: Some(marks(env.map())),
+            range: Some((0.0, 1.0)),
+        })
+        .collect();
+    let stem = out.join(format!("env-{n}x{n}-{}obj", env.n_objectives()));
+    let files = plot::grid_panels(
+        &stem,
+        &format!(
+            "{n}x{n} navigation, {} objectives (darker = higher reward)",
+            env.n_objectives()
+        ),
+        &panels,
+        panels.len().min(3),
+    )?;
+    for f in files {
+        println!("wrote {}", f.display());
+    }
+    Ok(())
+}
+
+fn dump(a: DumpArgs) -> CmdResult {
+    let env = a.env.load()?;
+    let table = RewardTable::new(env.map(), env.n_objectives())
+        .map_err(|e| Failure::input(format!("error: {e}")))?;
+    let text = if a.json {
+        let mut s = serde_json::to_string_pretty(&table).map_err(Failure::other)?;
+        s.push('\n');
+        s
+    } else {
+        let mut s = format!("{}\n", env.map());
+        let names: Vec<String> = (1..=env.n_objectives())
+            .map(|i| format!("o{i}:{}", objective_name(i)))
+            .collect();
+        s.push_str(&format!("cell row col kind {}\n", names.join(" ")));
+        for c in &table.cells {
+            let r: Vec<String> = c.reward.iter().map(|v| format!("{v:.4}")).collect();
+            s.push_str(&format!(
+                "{} {} {} {} {}\n",
+                c.cell,
+                c.row,
+                c.col,
+                c.kind.symbol(),
+                r.join(" ")
+            ));
+        }
+        s
+    };
+    match a.out {
+        Some(path) => {
+            runfs::write_atomic(&path, text.as_bytes())?;
+            eprintln!("wrote {}", path.display());
+        }
+        None => print!("{text}"),
+    }
+    Ok(())
+}
+
+/// Runs `oracle`.
+pub fn run_oracle(a: OracleArgs) -> CmdResult {
+    let env = a.env.load()?;
+    let spec = common::parse_spec(&a.spec, Some(env.n_objectives()))?;
+    let oracle = Oracle::new(&env);
+    let rewards = oracle.spec_rewards(&spec);
+    let solution = oracle.optimum(&rewards);
+    let random = oracle.random(&rewards);
+    let stationary = oracle.evaluate(&rewards, &solution.policy);
+    let arrows = env
+        .map()
+        .render_policy(&solution.policy)
+        .map_err(Failure::other)?;
+    if let Some(dir) = &a.plot {
+        let n = env.size();
+        let panel = GridPanel {
+            title: format!("{spec}: reward and optimal policy"),
+            size: n,
+            values: rewards.iter().map(|&v| f64::from(v)).collect(),
+            arrows: Some(solution.policy.clone()),
+            marks: Some(marks(env.map())),
+            range: Some((0.0, 1.0)),
+        };
+        let files = plot::grid_panels(&dir.join("oracle"), "oracle", &[panel], 1)?;
+        for f in files {
+            eprintln!("wrote {}", f.display());
+        }
+    }
+    if a.json {
+        println!(
+            "{}",
+            json!({
+                "spec": spec.to_string(),
+                "size": env.size(),
+                "objectives": env.n_objectives(),
+                "horizon": env.horizon(),
+                "optimum": solution.value,
+                "random": random,
+                "stationary_policy_value": stationary,
+                "policy": solution.policy,
+                "policy_arrows": arrows.lines().collect::<Vec<_>>(),
+            })
+        );
+    } else {
+        println!("spec:      {spec}");
+        println!(
+            "env:       {n}x{n}, {k} objectives, horizon {h}",
+            n = env.size(),
+            k = env.n_objectives(),
+            h = env.horizon()
+        );
+        println!("optimum:   {:.4}", solution.value);
+        println!("random:    {random:.4}");
+        println!("stationary optimal-at-t0 policy: {stationary:.4}");
+        println!("optimal policy (t = 0):");
+        print!("{arrows}");
+    }
+    Ok(())
+}

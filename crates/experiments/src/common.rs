@@ -1,0 +1,193 @@
+//! Pieces shared by the subcommands: environment selection, spec loading with caret diagnostics,
+//! spec-set files, progress bars.
+
+use std::path::{Path, PathBuf};
+
+use clap::Args;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use morl_env::{GridMap, NavEnv, ObsKind};
+use serde::{Deserialize, Serialize};
+use spec_lang::Spec;
+
+use crate::{Failure, diag};
+
+/// Which environment: a built-in map by size, or a user's map file.
+#[derive(Args, Clone, Debug, Serialize, Deserialize)]
+pub struct EnvArgs {
+    /// Side of the built-in grid: 5, 12 or 20.
+    #[arg(long, default_value_t = 12)]
+    pub size: usize,
+    /// Number of objectives (the first k of road, hazard, right, up, centre row, centre column).
+    #[arg(long, default_value_t = 3)]
+    pub objectives: usize,
+    /// A map file of your own (`.` plain, `#` road, `H` hazard; row 0 is the top); overrides --size.
+    #[arg(long)]
+    pub map: Option<PathBuf>,
+}
+
+impl EnvArgs {
+    /// The map: the user's file or the built-in one of `size`.
+    pub fn load_map(&self) -> Result<GridMap, Failure> {
+        match &self.map {
+            Some(path) => load_map_file(path),
+            None => GridMap::builtin(self.size).map_err(|e| {
+                Failure::input(format!(
+                    "error: no built-in map of size {}: {e} (built-in sizes: 5, 12, 20; or pass --map FILE)",
+                    self.size
+                ))
+            }),
+        }
+    }
+
+    /// The environment with one-hot observations.
+    pub fn load(&self) -> Result<NavEnv, Failure> {
+        self.load_with_obs(ObsKind::OneHot)
+    }
+
+    /// The environment with the given observation kind.
+    pub fn load_with_obs(&self, obs: ObsKind) -> Result<NavEnv, Failure> {
+        let map = self.load_map()?;
+        NavEnv::new(map, self.objectives, obs).map_err(|e| Failure::input(format!("error: {e}")))
+    }
+}
+
+/// Reads and parses a map file; errors name the file, line and column.
+pub fn load_map_file(path: &Path) -> Result<GridMap, Failure> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| Failure::input(format!("error: cannot read map {}: {e}", path.display())))?;
+    GridMap::parse(&text).map_err(|e| Failure::input(format!("error: {}: {e}", path.display())))
+}
+
+/// Parses a spec typed by the user; on error, the message with a caret under the offending text.
+pub fn parse_spec(src: &str, n_objectives: Option<usize>) -> Result<Spec, Failure> {
+    let parsed = match n_objectives {
+        Some(n) => spec_lang::parse_for(src, n),
+        None => spec_lang::parse(src),
+    };
+    parsed.map_err(|e| Failure::Input(diag::render(src, &e)))
+}
+
+/// One of the shipped spec sets: `assets/specs/o{N}-{count}.{train,test}.txt`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SpecSetDef {
+    /// Number of objectives.
+    pub objectives: usize,
+    /// Number of specs, train and test together.
+    pub count: usize,
+    /// The generator's seed.
+    pub seed: u64,
+}
+
+/// The four shipped sets: 50,000 over 3 objectives (zero-shot), 40k / 60k / 80k over 2 / 4 / 6
+/// (the environment grid).
+pub const SPEC_SETS: [SpecSetDef; 4] = [
+    SpecSetDef {
+        objectives: 3,
+        count: 50_000,
+        seed: 3,
+    },
+    SpecSetDef {
+        objectives: 2,
+        count: 40_000,
+        seed: 2,
+    },
+    SpecSetDef {
+        objectives: 4,
+        count: 60_000,
+        seed: 4,
+    },
+    SpecSetDef {
+        objectives: 6,
+        count: 80_000,
+        seed: 6,
+    },
+];
+
+impl SpecSetDef {
+    /// The shipped set for `objectives`, if any.
+    pub fn for_objectives(objectives: usize) -> Option<SpecSetDef> {
+        SPEC_SETS
+            .iter()
+            .copied()
+            .find(|d| d.objectives == objectives)
+    }
+
+    /// File name of a split (`"train"` or `"test"`).
+    pub fn file_name(&self, split: &str) -> String {
+        format!("o{}-{}.{split}.txt", self.objectives, self.count)
+    }
+}
+
+/// The folder of the shipped assets (`assets/` at the workspace root).
+pub fn assets_dir() -> PathBuf {
+    std::env::var_os("MORL_ASSETS")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| {
+            let manifest = Path::new(env!("CARGO_MANIFEST_DIR"));
+            manifest
+                .ancestors()
+                .nth(2)
+                .unwrap_or(manifest)
+                .join("assets")
+        })
+}
+
+/// Reads a spec file (one spec per line; blank lines and `#` comments skipped), checking every
+/// line against `n_objectives`; an error names the file and line and shows the caret.
+pub fn read_spec_file(path: &Path, n_objectives: usize) -> Result<Vec<Spec>, Failure> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        Failure::input(format!(
+            "error: cannot read spec file {}: {e} (generate it with `experiments specs generate`)",
+            path.display()
+        ))
+    })?;
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let spec = spec_lang::parse_for(line, n_objectives).map_err(|e| {
+            Failure::Input(format!(
+                "{}:{}: invalid spec\n{}",
+                path.display(),
+                i + 1,
+                diag::render(line, &e)
+            ))
+        })?;
+        out.push(spec);
+    }
+    Ok(out)
+}
+
+/// The train and test splits of the shipped set for `objectives`.
+pub fn load_spec_set(objectives: usize) -> Result<(Vec<Spec>, Vec<Spec>), Failure> {
+    let def = SpecSetDef::for_objectives(objectives).ok_or_else(|| {
+        Failure::input(format!(
+            "error: no shipped spec set for {objectives} objectives (there are sets for 2, 3, 4 and 6)"
+        ))
+    })?;
+    let dir = assets_dir().join("specs");
+    let train = read_spec_file(&dir.join(def.file_name("train")), objectives)?;
+    let test = read_spec_file(&dir.join(def.file_name("test")), objectives)?;
+    Ok((train, test))
+}
+
+/// A progress bar with an ETA, drawn only when stderr is a terminal.
+pub fn progress(len: u64, what: &str) -> ProgressBar {
+    let pb = ProgressBar::with_draw_target(Some(len), ProgressDrawTarget::stderr());
+    pb.set_style(
+        ProgressStyle::with_template(
+            "{prefix:>12} [{elapsed_precise}] {wide_bar} {pos}/{len} (ETA {eta}) {msg}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    pb.set_prefix(what.to_string());
+    pb
+}
+
+/// The run folder: `--out` if given, else `runs/<name>`.
+pub fn out_dir(out: &Option<PathBuf>, name: &str) -> PathBuf {
+    out.clone()
+        .unwrap_or_else(|| PathBuf::from("runs").join(name))
+}

@@ -1,0 +1,106 @@
+//! `experiments`: every experiment of the paper as a subcommand, plus the language, environment
+//! and oracle tools. `experiments --help` lists them; each subcommand's `--help` documents its
+//! settings.
+//!
+//! Exit codes: 0 success, 2 bad input (a spec, a map, a config file, a flag), 1 any other failure.
+
+mod backend;
+mod cmd_env;
+mod cmd_spec;
+mod common;
+mod diag;
+mod plot;
+mod runfs;
+mod tsne;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Logical specifications of objectives in multi-objective RL: train, evaluate and query agents
+/// that take a formula such as `o2 >= 1 & o3` and act on it with no retraining.
+#[derive(Parser, Debug)]
+#[command(name = "experiments", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Check or evaluate one specification.
+    #[command(subcommand)]
+    Spec(cmd_spec::SpecCmd),
+    /// Generate or verify the shipped spec sets in `assets/specs`.
+    #[command(subcommand)]
+    Specs(cmd_spec::SpecsCmd),
+    /// Draw or dump a navigation environment.
+    #[command(subcommand)]
+    Env(cmd_env::EnvCmd),
+    /// Exact optimum, random-policy value and optimal policy of a spec (dynamic programming).
+    Oracle(cmd_env::OracleArgs),
+}
+
+/// A failure, with the exit code it maps to.
+#[derive(Debug)]
+pub enum Failure {
+    /// Bad input: exit code 2. The text is printed as is.
+    Input(String),
+    /// Anything else: exit code 1.
+    Other(String),
+}
+
+impl Failure {
+    /// Bad input.
+    pub fn input(msg: impl std::fmt::Display) -> Failure {
+        Failure::Input(msg.to_string())
+    }
+    /// Any other failure.
+    pub fn other(msg: impl std::fmt::Display) -> Failure {
+        Failure::Other(msg.to_string())
+    }
+}
+
+impl From<std::io::Error> for Failure {
+    fn from(e: std::io::Error) -> Self {
+        Failure::Other(format!("I/O error: {e}"))
+    }
+}
+
+impl From<plot::PlotError> for Failure {
+    fn from(e: plot::PlotError) -> Self {
+        Failure::Other(e.to_string())
+    }
+}
+
+/// The result of a subcommand.
+pub type CmdResult = Result<(), Failure>;
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Spec(c) => cmd_spec::run_spec(c),
+        Command::Specs(c) => cmd_spec::run_specs(c),
+        Command::Env(c) => cmd_env::run_env(c),
+        Command::Oracle(a) => cmd_env::run_oracle(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure::Input(msg)) => {
+            eprint!("{}", with_newline(&msg));
+            ExitCode::from(2)
+        }
+        Err(Failure::Other(msg)) => {
+            eprint!("error: {}", with_newline(&msg));
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn with_newline(s: &str) -> String {
+    if s.ends_with('\n') {
+        s.to_string()
+    } else {
+        format!("{s}\n")
+    }
+}

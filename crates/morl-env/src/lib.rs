@@ -1,0 +1,86 @@
+//! Multi-objective grid-world navigation environments and their exact oracle.
+//!
+//! The paper's navigation environments (its figures "navigation environment" and "small and
+//! large environments") are only drawn, not defined, in its text; the definitions below are
+//! ours and are the reference for this workspace.
+//!
+//! # Maps
+//! Square ASCII maps ([`GridMap`]): `.` plain, `#` road, `H` hazard; row 0 is the top, column 0
+//! the left; the cell index is `row * N + col`. Built-in maps ([`GridMap::builtin`]): the paper's
+//! 12×12 map, and a 5×5 (2 hazards) and a 20×20 (7 hazards) in the same spirit, each with one
+//! road from the left edge to the right edge. See [`GridMap`] for the file format and its errors.
+//!
+//! # Rewards
+//! Entering a cell (staying in place counts as entering it again) gives a reward vector with
+//! every component in `[0, 1]`. With `N` the side, `d_road` and `d_haz` the Manhattan distance
+//! from the cell to the nearest road and hazard cell, `m = (N − 1)/2`, `row` and `col` 0-based:
+//!
+//! | objective | name            | reward                         |
+//! |-----------|-----------------|--------------------------------|
+//! | `o1`      | road            | `max(0, 1 − d_road / (N/2))`   |
+//! | `o2`      | hazard          | `min(1, d_haz / ceil(N/3))`    |
+//! | `o3`      | right           | `col / (N − 1)`                |
+//! | `o4`      | up              | `(N − 1 − row) / (N − 1)`      |
+//! | `o5`      | centre row      | `1 − abs(row − m) / m`         |
+//! | `o6`      | centre column   | `1 − abs(col − m) / m`         |
+//!
+//! `N/2` is a real division (2.5 for `N = 5`), `ceil(N/3)` an integer one (2, 4, 7 for
+//! `N = 5, 12, 20`). The values are computed in `f64` and stored as `f32`. An environment with
+//! `k` objectives uses the first `k`; the paper uses `k ∈ {2, 3, 4, 6}` (3 on the 12×12 map);
+//! any `k` in `1..=6` is accepted ([`PAPER_OBJECTIVE_COUNTS`]).
+//!
+//! # Dynamics
+//! Actions 0 up, 1 down, 2 left, 3 right. With probability 0.9 the chosen move happens, else
+//! each of the other three with probability 0.1/3; a move off the grid stays in place. Episodes
+//! start in a uniformly random cell and are truncated after `3N` steps; there are no terminal
+//! states (`terminated` is always false, `truncated` is true on step `3N`). The score of an
+//! episode under a specification ψ is the undiscounted sum over its steps of `f(r_t, ψ)`.
+//!
+//! # Observations
+//! [`ObsKind::OneHot`] (`N²` values) or [`ObsKind::Coords`] (`[row, col] / (N − 1)`).
+//!
+//! # Environments
+//! [`MoEnv`] is the Gymnasium-like trait; [`NavEnv`] the environment (seeded [`rand_chacha`]
+//! stream); [`VecNavEnv`] steps many copies with flat buffers and auto-reset.
+//!
+//! # Oracle
+//! [`Oracle`] solves the known model exactly: the optimum by backward induction over the `3N`
+//! steps (time-dependent policy, uniform start), the uniform-random policy's value, the exact
+//! value of any stationary policy, the normalised score `(value − random)/(optimum − random)`,
+//! and the infinite-horizon discounted Q-table. [`sample_score`] estimates a policy's score by
+//! sampling episodes, as the paper's plots do.
+//!
+//! ```
+//! use morl_env::{GridMap, NavEnv, ObsKind, Oracle};
+//! use spec_lang::Spec;
+//!
+//! let env = NavEnv::new(GridMap::builtin(12)?, 3, ObsKind::OneHot)?;
+//! let oracle = Oracle::new(&env);
+//! let r = oracle.spec_rewards(&Spec::Obj(3));
+//! let best = oracle.optimum(&r);
+//! assert_eq!(format!("{:.2} {:.2}", best.value, oracle.random(&r)), "33.88 18.00");
+//! # Ok::<(), morl_env::Error>(())
+//! ```
+
+pub mod env;
+pub mod error;
+pub mod map;
+pub mod oracle;
+pub mod rewards;
+pub mod vec_env;
+
+pub use env::{
+    DEFAULT_SLIP, DOWN, LEFT, MoEnv, N_ACTIONS, NavEnv, ObsKind, RIGHT, Step, UP, action_arrow,
+    action_name,
+};
+pub use error::{Error, Result};
+pub use map::{BUILTIN_SIZES, CellKind, GridMap};
+pub use oracle::{
+    Oracle, Scores, Solution, TIE_TOLERANCE, normalise, sample_score, sample_scores,
+    sample_scores_time_dependent,
+};
+pub use rewards::{
+    CellRewards, MAX_OBJECTIVES, OBJECTIVE_NAMES, PAPER_OBJECTIVE_COUNTS, RewardTable,
+    objective_name, reward_table,
+};
+pub use vec_env::{VecNavEnv, VecStep, sub_seed};
