@@ -13,6 +13,8 @@ use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::store::RecordError;
 use burn::tensor::{Bytes, Device, Int, Tensor, TensorData};
 
+use std::time::{Duration, Instant};
+
 use crate::encoder::token_batch;
 use crate::model::{
     BatchedQ, BatchedQConfig, LogicQ, LogicQConfig, PlainQ, PlainQConfig, WeightQ, WeightQConfig,
@@ -57,6 +59,42 @@ pub struct PairBatch {
     /// Factor on the bootstrapped value, `γ^k·(1 − terminated)`: `[M·B]`, or `[B]` shared by all
     /// conditions.
     pub bootstrap: Vec<f32>,
+}
+
+/// Where the time of one update went (wall clock; exact on eager CPU backends, on lazy GPU
+/// backends the work may be charged to a later phase).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct UpdateTimings {
+    /// Online encoder forward (with autodiff), logic agent only.
+    pub encoder: Duration,
+    /// Target encoder forward, logic agent only.
+    pub target_encoder: Duration,
+    /// Online Q-network forward on the `M·B` pairs (with autodiff), and `Q(s, a)`.
+    pub q_forward: Duration,
+    /// TD targets: target Q-network (and online, for Double DQN) on the next states.
+    pub target_q: Duration,
+    /// Huber loss and backward pass.
+    pub backward: Duration,
+    /// Gradient collection, clipping and the Adam step.
+    pub optimizer: Duration,
+}
+
+impl UpdateTimings {
+    /// Sum of all phases.
+    pub fn total(&self) -> Duration {
+        self.encoder + self.target_encoder + self.q_forward + self.target_q + self.backward + self.optimizer
+    }
+}
+
+impl std::ops::AddAssign for UpdateTimings {
+    fn add_assign(&mut self, o: Self) {
+        self.encoder += o.encoder;
+        self.target_encoder += o.target_encoder;
+        self.q_forward += o.q_forward;
+        self.target_q += o.target_q;
+        self.backward += o.backward;
+        self.optimizer += o.optimizer;
+    }
 }
 
 fn float2(values: &[f32], shape: [usize; 2], device: &Device) -> Tensor<2> {
@@ -130,14 +168,30 @@ impl Core {
     }
 
     /// Huber loss of `q_sa: [R]` (autodiff) against `y: [R]` (constant), backward and Adam;
-    /// returns the updated module and the loss.
-    fn step<M: Module>(&mut self, online: M, q_sa: Tensor<1>, y: Tensor<1>) -> (M, f32) {
+    /// returns the updated module and the loss, and adds the backward and optimiser times to
+    /// `timings`.
+    fn step<M: Module>(
+        &mut self,
+        online: M,
+        q_sa: Tensor<1>,
+        y: Tensor<1>,
+        timings: &mut UpdateTimings,
+    ) -> (M, f32) {
+        let t0 = Instant::now();
         let loss = HuberLossConfig::new(self.cfg.huber_delta)
             .init()
             .forward(q_sa, y.autodiff(), Reduction::Mean);
-        let value = to_host(loss.clone().inner()).first().copied().unwrap_or(f32::NAN);
-        let grads = GradientsParams::from_grads(loss.backward(), &online);
+        let value = to_host(loss.clone().inner())
+            .first()
+            .copied()
+            .unwrap_or(f32::NAN);
+        let grads = loss.backward();
+        let t1 = Instant::now();
+        let grads = GradientsParams::from_grads(grads, &online);
         let online = self.optim.step(self.lr, online, grads);
+        let t2 = Instant::now();
+        timings.backward += t1 - t0;
+        timings.optimizer += t2 - t1;
         (online, value)
     }
 
@@ -256,26 +310,41 @@ impl LogicLearner {
     /// One learning step on `batch` relabelled with the `M = spec_tokens.len()` specs; returns
     /// the loss. The specs are encoded once by each network; Q covers all `M × B` pairs.
     pub fn update(&mut self, batch: &PairBatch, spec_tokens: &[Vec<u32>]) -> f32 {
+        self.update_timed(batch, spec_tokens).0
+    }
+
+    /// [`Self::update`], also returning where the time went.
+    pub fn update_timed(
+        &mut self,
+        batch: &PairBatch,
+        spec_tokens: &[Vec<u32>],
+    ) -> (f32, UpdateTimings) {
+        let mut tm = UpdateTimings::default();
         let b = batch.actions.len();
         let m = spec_tokens.len();
         if b == 0 || m == 0 {
-            return 0.0;
+            return (0.0, tm);
         }
         let s = batch.states.len() / b;
         let (dev, ad) = (self.core.device.clone(), self.core.ad.clone());
 
-        // Online: Q(s, a) over all pairs (autodiff).
+        // Online encoder (autodiff).
+        let t0 = Instant::now();
         let (tokens, lengths) = token_batch(spec_tokens, &ad);
         let enc = self.online.encode(tokens, &lengths);
+        let t1 = Instant::now();
+        // Target encoder.
+        let (tokens, lengths) = token_batch(spec_tokens, &dev);
+        let enc_t = self.target.encode(tokens, &lengths);
+        let t2 = Instant::now();
+        // Online Q(s, a) over all pairs (autodiff).
         let states = float2(&batch.states, [b, s], &ad);
         let q = self.online.q_pairs(states, enc.clone());
         let [_, _, a] = q.dims();
         let q_sa = q_taken(q.reshape([m * b, a]), &batch.actions, &ad);
-
-        // Targets (no autodiff).
+        let t3 = Instant::now();
+        // TD targets (no autodiff).
         let next = float2(&batch.next_states, [b, s], &dev);
-        let (tokens, lengths) = token_batch(spec_tokens, &dev);
-        let enc_t = self.target.encode(tokens, &lengths);
         let q_next_t = self.target.q_pairs(next.clone(), enc_t).reshape([m * b, a]);
         let q_next_o = self.core.cfg.double_dqn.then(|| {
             self.online
@@ -285,11 +354,16 @@ impl LogicLearner {
                 .reshape([m * b, a])
         });
         let y = td_target(q_next_t, q_next_o, &batch.rewards, &batch.bootstrap);
+        let t4 = Instant::now();
+        tm.encoder = t1 - t0;
+        tm.target_encoder = t2 - t1;
+        tm.q_forward = t3 - t2;
+        tm.target_q = t4 - t3;
 
         let online = self.online.clone();
-        let (online, loss) = self.core.step(online, q_sa, y);
+        let (online, loss) = self.core.step(online, q_sa, y, &mut tm);
         self.online = online;
-        loss
+        (loss, tm)
     }
 }
 
@@ -365,7 +439,7 @@ impl WeightLearner {
         let y = td_target(q_next_t, q_next_o, &batch.rewards, &batch.bootstrap);
 
         let online = self.online.clone();
-        let (online, loss) = self.core.step(online, q_sa, y);
+        let (online, loss) = self.core.step(online, q_sa, y, &mut UpdateTimings::default());
         self.online = online;
         loss
     }
@@ -422,7 +496,7 @@ impl PlainLearner {
             .then(|| self.online.valid().forward(next));
         let y = td_target(q_next_t, q_next_o, &batch.rewards, &batch.bootstrap);
         let online = self.online.clone();
-        let (online, loss) = self.core.step(online, q_sa, y);
+        let (online, loss) = self.core.step(online, q_sa, y, &mut UpdateTimings::default());
         self.online = online;
         loss
     }
@@ -490,8 +564,164 @@ impl BatchedLearner {
             .then(|| self.online.valid().forward(next).reshape([n * b, a]));
         let y = td_target(q_next_t, q_next_o, &batch.rewards, &batch.bootstrap);
         let online = self.online.clone();
-        let (online, loss) = self.core.step(online, q_sa, y);
+        let (online, loss) = self.core.step(online, q_sa, y, &mut UpdateTimings::default());
         self.online = online;
         loss
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::encoder::SpecEncoderConfig;
+    use crate::qnet::ParamInit;
+
+    fn dev() -> Device {
+        Device::flex()
+    }
+
+    fn t2(v: &[f32], shape: [usize; 2]) -> Tensor<2> {
+        float2(v, shape, &dev())
+    }
+
+    #[test]
+    fn td_target_by_hand() {
+        let qt = t2(&[1.0, 5.0, 3.0, 2.0], [2, 2]);
+        let r = [0.5, 1.0];
+        let boot = [0.9, 0.0];
+        // Double DQN: the online network picks (0, 1); the target values them (1, 2).
+        let qo = t2(&[1.0, 0.0, 0.0, 1.0], [2, 2]);
+        let y = to_host(td_target(qt.clone(), Some(qo), &r, &boot));
+        assert!((y[0] - 1.4).abs() < 1e-6 && (y[1] - 1.0).abs() < 1e-6, "{y:?}");
+        // Plain DQN: max of the target (5, 3).
+        let y = to_host(td_target(qt.clone(), None, &r, &boot));
+        assert!((y[0] - 5.0).abs() < 1e-6 && (y[1] - 1.0).abs() < 1e-6, "{y:?}");
+        // A [B] bootstrap is shared by all M conditions.
+        let qt = t2(&[1.0, 5.0, 3.0, 2.0, 1.0, 5.0, 3.0, 2.0], [4, 2]);
+        let y = to_host(td_target(qt, None, &[0.0, 0.0, 1.0, 1.0], &boot));
+        assert_eq!(y, vec![4.5, 0.0, 5.5, 1.0]);
+    }
+
+    fn specs() -> Vec<Vec<u32>> {
+        vec![vec![1, 2, 3, 4], vec![5, 6], vec![7, 1, 2, 8, 9, 3]]
+    }
+
+    fn logic_batch(b: usize, s: usize, m: usize, seed: u64) -> PairBatch {
+        let mut r = ParamInit::new(seed);
+        PairBatch {
+            states: r.uniform_vec(b * s, 1.0),
+            next_states: r.uniform_vec(b * s, 1.0),
+            actions: (0..b).map(|i| i % 4).collect(),
+            rewards: r.uniform_vec(m * b, 1.0),
+            bootstrap: vec![0.9; b],
+        }
+    }
+
+    fn logic_config() -> LogicQConfig {
+        LogicQConfig::new(SpecEncoderConfig::new(10).with_hidden(16), 6, 4).with_hidden(32)
+    }
+
+    fn q_of(model: &LogicQ, batch: &PairBatch) -> Vec<f32> {
+        let d = dev();
+        let b = batch.actions.len();
+        let enc = model.encode_specs(&specs(), &d);
+        model.q_values_pairs(t2(&batch.states, [b, 6]), enc)
+    }
+
+    #[test]
+    fn logic_update_reduces_the_loss() {
+        let cfg = UpdateConfig::new().with_lr(2e-3);
+        let mut l = LogicLearner::new(&logic_config(), &cfg, &dev(), 1);
+        // No bootstrap: a fixed regression target.
+        let batch = PairBatch {
+            bootstrap: vec![0.0; 8],
+            ..logic_batch(8, 6, 3, 2)
+        };
+        let first = l.update(&batch, &specs());
+        let mut last = first;
+        for _ in 0..40 {
+            last = l.update(&batch, &specs());
+        }
+        assert!(last.is_finite() && last < 0.3 * first, "{first} -> {last}");
+    }
+
+    #[test]
+    fn sync_target_copies_online() {
+        let mut l = LogicLearner::new(&logic_config(), &UpdateConfig::new(), &dev(), 3);
+        let batch = logic_batch(5, 6, 3, 4);
+        for _ in 0..3 {
+            l.update(&batch, &specs());
+        }
+        let online = q_of(&l.model(), &batch);
+        assert_ne!(online, q_of(&l.target_model(), &batch));
+        l.sync_target();
+        assert_eq!(online, q_of(&l.target_model(), &batch));
+    }
+
+    #[test]
+    fn a_seed_fixes_the_run() {
+        let run = |seed| {
+            let mut l = LogicLearner::new(&logic_config(), &UpdateConfig::new(), &dev(), seed);
+            let losses: Vec<f32> = (0..3)
+                .map(|i| l.update(&logic_batch(6, 6, 3, 10 + i), &specs()))
+                .collect();
+            (losses, q_of(&l.model(), &logic_batch(6, 6, 3, 99)))
+        };
+        assert_eq!(run(5), run(5));
+        assert_ne!(run(5).0, run(6).0);
+    }
+
+    #[test]
+    fn warm_start_and_optimizer_bytes_resume_exactly() {
+        let cfg = UpdateConfig::new();
+        let mut a = LogicLearner::new(&logic_config(), &cfg, &dev(), 7);
+        let batch = logic_batch(6, 6, 3, 8);
+        for _ in 0..2 {
+            a.update(&batch, &specs());
+        }
+        let mut b = LogicLearner::from_model(a.model(), &cfg, &dev());
+        b.set_target(a.target_model());
+        b.load_optimizer_bytes(&a.optimizer_bytes().unwrap()).unwrap();
+        assert_eq!(q_of(&a.model(), &batch), q_of(&b.model(), &batch));
+        let la = a.update(&batch, &specs());
+        let lb = b.update(&batch, &specs());
+        assert_eq!(la, lb);
+        assert_eq!(q_of(&a.model(), &batch), q_of(&b.model(), &batch));
+    }
+
+    #[test]
+    fn the_other_learners_learn() {
+        let cfg = UpdateConfig::new().with_lr(2e-3).with_double_dqn(false);
+        let batch = PairBatch {
+            bootstrap: vec![0.0; 8],
+            ..logic_batch(8, 6, 2, 3)
+        };
+        let weights = vec![vec![1.0, 0.0], vec![0.0, 1.0]];
+        let mut w = WeightLearner::new(&WeightQConfig::new(2, 6, 4).with_hidden(32), &cfg, &dev(), 1);
+        let first = w.update(&batch, &weights);
+        let last = (0..60).map(|_| w.update(&batch, &weights)).last().unwrap();
+        assert!(last < 0.3 * first, "weight: {first} -> {last}");
+
+        let single = PairBatch {
+            rewards: batch.rewards[..8].to_vec(),
+            ..batch.clone()
+        };
+        let mut p = PlainLearner::new(&PlainQConfig::new(6, 4).with_hidden(32), &cfg, &dev(), 1);
+        let first = p.update(&single);
+        let last = (0..60).map(|_| p.update(&single)).last().unwrap();
+        assert!(last < 0.3 * first, "plain: {first} -> {last}");
+
+        // Two batched nets, each on its own 8 tuples.
+        let two = PairBatch {
+            states: [batch.states.clone(), batch.next_states.clone()].concat(),
+            next_states: [batch.next_states.clone(), batch.states.clone()].concat(),
+            actions: [batch.actions.clone(), batch.actions.clone()].concat(),
+            rewards: batch.rewards.clone(),
+            bootstrap: vec![0.0; 16],
+        };
+        let mut n = BatchedLearner::new(&BatchedQConfig::new(2, 6, 4).with_hidden(32), &cfg, &dev(), 1);
+        let first = n.update(&two);
+        let last = (0..60).map(|_| n.update(&two)).last().unwrap();
+        assert!(last < 0.3 * first, "batched: {first} -> {last}");
     }
 }

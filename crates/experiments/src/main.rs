@@ -4,13 +4,17 @@
 //!
 //! Exit codes: 0 success, 2 bad input (a spec, a map, a config file, a flag), 1 any other failure.
 
+mod agentfile;
 mod backend;
 mod cmd_env;
 mod cmd_spec;
+mod cmd_zero_shot;
 mod common;
 mod diag;
 mod plot;
 mod runfs;
+mod runner;
+mod settings;
 mod tsne;
 
 use std::process::ExitCode;
@@ -39,6 +43,11 @@ enum Command {
     Env(cmd_env::EnvCmd),
     /// Exact optimum, random-policy value and optimal policy of a spec (dynamic programming).
     Oracle(cmd_env::OracleArgs),
+    /// Zero-shot generalisation: logic agents (with / without curriculum) on unseen specs vs
+    /// single-spec DQN baselines (the paper's left plot). The main job.
+    ZeroShot(cmd_zero_shot::ZeroShotArgs),
+    /// The 3x3 grid of sizes (5, 12, 20) x objective counts (2, 4, 6), nine panels.
+    Grid(cmd_zero_shot::GridArgs),
 }
 
 /// A failure, with the exit code it maps to.
@@ -83,6 +92,8 @@ fn main() -> ExitCode {
         Command::Specs(c) => cmd_spec::run_specs(c),
         Command::Env(c) => cmd_env::run_env(c),
         Command::Oracle(a) => cmd_env::run_oracle(a),
+        Command::ZeroShot(a) => cmd_zero_shot::run(a),
+        Command::Grid(a) => cmd_zero_shot::run_grid(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,120 @@
+//! Trained-agent files (`*.ckpt`): the agent crate's checkpoint bytes plus what is needed to use the
+//! agent on its own — the environment (map rows, objectives), the vocabulary and the training
+//! configuration. Written atomically; `query`, `policies`, `encodings` and `warm-start` load them.
+//!
+//! Layout: the 8 magic bytes `MORLAGNT`, a little-endian `u64` length, that many bytes of JSON
+//! metadata ([`AgentMeta`]), then the checkpoint blob of [`agent::checkpoint::Checkpoint`].
+
+use std::path::Path;
+
+use agent::checkpoint::Checkpoint;
+use agent::config::TrainConfig;
+use agent::encoder::SpecEncoderConfig;
+use agent::model::{LogicQ, LogicQConfig};
+use burn::tensor::Device;
+use morl_env::{GridMap, NavEnv};
+use serde::{Deserialize, Serialize};
+use spec_lang::Vocab;
+
+use crate::{Failure, runfs};
+
+const MAGIC: &[u8; 8] = b"MORLAGNT";
+
+/// Metadata stored beside the checkpoint.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct AgentMeta {
+    /// Which agent: `"logic"`.
+    pub kind: String,
+    /// A label such as `curriculum`.
+    pub label: String,
+    /// The map rows (`.`, `#`, `H`).
+    pub map: Vec<String>,
+    /// Number of objectives.
+    pub objectives: usize,
+    /// The vocabulary the encoder was trained with.
+    pub vocab: Vocab,
+    /// Environment steps trained.
+    pub step: usize,
+}
+
+/// A loaded logic agent, ready to act.
+pub struct LoadedAgent {
+    /// Its metadata.
+    pub meta: AgentMeta,
+    /// Its training configuration.
+    pub config: TrainConfig,
+    /// The environment it was trained in.
+    pub env: NavEnv,
+    /// The model (no autodiff).
+    pub model: LogicQ,
+    /// The full checkpoint (for warm starts and resuming).
+    pub checkpoint: Checkpoint,
+}
+
+/// Writes an agent file atomically.
+pub fn save(path: &Path, meta: &AgentMeta, ck: &Checkpoint) -> Result<(), Failure> {
+    let meta_json = serde_json::to_vec(meta).map_err(Failure::other)?;
+    let body = ck.to_bytes().map_err(Failure::other)?;
+    let mut out = Vec::with_capacity(16 + meta_json.len() + body.len());
+    out.extend_from_slice(MAGIC);
+    out.extend_from_slice(&(meta_json.len() as u64).to_le_bytes());
+    out.extend_from_slice(&meta_json);
+    out.extend_from_slice(&body);
+    runfs::write_atomic(path, &out)?;
+    Ok(())
+}
+
+/// The model architecture of a logic agent trained with `cfg`.
+pub fn logic_config(cfg: &TrainConfig, vocab: &Vocab, env: &NavEnv) -> LogicQConfig {
+    LogicQConfig::new(
+        SpecEncoderConfig::new(vocab.len())
+            .with_hidden(cfg.enc_hidden)
+            .with_layers(cfg.enc_layers),
+        env.obs_size(),
+        env.n_actions(),
+    )
+    .with_hidden(cfg.q_hidden)
+    .with_layers(cfg.q_layers)
+}
+
+/// Reads an agent file; a bad or foreign file is an input error naming the path.
+pub fn load(path: &Path, device: &Device) -> Result<LoadedAgent, Failure> {
+    let bad = |why: String| Failure::input(format!("error: {}: {why}", path.display()));
+    let bytes = std::fs::read(path).map_err(|e| bad(format!("cannot read agent file: {e}")))?;
+    if bytes.len() < 16 || &bytes[..8] != MAGIC {
+        return Err(bad(
+            "not a morl-logic agent file (expected a .ckpt written by zero-shot, grid or warm-start)"
+                .into(),
+        ));
+    }
+    let n = u64::from_le_bytes(
+        bytes[8..16]
+            .try_into()
+            .map_err(|_| bad("truncated".into()))?,
+    ) as usize;
+    let meta_end = 16usize
+        .checked_add(n)
+        .filter(|&e| e <= bytes.len())
+        .ok_or_else(|| bad("truncated metadata".into()))?;
+    let meta: AgentMeta = serde_json::from_slice(&bytes[16..meta_end])
+        .map_err(|e| bad(format!("bad metadata: {e}")))?;
+    if meta.kind != "logic" {
+        return Err(bad(format!("a `{}` agent, not a logic agent", meta.kind)));
+    }
+    let checkpoint = Checkpoint::from_bytes(&bytes[meta_end..]).map_err(|e| bad(format!("{e}")))?;
+    let config = checkpoint.config().map_err(|e| bad(format!("{e}")))?;
+    let text: String = meta.map.iter().map(|r| format!("{r}\n")).collect();
+    let map = GridMap::parse(&text).map_err(|e| bad(format!("bad map: {e}")))?;
+    let env = NavEnv::new(map, meta.objectives, config.obs)
+        .map_err(|e| bad(format!("bad environment: {e}")))?;
+    let fresh = logic_config(&config, &meta.vocab, &env).init(device);
+    let model = agent::train::load_module(fresh, &checkpoint.model)
+        .map_err(|e| bad(format!("cannot load the model: {e}")))?;
+    Ok(LoadedAgent {
+        meta,
+        config,
+        env,
+        model,
+        checkpoint,
+    })
+}

@@ -1,0 +1,173 @@
+//! The flags every experiment takes (`--seed`, `--out`, `--steps`, `--config`, `--quick`,
+//! `--threads`) and how a run's configuration is resolved: defaults (the paper's scale), then
+//! `--quick`, then the `--config` file (TOML or JSON, any subset of the fields), then the flags.
+
+use std::path::{Path, PathBuf};
+
+use clap::Args;
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+
+use crate::Failure;
+
+/// Flags shared by every experiment.
+#[derive(Args, Clone, Debug, Default)]
+pub struct CommonArgs {
+    /// Seed of every random draw (networks, environments, exploration, replay, spec sampling).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Run folder (default `runs/<experiment>`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Environment steps per agent (default: the paper's scale).
+    #[arg(long)]
+    pub steps: Option<usize>,
+    /// A TOML or JSON file with any fields of the run's configuration (see its `config.json`).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// A tiny scale that finishes in seconds (smoke tests).
+    #[arg(long)]
+    pub quick: bool,
+    /// Worker threads for independent agents (default: all cores); results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+/// An experiment's configuration: its defaults, its quick scale, and the common flags.
+pub trait ExperimentConfig: Serialize + DeserializeOwned + Default + Clone {
+    /// The experiment's name (its subcommand).
+    const NAME: &'static str;
+    /// The tiny scale of `--quick`.
+    fn quick() -> Self;
+    /// Applies `--seed` and `--steps`.
+    fn apply(&mut self, seed: Option<u64>, steps: Option<usize>);
+    /// Checks the values; an error names the field.
+    fn validate(&self) -> Result<(), String>;
+}
+
+/// Merges a TOML/JSON document over `base`: fields present in the file replace those of `base`.
+fn merge<T: Serialize + DeserializeOwned>(base: &T, path: &Path) -> Result<T, Failure> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        Failure::input(format!("error: cannot read config {}: {e}", path.display()))
+    })?;
+    let is_toml = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("toml"));
+    let overlay: serde_json::Value = if is_toml {
+        let v: toml::Value = toml::from_str(&text)
+            .map_err(|e| Failure::input(format!("error: {}: {e}", path.display())))?;
+        serde_json::to_value(v).map_err(Failure::other)?
+    } else {
+        serde_json::from_str(&text).map_err(|e| {
+            Failure::input(format!(
+                "error: {}:{}:{}: {e}",
+                path.display(),
+                e.line(),
+                e.column()
+            ))
+        })?
+    };
+    let mut merged = serde_json::to_value(base).map_err(Failure::other)?;
+    overlay_json(&mut merged, overlay);
+    serde_json::from_value(merged)
+        .map_err(|e| Failure::input(format!("error: {}: {e}", path.display())))
+}
+
+fn overlay_json(base: &mut serde_json::Value, over: serde_json::Value) {
+    match (base, over) {
+        (serde_json::Value::Object(b), serde_json::Value::Object(o)) => {
+            for (k, v) in o {
+                match b.get_mut(&k) {
+                    Some(slot) => overlay_json(slot, v),
+                    None => {
+                        b.insert(k, v);
+                    }
+                }
+            }
+        }
+        (slot, v) => *slot = v,
+    }
+}
+
+/// Resolves a configuration from the common flags.
+pub fn resolve<C: ExperimentConfig>(args: &CommonArgs) -> Result<C, Failure> {
+    let mut cfg = if args.quick { C::quick() } else { C::default() };
+    if let Some(path) = &args.config {
+        cfg = merge(&cfg, path)?;
+    }
+    cfg.apply(args.seed, args.steps);
+    cfg.validate()
+        .map_err(|e| Failure::input(format!("error: invalid {} configuration: {e}", C::NAME)))?;
+    Ok(cfg)
+}
+
+/// What every run folder's `config.json` holds: the experiment, the resolved configuration, and
+/// how it was run.
+#[derive(Serialize)]
+pub struct RunRecord<'a, C: Serialize> {
+    /// The experiment (subcommand).
+    pub experiment: &'a str,
+    /// The crate version.
+    pub version: &'a str,
+    /// The compute backend.
+    pub backend: &'a str,
+    /// Worker threads used.
+    pub threads: usize,
+    /// Whether `--quick` was given.
+    pub quick: bool,
+    /// The full configuration (feed it back with `--config`).
+    pub config: &'a C,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde::Deserialize;
+
+    #[derive(Serialize, Deserialize, Default, Clone, Debug, PartialEq)]
+    #[serde(default, deny_unknown_fields)]
+    struct Inner {
+        a: u32,
+        b: u32,
+    }
+
+    #[derive(Serialize, Deserialize, Default, Clone, Debug, PartialEq)]
+    #[serde(default, deny_unknown_fields)]
+    struct Cfg {
+        seed: u64,
+        inner: Inner,
+    }
+
+    #[test]
+    fn a_partial_file_overrides_only_its_fields() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("c.toml");
+        std::fs::write(&p, "seed = 4\n[inner]\nb = 9\n").unwrap();
+        let base = Cfg {
+            seed: 1,
+            inner: Inner { a: 7, b: 8 },
+        };
+        let got: Cfg = merge(&base, &p).unwrap();
+        assert_eq!(
+            got,
+            Cfg {
+                seed: 4,
+                inner: Inner { a: 7, b: 9 }
+            }
+        );
+        let j = dir.path().join("c.json");
+        std::fs::write(&j, r#"{"inner": {"a": 1}}"#).unwrap();
+        let got: Cfg = merge(&base, &j).unwrap();
+        assert_eq!(got.inner, Inner { a: 1, b: 8 });
+    }
+
+    #[test]
+    fn unknown_fields_and_bad_syntax_are_input_errors() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("c.json");
+        std::fs::write(&p, r#"{"sead": 4}"#).unwrap();
+        assert!(matches!(merge(&Cfg::default(), &p), Err(Failure::Input(m)) if m.contains("sead")));
+        std::fs::write(&p, "{").unwrap();
+        assert!(matches!(merge(&Cfg::default(), &p), Err(Failure::Input(_))));
+    }
+}
