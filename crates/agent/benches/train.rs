@@ -48,52 +48,123 @@ fn specs(rng: &mut ChaCha8Rng) -> Vec<Vec<u32>> {
         .collect()
 }
 
-fn learner(device: &Device) -> LogicLearner {
+fn learner(device: &Device, parallel: bool) -> LogicLearner {
     let cfg = LogicQConfig::new(SpecEncoderConfig::new(VOCAB), STATE, 4);
-    LogicLearner::new(&cfg, &UpdateConfig::new(), device, 0)
+    LogicLearner::new(
+        &cfg,
+        &UpdateConfig::new().with_parallel(parallel),
+        device,
+        0,
+    )
 }
 
 fn ms(d: Duration, n: u32) -> f64 {
     d.as_secs_f64() * 1e3 / f64::from(n)
 }
 
-/// Prints updates/s and the per-phase breakdown over `n` updates.
-fn report(device: &Device) {
+/// CPU time of this process so far (all threads, user + system), from `/proc/self/stat`.
+fn cpu_time() -> Option<Duration> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let fields: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: u64 = fields.get(11)?.parse::<u64>().ok()? + fields.get(12)?.parse::<u64>().ok()?;
+    Some(Duration::from_millis(ticks * 10)) // USER_HZ = 100
+}
+
+/// One timed run of `n` updates. `pool`: specs are drawn from this many (0: fresh random specs
+/// every update, so the target-encoding cache never hits); `sync`: target period.
+fn run(device: &Device, parallel: bool, pool: usize, sync: usize, n: u32) {
     let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let mut l = learner(device);
-    let data: Vec<_> = (0..16).map(|_| (batch(&mut rng), specs(&mut rng))).collect();
-    for (b, s) in data.iter().take(5) {
-        l.update(b, s);
+    let mut l = learner(device, parallel);
+    let pool_specs: Vec<Vec<u32>> = (0..pool)
+        .map(|_| (0..T).map(|_| rng.random_range(0..VOCAB as u32)).collect())
+        .collect();
+    let batches: Vec<PairBatch> = (0..16).map(|_| batch(&mut rng)).collect();
+    let draw = |rng: &mut ChaCha8Rng| -> Vec<Vec<u32>> {
+        if pool == 0 {
+            specs(rng)
+        } else {
+            let mut out: Vec<Vec<u32>> = Vec::with_capacity(M);
+            while out.len() < M {
+                let s = &pool_specs[rng.random_range(0..pool)];
+                if !out.contains(s) {
+                    out.push(s.clone());
+                }
+            }
+            out
+        }
+    };
+    for b in batches.iter().take(5) {
+        let s = draw(&mut rng);
+        l.update(b, &s);
     }
-    let n = 60u32;
+    l.sync_target();
     let mut tm = UpdateTimings::default();
+    let cpu0 = cpu_time();
     let start = Instant::now();
     for i in 0..n as usize {
-        let (b, s) = &data[i % data.len()];
-        tm += l.update_timed(b, s).1;
+        if i > 0 && i % sync == 0 {
+            l.sync_target();
+        }
+        let s = draw(&mut rng);
+        tm += l.update_timed(&batches[i % batches.len()], &s).1;
     }
     let wall = start.elapsed();
+    let cpu = cpu0.zip(cpu_time()).map(|(a, b)| b - a).unwrap_or_default();
+    let rate = f64::from(n) / wall.as_secs_f64();
     println!(
-        "logic update (B={B} × M={M}, T={T}): {:.1} updates/s ({:.2} ms; {:.2}× PyTorch's 36/s)",
-        f64::from(n) / wall.as_secs_f64(),
+        "{} threads, specs {}, target sync {}: {rate:.1} updates/s ({:.2} ms wall, {:.2} ms CPU \
+         per update; {:.2}× PyTorch's 36/s)",
+        if parallel { 2 } else { 1 },
+        if pool == 0 {
+            "fresh each update".to_string()
+        } else {
+            format!("from a pool of {pool}")
+        },
+        if sync == usize::MAX {
+            "never (no cache hits)".to_string()
+        } else {
+            format!("every {sync}")
+        },
         ms(wall, n),
-        f64::from(n) / wall.as_secs_f64() / 36.0
+        ms(cpu, n),
+        rate / 36.0
     );
     println!(
-        "  encoder fwd {:.2} ms | target encoder {:.2} ms | Q fwd {:.2} ms | target Q {:.2} ms | \
-         backward {:.2} ms | optimiser {:.2} ms",
+        "    encoder fwd {:.2} | Q fwd {:.2} | Q backward {:.2} | encoder backward {:.2} | optimiser {:.2} ms",
         ms(tm.encoder, n),
-        ms(tm.target_encoder, n),
         ms(tm.q_forward, n),
-        ms(tm.target_q, n),
         ms(tm.backward, n),
+        ms(tm.encoder_backward, n),
         ms(tm.optimizer, n)
     );
+    println!(
+        "    target side{}: target encoder {:.2} | target Q + online Q(s') {:.2} ms | waited for it {:.2} ms",
+        if parallel { " (second thread)" } else { "" },
+        ms(tm.target_encoder, n),
+        ms(tm.target_q, n),
+        ms(tm.target_wait, n)
+    );
+}
+
+/// Prints updates/s and the per-phase breakdown, and the acting cost.
+fn report(device: &Device) {
+    println!("logic update, B={B} tuples × M={M} specs, T={T} tokens, Double DQN, Flex:");
+    for parallel in [false, true] {
+        run(device, parallel, 0, usize::MAX, 60);
+        run(device, parallel, 400, 250, 250);
+    }
 
     // Acting: greedy action for one state under a precomputed encoding, and one encoding.
-    let model = l.model();
-    let enc = model.encode_specs(&data[0].1[..1], device);
-    let state: Tensor<2> = Tensor::from_data(TensorData::new(data[0].0.states[..STATE].to_vec(), [1, STATE]), device);
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let model = learner(device, false).model();
+    let spec = specs(&mut rng);
+    let enc = model.encode_specs(&spec[..1], device);
+    let b = batch(&mut rng);
+    let state: Tensor<2> = Tensor::from_data(
+        TensorData::new(b.states[..STATE].to_vec(), [1, STATE]),
+        device,
+    );
     let reps = 200u32;
     let t0 = Instant::now();
     for _ in 0..reps {
@@ -102,11 +173,11 @@ fn report(device: &Device) {
     let act = t0.elapsed();
     let t0 = Instant::now();
     for _ in 0..reps / 10 {
-        black_box(model.encode_specs(&data[0].1[..1], device));
+        black_box(model.encode_specs(&spec[..1], device));
     }
     let encode_one = t0.elapsed();
     println!(
-        "  acting: greedy action for 1 state {:.1} µs | encoding 1 spec {:.2} ms",
+        "acting: greedy action for 1 state {:.1} µs | encoding 1 spec {:.2} ms",
         act.as_secs_f64() * 1e6 / f64::from(reps),
         ms(encode_one, reps / 10)
     );
@@ -118,7 +189,7 @@ fn bench(c: &mut Criterion) {
 
     let mut rng = ChaCha8Rng::seed_from_u64(2);
     let data: Vec<_> = (0..8).map(|_| (batch(&mut rng), specs(&mut rng))).collect();
-    let mut l = learner(&device);
+    let mut l = learner(&device, true);
     let mut i = 0;
     c.bench_function("logic_update_32x8", |bch| {
         bch.iter(|| {
@@ -130,7 +201,10 @@ fn bench(c: &mut Criterion) {
 
     let model = l.model();
     let enc = model.encode_specs(&data[0].1[..1], &device);
-    let state: Tensor<2> = Tensor::from_data(TensorData::new(data[0].0.states[..STATE].to_vec(), [1, STATE]), &device);
+    let state: Tensor<2> = Tensor::from_data(
+        TensorData::new(data[0].0.states[..STATE].to_vec(), [1, STATE]),
+        &device,
+    );
     c.bench_function("greedy_1_state", |bch| {
         bch.iter(|| black_box(model.greedy(state.clone(), enc.clone())))
     });

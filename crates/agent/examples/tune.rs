@@ -20,7 +20,9 @@ use morl_env::{GridMap, NavEnv, Oracle};
 use spec_lang::Vocab;
 
 fn arg(args: &[String], name: &str) -> Option<String> {
-    args.iter().position(|a| a == name).and_then(|i| args.get(i + 1).cloned())
+    args.iter()
+        .position(|a| a == name)
+        .and_then(|i| args.get(i + 1).cloned())
 }
 
 fn main() {
@@ -52,6 +54,15 @@ fn main() {
         t0.elapsed().as_secs_f64()
     );
 
+    if args.iter().any(|a| a == "--list") {
+        for s in &test {
+            let r = oracle.spec_rewards(s);
+            let opt = oracle.optimum(&r).value;
+            let rnd = oracle.random(&r);
+            println!("{:>8.3} {:>8.3} {:>8.3}  {}", opt, rnd, opt - rnd, s);
+        }
+        return;
+    }
     if let Some(gs) = arg(&args, "--ceiling") {
         for g in gs.split(',') {
             let gamma: f64 = g.parse().expect("a number");
@@ -62,14 +73,20 @@ fn main() {
                     let q = oracle.q_discounted(&r, gamma);
                     let pol: Vec<usize> = q
                         .iter()
-                        .map(|row| (0..4).fold(0, |b, a| if row[a] > row[b] + 1e-12 { a } else { b }))
+                        .map(|row| {
+                            (0..4).fold(0, |b, a| if row[a] > row[b] + 1e-12 { a } else { b })
+                        })
                         .collect();
                     oracle.normalised(&r, &pol)
                 })
                 .collect();
             v.sort_by(f64::total_cmp);
             let mean = v.iter().sum::<f64>() / v.len() as f64;
-            println!("gamma {gamma}: ceiling mean {mean:.4} median {:.4} min {:.4}", v[v.len() / 2], v[0]);
+            println!(
+                "gamma {gamma}: ceiling mean {mean:.4} median {:.4} min {:.4}",
+                v[v.len() / 2],
+                v[0]
+            );
         }
         return;
     }

@@ -48,11 +48,17 @@ impl BaselineTrainer {
         let k = env.n_objectives();
         let compiled: Vec<CompiledSpec> = specs.iter().map(CompiledSpec::new).collect();
         if let Some(i) = compiled.iter().position(|c| c.max_objective() > k) {
-            return Err(Error::Input(format!("spec `{}` uses an objective beyond {k}", specs[i])));
+            return Err(Error::Input(format!(
+                "spec `{}` uses an objective beyond {k}",
+                specs[i]
+            )));
         }
         let actors = (0..specs.len())
             .map(|i| {
-                let c = TrainConfig { seed: morl_env::sub_seed(cfg.seed, i), ..cfg.clone() };
+                let c = TrainConfig {
+                    seed: morl_env::sub_seed(cfg.seed, i),
+                    ..cfg.clone()
+                };
                 Actor::new(env, &c)
             })
             .collect::<Result<Vec<_>>>()?;
@@ -69,7 +75,9 @@ impl BaselineTrainer {
             device: device.clone(),
             specs: specs.to_vec(),
             compiled,
-            replays: (0..specs.len()).map(|_| Replay::new(cfg.buffer_size, k)).collect(),
+            replays: (0..specs.len())
+                .map(|_| Replay::new(cfg.buffer_size, k))
+                .collect(),
             actors,
             learner,
             rng: ChaCha8Rng::seed_from_u64(cfg.seed ^ 0xBA5E_11AE),
@@ -152,11 +160,13 @@ impl BaselineTrainer {
             }
             for (i, a) in self.actors.iter_mut().enumerate() {
                 let spec = &self.compiled[i];
-                a.act(actions[i].unwrap_or(0), &mut self.replays[i], |r| spec.eval(r));
+                a.act(actions[i].unwrap_or(0), &mut self.replays[i], |r| {
+                    spec.eval(r)
+                });
             }
             self.step += 1;
             if self.step >= cfg.learning_starts
-                && self.step % cfg.update_every == 0
+                && self.step.is_multiple_of(cfg.update_every)
                 && self.replays[0].len() >= cfg.batch_size
             {
                 for _ in 0..cfg.updates_per_round {
@@ -195,7 +205,7 @@ impl BaselineTrainer {
         self.learner.set_lr(cfg.learning_rate(self.step));
         self.last_loss = Some(self.learner.update(&pairs));
         self.updates += 1;
-        if self.updates % cfg.target_sync == 0 {
+        if self.updates.is_multiple_of(cfg.target_sync) {
             self.learner.sync_target();
         }
         self.acting = None;
@@ -209,7 +219,15 @@ impl BaselineTrainer {
     /// Evaluates every baseline on its own specification with the oracle.
     pub fn evaluate(&self, oracle: &Oracle, episodes: usize, seed: u64) -> Result<Vec<EvalRecord>> {
         let policies = self.policies()?;
-        score_policies(&self.actors[0].env, oracle, &self.specs, &policies, self.step, episodes, seed)
+        score_policies(
+            &self.actors[0].env,
+            oracle,
+            &self.specs,
+            &policies,
+            self.step,
+            episodes,
+            seed,
+        )
     }
 
     /// Trains for `steps` steps and evaluates every `every` steps (and at the end), handing each

@@ -30,13 +30,20 @@ pub struct RngState {
 impl RngState {
     /// Captures the state of a generator.
     pub fn capture(rng: &ChaCha8Rng) -> Self {
-        Self { seed: rng.get_seed(), stream: rng.get_stream(), word_pos: rng.get_word_pos().to_string() }
+        Self {
+            seed: rng.get_seed(),
+            stream: rng.get_stream(),
+            word_pos: rng.get_word_pos().to_string(),
+        }
     }
 
     /// Rebuilds the generator at exactly the captured position.
     pub fn restore(&self) -> Result<ChaCha8Rng> {
         use rand::SeedableRng;
-        let pos: u128 = self.word_pos.parse().map_err(|_| Error::Checkpoint("bad RNG word position".into()))?;
+        let pos: u128 = self
+            .word_pos
+            .parse()
+            .map_err(|_| Error::Checkpoint("bad RNG word position".into()))?;
         let mut rng = ChaCha8Rng::from_seed(self.seed);
         rng.set_stream(self.stream);
         rng.set_word_pos(pos);
@@ -120,12 +127,15 @@ fn take<'a>(bytes: &mut &'a [u8]) -> Result<&'a [u8]> {
 impl Checkpoint {
     /// The checkpoint as one byte blob.
     pub fn to_bytes(&self) -> Result<Vec<u8>> {
-        let header = serde_json::to_vec(&self.header).map_err(|e| Error::Checkpoint(e.to_string()))?;
+        let header =
+            serde_json::to_vec(&self.header).map_err(|e| Error::Checkpoint(e.to_string()))?;
         let replay = match &self.replay {
             Some(r) => r.to_bytes(),
             None => Vec::new(),
         };
-        let mut out = Vec::with_capacity(64 + header.len() + self.model.len() * 2 + self.optimizer.len() + replay.len());
+        let mut out = Vec::with_capacity(
+            64 + header.len() + self.model.len() * 2 + self.optimizer.len() + replay.len(),
+        );
         out.extend_from_slice(MAGIC);
         out.extend_from_slice(&VERSION.to_le_bytes());
         put(&mut out, &header);
@@ -143,17 +153,29 @@ impl Checkpoint {
         }
         let version = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes"));
         if version != VERSION {
-            return Err(Error::Checkpoint(format!("unsupported checkpoint version {version}")));
+            return Err(Error::Checkpoint(format!(
+                "unsupported checkpoint version {version}"
+            )));
         }
         let mut rest = &bytes[12..];
-        let header: CheckpointHeader =
-            serde_json::from_slice(take(&mut rest)?).map_err(|e| Error::Checkpoint(e.to_string()))?;
+        let header: CheckpointHeader = serde_json::from_slice(take(&mut rest)?)
+            .map_err(|e| Error::Checkpoint(e.to_string()))?;
         let model = take(&mut rest)?.to_vec();
         let target = take(&mut rest)?.to_vec();
         let optimizer = take(&mut rest)?.to_vec();
         let replay_bytes = take(&mut rest)?;
-        let replay = if replay_bytes.is_empty() { None } else { Some(Replay::from_bytes(replay_bytes)?) };
-        Ok(Checkpoint { header, model, target, optimizer, replay })
+        let replay = if replay_bytes.is_empty() {
+            None
+        } else {
+            Some(Replay::from_bytes(replay_bytes)?)
+        };
+        Ok(Checkpoint {
+            header,
+            model,
+            target,
+            optimizer,
+            replay,
+        })
     }
 
     /// The configuration stored in the checkpoint.
@@ -194,7 +216,13 @@ mod tests {
                 episodes: 4,
                 updates: 20,
                 rng: RngState::capture(&ChaCha8Rng::seed_from_u64(1)),
-                episode: Some(EpisodeState { seed: 9, actions: vec![1, 2, 3], spec: 5, weights: vec![], score: 1.5 }),
+                episode: Some(EpisodeState {
+                    seed: 9,
+                    actions: vec![1, 2, 3],
+                    spec: 5,
+                    weights: vec![],
+                    score: 1.5,
+                }),
                 last_loss: Some(0.25),
                 last_score: None,
             },
@@ -206,7 +234,10 @@ mod tests {
         let bytes = ck.to_bytes().unwrap();
         let back = Checkpoint::from_bytes(&bytes).unwrap();
         assert_eq!(back, ck);
-        assert_eq!(back.config().unwrap(), crate::config::TrainConfig::default());
+        assert_eq!(
+            back.config().unwrap(),
+            crate::config::TrainConfig::default()
+        );
         assert!(Checkpoint::from_bytes(b"nonsense").is_err());
         assert!(Checkpoint::from_bytes(&bytes[..bytes.len() - 3]).is_err());
     }

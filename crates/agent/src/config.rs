@@ -29,7 +29,12 @@ pub struct CurriculumConfig {
 
 impl Default for CurriculumConfig {
     fn default() -> Self {
-        Self { enabled: true, base_len: 25, increments: 20, period: 5_000 }
+        Self {
+            enabled: true,
+            base_len: 25,
+            increments: 20,
+            period: 5_000,
+        }
     }
 }
 
@@ -125,31 +130,71 @@ impl Default for TrainConfig {
 }
 
 fn check(ok: bool, what: &str) -> Result<()> {
-    if ok { Ok(()) } else { Err(Error::Config(what.to_string())) }
+    if ok {
+        Ok(())
+    } else {
+        Err(Error::Config(what.to_string()))
+    }
 }
 
 impl TrainConfig {
     /// Checks every value's range; every trainer calls this when it is built.
     pub fn validate(&self) -> Result<()> {
-        check(self.gamma.is_finite() && self.gamma > 0.0 && self.gamma < 1.0, "gamma must be in (0, 1)")?;
-        check(self.lr.is_finite() && self.lr > 0.0 && self.lr < 1.0, "lr must be in (0, 1)")?;
+        check(
+            self.gamma.is_finite() && self.gamma > 0.0 && self.gamma < 1.0,
+            "gamma must be in (0, 1)",
+        )?;
+        check(
+            self.lr.is_finite() && self.lr > 0.0 && self.lr < 1.0,
+            "lr must be in (0, 1)",
+        )?;
         if let Some(l) = self.lr_end {
-            check(l.is_finite() && l > 0.0 && l < 1.0, "lr_end must be in (0, 1)")?;
+            check(
+                l.is_finite() && l > 0.0 && l < 1.0,
+                "lr_end must be in (0, 1)",
+            )?;
         }
-        check((0.0..=1.0).contains(&self.eps_start), "eps_start must be in [0, 1]")?;
-        check((0.0..=1.0).contains(&self.eps_end), "eps_end must be in [0, 1]")?;
+        check(
+            (0.0..=1.0).contains(&self.eps_start),
+            "eps_start must be in [0, 1]",
+        )?;
+        check(
+            (0.0..=1.0).contains(&self.eps_end),
+            "eps_end must be in [0, 1]",
+        )?;
         check(self.target_sync >= 1, "target_sync must be >= 1")?;
-        check(self.buffer_size >= self.batch_size.max(1), "buffer_size must be >= batch_size")?;
+        check(
+            self.buffer_size >= self.batch_size.max(1),
+            "buffer_size must be >= batch_size",
+        )?;
         check(self.update_every >= 1, "update_every must be >= 1")?;
-        check(self.updates_per_round >= 1, "updates_per_round must be >= 1")?;
+        check(
+            self.updates_per_round >= 1,
+            "updates_per_round must be >= 1",
+        )?;
         check(self.batch_size >= 1, "batch_size must be >= 1")?;
         check(self.specs_per_batch >= 1, "specs_per_batch must be >= 1")?;
         check((1..=64).contains(&self.n_step), "n_step must be in 1..=64")?;
-        check(self.huber_delta.is_finite() && self.huber_delta > 0.0, "huber_delta must be > 0")?;
-        check(self.grad_clip.is_finite() && self.grad_clip >= 0.0, "grad_clip must be >= 0")?;
-        check(self.curriculum.period >= 1, "curriculum.period must be >= 1")?;
-        check(self.enc_hidden >= 1 && self.enc_layers >= 1, "encoder sizes must be >= 1")?;
-        check(self.q_hidden >= 1 && self.q_layers >= 2, "q_hidden must be >= 1 and q_layers >= 2")?;
+        check(
+            self.huber_delta.is_finite() && self.huber_delta > 0.0,
+            "huber_delta must be > 0",
+        )?;
+        check(
+            self.grad_clip.is_finite() && self.grad_clip >= 0.0,
+            "grad_clip must be >= 0",
+        )?;
+        check(
+            self.curriculum.period >= 1,
+            "curriculum.period must be >= 1",
+        )?;
+        check(
+            self.enc_hidden >= 1 && self.enc_layers >= 1,
+            "encoder sizes must be >= 1",
+        )?;
+        check(
+            self.q_hidden >= 1 && self.q_layers >= 2,
+            "q_hidden must be >= 1 and q_layers >= 2",
+        )?;
         Ok(())
     }
 
@@ -194,13 +239,34 @@ mod tests {
     #[test]
     fn bad_values_are_rejected() {
         let bad = [
-            TrainConfig { gamma: 1.0, ..Default::default() },
-            TrainConfig { lr: 0.0, ..Default::default() },
-            TrainConfig { eps_end: 1.5, ..Default::default() },
-            TrainConfig { n_step: 0, ..Default::default() },
-            TrainConfig { batch_size: 0, ..Default::default() },
-            TrainConfig { buffer_size: 4, ..Default::default() },
-            TrainConfig { target_sync: 0, ..Default::default() },
+            TrainConfig {
+                gamma: 1.0,
+                ..Default::default()
+            },
+            TrainConfig {
+                lr: 0.0,
+                ..Default::default()
+            },
+            TrainConfig {
+                eps_end: 1.5,
+                ..Default::default()
+            },
+            TrainConfig {
+                n_step: 0,
+                ..Default::default()
+            },
+            TrainConfig {
+                batch_size: 0,
+                ..Default::default()
+            },
+            TrainConfig {
+                buffer_size: 4,
+                ..Default::default()
+            },
+            TrainConfig {
+                target_sync: 0,
+                ..Default::default()
+            },
         ];
         for cfg in bad {
             assert!(cfg.validate().is_err(), "{cfg:?}");

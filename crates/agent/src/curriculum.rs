@@ -27,7 +27,10 @@ pub struct Curriculum {
 impl Curriculum {
     /// Builds the curriculum over `specs` (lengths of their canonical `Display` texts).
     pub fn new(specs: &[Spec], cfg: &CurriculumConfig) -> Self {
-        let lens: Vec<usize> = specs.iter().map(|s| s.to_string().chars().count()).collect();
+        let lens: Vec<usize> = specs
+            .iter()
+            .map(|s| s.to_string().chars().count())
+            .collect();
         Self::from_lengths(&lens, cfg)
     }
 
@@ -36,7 +39,11 @@ impl Curriculum {
         let mut order: Vec<usize> = (0..lens.len()).collect();
         order.sort_by_key(|&i| (lens[i], i));
         let sorted_lens = order.iter().map(|&i| lens[i]).collect();
-        Self { cfg: cfg.clone(), order, sorted_lens }
+        Self {
+            cfg: cfg.clone(),
+            order,
+            sorted_lens,
+        }
     }
 
     /// Number of specifications in the set.
@@ -59,7 +66,13 @@ impl Curriculum {
         if !self.cfg.enabled {
             return self.longest();
         }
-        staircase(self.cfg.base_len, self.longest(), self.cfg.increments, self.cfg.period, step)
+        staircase(
+            self.cfg.base_len,
+            self.longest(),
+            self.cfg.increments,
+            self.cfg.period,
+            step,
+        )
     }
 
     /// How many specifications are available at a step: those of length ≤ `L`, but at least `min_count`
@@ -83,10 +96,18 @@ impl Curriculum {
 
     /// `k` distinct specification indices sampled uniformly among those available at `step` (fewer
     /// only when the whole set has fewer than `k`).
-    pub fn sample_distinct<R: rand::Rng + ?Sized>(&self, step: usize, k: usize, rng: &mut R) -> Vec<usize> {
+    pub fn sample_distinct<R: rand::Rng + ?Sized>(
+        &self,
+        step: usize,
+        k: usize,
+        rng: &mut R,
+    ) -> Vec<usize> {
         let n = self.available(step, k);
         let k = k.min(n);
-        index::sample(rng, n, k).into_iter().map(|i| self.order[i]).collect()
+        index::sample(rng, n, k)
+            .into_iter()
+            .map(|i| self.order[i])
+            .collect()
     }
 
     /// Indices of all specifications available at `step` (for tests and reports).
@@ -135,11 +156,16 @@ mod tests {
     #[test]
     fn off_switch_gives_all_specs() {
         let lens = lens();
-        let cfg = CurriculumConfig { enabled: false, ..Default::default() };
+        let cfg = CurriculumConfig {
+            enabled: false,
+            ..Default::default()
+        };
         let c = Curriculum::from_lengths(&lens, &cfg);
         assert_eq!(c.available_indices(0).len(), 100);
         let mut rng = ChaCha8Rng::seed_from_u64(2);
-        let long = (0..2000).filter(|_| lens[c.sample(0, &mut rng).unwrap()] > 25).count();
+        let long = (0..2000)
+            .filter(|_| lens[c.sample(0, &mut rng).unwrap()] > 25)
+            .count();
         assert!(long > 1000);
     }
 
@@ -155,13 +181,20 @@ mod tests {
         u.dedup();
         assert_eq!(u.len(), 8);
         assert!(c.sample(0, &mut rng).is_some());
-        assert!(Curriculum::from_lengths(&[], &CurriculumConfig::default()).sample(0, &mut rng).is_none());
+        assert!(
+            Curriculum::from_lengths(&[], &CurriculumConfig::default())
+                .sample(0, &mut rng)
+                .is_none()
+        );
         assert_eq!(c.sample_distinct(0, 20, &mut rng).len(), 10);
     }
 
     #[test]
     fn spec_lengths_from_canonical_text() {
-        let specs = vec![Spec::Obj(1), Spec::And(Box::new(Spec::Obj(1)), Box::new(Spec::NotObj(2)))];
+        let specs = vec![
+            Spec::Obj(1),
+            Spec::And(Box::new(Spec::Obj(1)), Box::new(Spec::NotObj(2))),
+        ];
         let c = Curriculum::new(&specs, &CurriculumConfig::default());
         assert_eq!(c.longest(), specs[1].to_string().len());
     }

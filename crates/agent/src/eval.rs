@@ -54,11 +54,21 @@ pub struct Summary {
 pub fn summarise(records: &[EvalRecord]) -> Summary {
     let n = records.len();
     if n == 0 {
-        return Summary { n, mean: 0.0, median: 0.0, min: 0.0, sampled: 0.0 };
+        return Summary {
+            n,
+            mean: 0.0,
+            median: 0.0,
+            min: 0.0,
+            sampled: 0.0,
+        };
     }
     let mut v: Vec<f64> = records.iter().map(|r| r.normalised).collect();
     v.sort_by(f64::total_cmp);
-    let median = if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) };
+    let median = if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    };
     Summary {
         n,
         mean: v.iter().sum::<f64>() / n as f64,
@@ -112,7 +122,9 @@ fn env_for_state_dim(env: &NavEnv, state_dim: usize) -> Result<NavEnv> {
             return Ok(e);
         }
     }
-    Err(Error::Input(format!("no observation kind of this environment has {state_dim} values")))
+    Err(Error::Input(format!(
+        "no observation kind of this environment has {state_dim} values"
+    )))
 }
 
 /// Argmax per row of a row-major `[rows × a]` table (lowest index among ties).
@@ -147,8 +159,17 @@ impl LogicEval {
         let env = env_for_state_dim(env, model.q.state_dim())?;
         let obs = observation_table(&env);
         let n_cells = env.n_cells();
-        let states = Tensor::<2>::from_data(TensorData::new(obs, [n_cells, env.obs_size()]), device);
-        Ok(Self { n_actions: env.n_actions(), model, env, vocab: vocab.clone(), device: device.clone(), states, n_cells })
+        let states =
+            Tensor::<2>::from_data(TensorData::new(obs, [n_cells, env.obs_size()]), device);
+        Ok(Self {
+            n_actions: env.n_actions(),
+            model,
+            env,
+            vocab: vocab.clone(),
+            device: device.clone(),
+            states,
+            n_cells,
+        })
     }
 
     /// The environment (with the model's observation kind).
@@ -162,7 +183,10 @@ impl LogicEval {
     }
 
     fn tokens(&self, specs: &[Spec]) -> Result<Vec<Vec<u32>>> {
-        Ok(specs.iter().map(|s| self.vocab.encode_spec(s)).collect::<std::result::Result<Vec<_>, _>>()?)
+        Ok(specs
+            .iter()
+            .map(|s| self.vocab.encode_spec(s))
+            .collect::<std::result::Result<Vec<_>, _>>()?)
     }
 
     /// Q-tables of many specifications: per spec, row-major `[n_cells × n_actions]`.
@@ -180,19 +204,28 @@ impl LogicEval {
 
     /// Greedy policies (cell → action) of many specifications at once.
     pub fn policies(&self, specs: &[Spec]) -> Result<Vec<Vec<usize>>> {
-        Ok(self.q_tables(specs)?.iter().map(|q| argmax_rows(q, self.n_actions)).collect())
+        Ok(self
+            .q_tables(specs)?
+            .iter()
+            .map(|q| argmax_rows(q, self.n_actions))
+            .collect())
     }
 
     /// State values `max_a Q(s, a)` of every cell under a specification (heat maps).
     pub fn state_values(&self, spec: &Spec) -> Result<Vec<f32>> {
         let q = self.q_tables(std::slice::from_ref(spec))?.remove(0);
-        Ok(q.chunks_exact(self.n_actions).map(|r| r.iter().copied().fold(f32::NEG_INFINITY, f32::max)).collect())
+        Ok(q.chunks_exact(self.n_actions)
+            .map(|r| r.iter().copied().fold(f32::NEG_INFINITY, f32::max))
+            .collect())
     }
 
     /// The encodings of source texts (tokenised as written, so redundant parentheses count), one
     /// vector of `C` values per text (t-SNE figure).
     pub fn encodings(&self, texts: &[String]) -> Result<Vec<Vec<f32>>> {
-        let tokens = texts.iter().map(|t| self.vocab.encode(t)).collect::<std::result::Result<Vec<_>, _>>()?;
+        let tokens = texts
+            .iter()
+            .map(|t| self.vocab.encode(t))
+            .collect::<std::result::Result<Vec<_>, _>>()?;
         let mut out = Vec::with_capacity(texts.len());
         for chunk in tokens.chunks(CHUNK) {
             let enc = self.encode_tokens(chunk);
@@ -206,15 +239,22 @@ impl LogicEval {
     /// State values `max_a Q(s, a)` of every cell under an arbitrary encoding vector (e.g. an
     /// interpolation between two specs' encodings).
     pub fn values_from_encoding(&self, enc: &[f32]) -> Vec<f32> {
-        let enc = Tensor::<2>::from_data(TensorData::new(enc.to_vec(), [1, enc.len()]), &self.device);
+        let enc =
+            Tensor::<2>::from_data(TensorData::new(enc.to_vec(), [1, enc.len()]), &self.device);
         let q = self.model.q_values_pairs(self.states.clone(), enc);
-        q.chunks_exact(self.n_actions).map(|r| r.iter().copied().fold(f32::NEG_INFINITY, f32::max)).collect()
+        q.chunks_exact(self.n_actions)
+            .map(|r| r.iter().copied().fold(f32::NEG_INFINITY, f32::max))
+            .collect()
     }
 
     /// Greedy policy under an arbitrary encoding vector.
     pub fn policy_from_encoding(&self, enc: &[f32]) -> Vec<usize> {
-        let enc = Tensor::<2>::from_data(TensorData::new(enc.to_vec(), [1, enc.len()]), &self.device);
-        argmax_rows(&self.model.q_values_pairs(self.states.clone(), enc), self.n_actions)
+        let enc =
+            Tensor::<2>::from_data(TensorData::new(enc.to_vec(), [1, enc.len()]), &self.device);
+        argmax_rows(
+            &self.model.q_values_pairs(self.states.clone(), enc),
+            self.n_actions,
+        )
     }
 
     /// Evaluates many specifications: greedy policies, oracle scores, `episodes` sampled episodes each.
@@ -234,14 +274,24 @@ impl LogicEval {
 /// Greedy policy (cell → action) of a plain single-spec network.
 pub fn plain_policy(model: &PlainQ, env: &NavEnv, device: &Device) -> Result<Vec<usize>> {
     let env = env_for_state_dim(env, model.q.state_dim())?;
-    let states = Tensor::<2>::from_data(TensorData::new(observation_table(&env), [env.n_cells(), env.obs_size()]), device);
+    let states = Tensor::<2>::from_data(
+        TensorData::new(observation_table(&env), [env.n_cells(), env.obs_size()]),
+        device,
+    );
     Ok(model.greedy(states))
 }
 
 /// Greedy policies of every network of a batched set of single-spec networks.
-pub fn batched_policies(model: &BatchedQ, env: &NavEnv, device: &Device) -> Result<Vec<Vec<usize>>> {
+pub fn batched_policies(
+    model: &BatchedQ,
+    env: &NavEnv,
+    device: &Device,
+) -> Result<Vec<Vec<usize>>> {
     let n = model.n_nets();
-    let s = model.weights.first().map_or(0, |w| w.shape().dims::<3>()[1]);
+    let s = model
+        .weights
+        .first()
+        .map_or(0, |w| w.shape().dims::<3>()[1]);
     let env = env_for_state_dim(env, s)?;
     let cells = env.n_cells();
     let obs = observation_table(&env);
@@ -255,14 +305,22 @@ pub fn batched_policies(model: &BatchedQ, env: &NavEnv, device: &Device) -> Resu
 }
 
 /// Greedy policies of a weight-conditioned (linear) model for many weight vectors.
-pub fn weight_policies(model: &WeightQ, env: &NavEnv, weights: &[Vec<f32>], device: &Device) -> Result<Vec<Vec<usize>>> {
+pub fn weight_policies(
+    model: &WeightQ,
+    env: &NavEnv,
+    weights: &[Vec<f32>],
+    device: &Device,
+) -> Result<Vec<Vec<usize>>> {
     let env = env_for_state_dim(env, model.q.state_dim())?;
     let cells = env.n_cells();
     let k = env.n_objectives();
     if weights.iter().any(|w| w.len() != k) {
         return Err(Error::Input(format!("weight vectors must have {k} values")));
     }
-    let states = Tensor::<2>::from_data(TensorData::new(observation_table(&env), [cells, env.obs_size()]), device);
+    let states = Tensor::<2>::from_data(
+        TensorData::new(observation_table(&env), [cells, env.obs_size()]),
+        device,
+    );
     let mut out = Vec::with_capacity(weights.len());
     for chunk in weights.chunks(CHUNK) {
         let w = Tensor::<2>::from_data(TensorData::new(chunk.concat(), [chunk.len(), k]), device);
@@ -294,7 +352,15 @@ mod tests {
     use super::*;
 
     fn rec(n: f64) -> EvalRecord {
-        EvalRecord { step: 0, spec: "o1".into(), sampled: 1.0, exact: 1.0, normalised: n, optimum: 1.0, random: 0.0 }
+        EvalRecord {
+            step: 0,
+            spec: "o1".into(),
+            sampled: 1.0,
+            exact: 1.0,
+            normalised: n,
+            optimum: 1.0,
+            random: 0.0,
+        }
     }
 
     #[test]
@@ -309,14 +375,23 @@ mod tests {
 
     #[test]
     fn argmax_lowest_among_ties() {
-        assert_eq!(argmax_rows(&[0.0, 1.0, 1.0, 0.5, 2.0, 2.0, 0.0, 0.0], 4), vec![1, 0]);
+        assert_eq!(
+            argmax_rows(&[0.0, 1.0, 1.0, 0.5, 2.0, 2.0, 0.0, 0.0], 4),
+            vec![1, 0]
+        );
     }
 
     #[test]
     fn linear_weights_of_soft_conjunctions() {
         let s = spec_lang::parse("o1 & o3").unwrap();
         assert_eq!(linear_weights(&s, 3), Some(vec![1.0, 0.0, 1.0]));
-        assert_eq!(linear_weights(&spec_lang::parse("o1 | o3").unwrap(), 3), None);
-        assert_eq!(linear_weights(&spec_lang::parse("o2 >= .5").unwrap(), 3), None);
+        assert_eq!(
+            linear_weights(&spec_lang::parse("o1 | o3").unwrap(), 3),
+            None
+        );
+        assert_eq!(
+            linear_weights(&spec_lang::parse("o2 >= .5").unwrap(), 3),
+            None
+        );
     }
 }

@@ -370,8 +370,8 @@ impl BatchedQ {
         let mut layers = self.weights.iter().zip(&self.biases).map(|(w, b)| {
             let [n, d_in, d_out] = w.shape().dims();
             let i = i.min(n.saturating_sub(1));
-            let wi = w.val().slice([i..i + 1]).reshape([d_in, d_out]);
-            let bi = b.val().slice([i..i + 1]).reshape([d_out]);
+            let wi = w.val().slice(i..i + 1).reshape([d_in, d_out]);
+            let bi = b.val().slice(i..i + 1).reshape([d_out]);
             burn::nn::Linear {
                 weight: Param::from_tensor(wi),
                 bias: Some(Param::from_tensor(bi)),
@@ -413,7 +413,7 @@ mod tests {
         assert_eq!(enc.dims(), [2, 128]);
         let s = rand3(2, [1, 5, 9], &d).reshape([5, 9]);
         assert_eq!(m.q_pairs(s.clone(), enc.clone()).dims(), [2, 5, 4]);
-        let g = m.greedy(s.clone(), enc.clone().slice([0..1]));
+        let g = m.greedy(s.clone(), enc.clone().slice(0..1));
         assert_eq!(g.len(), 5);
         let pairs = m.greedy_pairs(s.clone(), enc.clone());
         assert_eq!(&pairs[..5], &g[..]);
@@ -427,7 +427,7 @@ mod tests {
         let s = rand3(2, [1, 5, 9], &d).reshape([5, 9]);
         let ws = rand3(3, [1, 2, 3], &d).reshape([2, 3]);
         assert_eq!(w.q_pairs(s.clone(), ws.clone()).dims(), [2, 5, 4]);
-        assert_eq!(w.greedy(s.clone(), ws.slice([0..1])).len(), 5);
+        assert_eq!(w.greedy(s.clone(), ws.slice(0..1)).len(), 5);
         let p = PlainQConfig::new(9, 4).init_seeded(&d, 1);
         assert_eq!(p.forward(s.clone()).dims(), [5, 4]);
         assert_eq!(p.greedy(s).len(), 5);
@@ -441,7 +441,7 @@ mod tests {
         let s = rand3(8, [3, 5, 6], &d);
         let all = to_host(bq.forward(s.clone()));
         for i in 0..3 {
-            let si = s.clone().slice([i..i + 1]).reshape([5, 6]);
+            let si = s.clone().slice(i..i + 1).reshape([5, 6]);
             let alone = to_host(bq.net(i).forward(si));
             for (a, b) in alone.iter().zip(&all[i * 20..(i + 1) * 20]) {
                 assert!((a - b).abs() < 1e-5);

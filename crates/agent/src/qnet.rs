@@ -225,7 +225,9 @@ pub fn argmax_rows(values: &[f32], cols: usize) -> Vec<usize> {
 
 /// Host copy of a float tensor (row-major).
 pub fn to_host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
-    t.into_data_as::<f32>().try_into_vec::<f32>().unwrap_or_default()
+    t.into_data_as::<f32>()
+        .try_into_vec::<f32>()
+        .unwrap_or_default()
 }
 
 #[cfg(test)]
@@ -252,7 +254,7 @@ mod tests {
         let s = rand_tensor(&mut r, [5, 10], &d);
         let c = rand_tensor(&mut r, [5, 6], &d);
         assert_eq!(q.forward(s.clone(), Some(c.clone())).dims(), [5, 4]);
-        assert_eq!(q.forward_pairs(s, c.slice([0..3])).dims(), [3, 5, 4]);
+        assert_eq!(q.forward_pairs(s, c.slice(0..3)).dims(), [3, 5, 4]);
         let p = QNetworkConfig::new(10, 0, 4).init_seeded(&d, 1);
         assert_eq!(p.rest.len(), 3);
         let s = rand_tensor(&mut r, [5, 10], &d);
@@ -269,7 +271,7 @@ mod tests {
         let c = rand_tensor(&mut r, [m, 5], &d);
         let pairs = to_host(q.forward_pairs(s.clone(), c.clone()));
         for mi in 0..m {
-            let cm = c.clone().slice([mi..mi + 1]).repeat_dim(0, b);
+            let cm = c.clone().slice(mi..mi + 1).repeat_dim(0, b);
             let direct = to_host(q.forward(s.clone(), Some(cm)));
             let got = &pairs[mi * b * 4..(mi + 1) * b * 4];
             for (x, y) in direct.iter().zip(got) {

@@ -143,7 +143,15 @@ impl Replay {
 
     /// Stores one transition (overwriting the oldest when full). `reward` has `n_obj` values (extra
     /// values are ignored, missing ones read as 0).
-    pub fn push(&mut self, cell: usize, action: usize, next_cell: usize, reward: &[f32], terminated: bool, truncated: bool) {
+    pub fn push(
+        &mut self,
+        cell: usize,
+        action: usize,
+        next_cell: usize,
+        reward: &[f32],
+        terminated: bool,
+        truncated: bool,
+    ) {
         let ended = terminated || truncated;
         let mut r = [0.0f32; 16];
         let k = self.n_obj;
@@ -154,7 +162,9 @@ impl Replay {
             }
             &r[..k]
         } else {
-            rv = (0..k).map(|i| reward.get(i).copied().unwrap_or(0.0)).collect();
+            rv = (0..k)
+                .map(|i| reward.get(i).copied().unwrap_or(0.0))
+                .collect();
             &rv
         };
         if self.cells.len() < self.capacity {
@@ -203,7 +213,8 @@ impl Replay {
             let b = bytes.get(i * 8..i * 8 + 8).ok_or_else(bad)?;
             Ok(u64::from_le_bytes(b.try_into().map_err(|_| bad())?) as usize)
         };
-        let (capacity, n_obj, len, head, stored) = (u64_at(0)?, u64_at(1)?, u64_at(2)?, u64_at(3)?, u64_at(4)?);
+        let (capacity, n_obj, len, head, stored) =
+            (u64_at(0)?, u64_at(1)?, u64_at(2)?, u64_at(3)?, u64_at(4)?);
         if capacity == 0 || stored > capacity || len != stored || head >= capacity || n_obj > 1024 {
             return Err(bad());
         }
@@ -214,8 +225,10 @@ impl Replay {
         let mut rb = Replay::new(capacity, n_obj);
         for i in 0..stored {
             let t = &body[i * 10..i * 10 + 10];
-            rb.cells.push(u32::from_le_bytes(t[0..4].try_into().map_err(|_| bad())?));
-            rb.next_cells.push(u32::from_le_bytes(t[4..8].try_into().map_err(|_| bad())?));
+            rb.cells
+                .push(u32::from_le_bytes(t[0..4].try_into().map_err(|_| bad())?));
+            rb.next_cells
+                .push(u32::from_le_bytes(t[4..8].try_into().map_err(|_| bad())?));
             rb.actions.push(t[8]);
             rb.terminated.push(t[9] & 1 == 1);
             rb.ended.push(t[9] & 2 == 2);
@@ -244,7 +257,11 @@ impl Replay {
 
     /// Age rank of a position: 0 for the oldest stored transition.
     fn rank(&self, pos: usize) -> usize {
-        let oldest = if self.len < self.capacity { 0 } else { self.head };
+        let oldest = if self.len < self.capacity {
+            0
+        } else {
+            self.head
+        };
         (pos + self.capacity - oldest) % self.capacity
     }
 
@@ -283,7 +300,11 @@ impl Replay {
             out.cells.push(self.cells[p] as usize);
             out.actions.push(self.actions[p] as usize);
             out.next_cells.push(self.next_cells[last] as usize);
-            out.bootstrap.push(if self.terminated[last] { 0.0 } else { disc as f32 });
+            out.bootstrap.push(if self.terminated[last] {
+                0.0
+            } else {
+                disc as f32
+            });
             out.steps.push(k);
         }
         out
@@ -300,7 +321,14 @@ mod tests {
     fn episode(rb: &mut Replay, base: usize, len: usize, terminate: bool) {
         for t in 0..len {
             let end = t + 1 == len;
-            rb.push(base + t, t % 4, base + t + 1, &[t as f32, 1.0], end && terminate, end && !terminate);
+            rb.push(
+                base + t,
+                t % 4,
+                base + t + 1,
+                &[t as f32, 1.0],
+                end && terminate,
+                end && !terminate,
+            );
         }
     }
 
@@ -372,6 +400,10 @@ mod tests {
         let b = rb.sample(32, &mut ChaCha8Rng::seed_from_u64(9));
         assert_eq!(a, b);
         assert!(a.iter().all(|&i| i < 30));
-        assert!(Replay::new(5, 2).sample(3, &mut ChaCha8Rng::seed_from_u64(0)).is_empty());
+        assert!(
+            Replay::new(5, 2)
+                .sample(3, &mut ChaCha8Rng::seed_from_u64(0))
+                .is_empty()
+        );
     }
 }

@@ -52,13 +52,11 @@ pub struct Progress {
 
 /// The DQN update settings of a configuration.
 pub fn update_config(cfg: &TrainConfig) -> UpdateConfig {
-    UpdateConfig {
-        lr: cfg.lr,
-        double_dqn: cfg.double_dqn,
-        huber_delta: cfg.huber_delta as f32,
-        grad_clip: cfg.grad_clip as f32,
-        adam_epsilon: 1e-8,
-    }
+    UpdateConfig::new()
+        .with_lr(cfg.lr)
+        .with_double_dqn(cfg.double_dqn)
+        .with_huber_delta(cfg.huber_delta as f32)
+        .with_grad_clip(cfg.grad_clip as f32)
 }
 
 /// The environment with the observation kind of the configuration (same map, slip and horizon).
@@ -129,7 +127,13 @@ impl Actor {
     pub(crate) fn begin(&mut self, spec: usize, weights: Vec<f32>) {
         let seed = self.rng.random::<u64>();
         self.cell = self.env.reset(Some(seed));
-        self.episode = Some(EpisodeState { seed, actions: Vec::new(), spec, weights, score: 0.0 });
+        self.episode = Some(EpisodeState {
+            seed,
+            actions: Vec::new(),
+            spec,
+            weights,
+            score: 0.0,
+        });
     }
 
     /// Restores a running episode by replaying its actions from its seed.
@@ -159,7 +163,12 @@ impl Actor {
 
     /// Steps the environment, stores the transition, scores the step with `score`. Returns whether the
     /// episode ended.
-    pub(crate) fn act(&mut self, action: usize, replay: &mut Replay, score: impl Fn(&[f32]) -> f32) -> bool {
+    pub(crate) fn act(
+        &mut self,
+        action: usize,
+        replay: &mut Replay,
+        score: impl Fn(&[f32]) -> f32,
+    ) -> bool {
         let (next, terminated, truncated) = self.env.step_into(action, &mut self.reward);
         replay.push(self.cell, action, next, &self.reward, terminated, truncated);
         let r = score(&self.reward) as f64;
@@ -190,9 +199,18 @@ pub(crate) fn pair_batch(actor: &Actor, batch: &NStepBatch, rewards: Vec<f32>) -
     }
 }
 
-fn model_config(cfg: &TrainConfig, vocab_size: usize, state_dim: usize, n_actions: usize) -> LogicQConfig {
+fn model_config(
+    cfg: &TrainConfig,
+    vocab_size: usize,
+    state_dim: usize,
+    n_actions: usize,
+) -> LogicQConfig {
     LogicQConfig {
-        encoder: SpecEncoderConfig { vocab_size, hidden: cfg.enc_hidden, layers: cfg.enc_layers },
+        encoder: SpecEncoderConfig {
+            vocab_size,
+            hidden: cfg.enc_hidden,
+            layers: cfg.enc_layers,
+        },
         state_dim,
         n_actions,
         hidden: cfg.q_hidden,
@@ -211,7 +229,8 @@ pub fn module_bytes<M: Module>(m: M) -> Result<Vec<u8>> {
 
 /// Loads burnpack bytes (from [`module_bytes`]) into a module of the same architecture.
 pub fn load_module<M: Module>(m: M, bytes: &[u8]) -> Result<M> {
-    let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes.to_vec())).map_err(record_err)?;
+    let record =
+        ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes.to_vec())).map_err(record_err)?;
     m.try_load_record(record).map_err(record_err)
 }
 
@@ -244,7 +263,13 @@ pub struct LogicTrainer {
 
 impl LogicTrainer {
     /// A fresh trainer over `train_specs` (tokenised with `vocab`) in `env`.
-    pub fn new(env: &NavEnv, train_specs: &[Spec], vocab: &Vocab, cfg: &TrainConfig, device: &Device) -> Result<Self> {
+    pub fn new(
+        env: &NavEnv,
+        train_specs: &[Spec],
+        vocab: &Vocab,
+        cfg: &TrainConfig,
+        device: &Device,
+    ) -> Result<Self> {
         cfg.validate()?;
         let actor = Actor::new(env, cfg)?;
         let mcfg = model_config(cfg, vocab.len(), actor.obs_size, actor.env.n_actions());
@@ -268,7 +293,14 @@ impl LogicTrainer {
         cfg.validate()?;
         let actor = Actor::new(env, &cfg)?;
         let learner = LogicLearner::from_model(model, &update_config(&cfg), device);
-        Self::build(actor, std::slice::from_ref(spec), vocab, &cfg, device, learner)
+        Self::build(
+            actor,
+            std::slice::from_ref(spec),
+            vocab,
+            &cfg,
+            device,
+            learner,
+        )
     }
 
     fn build(
@@ -283,10 +315,18 @@ impl LogicTrainer {
             return Err(Error::Input("no training specifications".into()));
         }
         let k = actor.env.n_objectives();
-        if let Some(s) = specs.iter().find(|s| CompiledSpec::new(s).max_objective() > k) {
-            return Err(Error::Input(format!("spec `{s}` uses an objective beyond {k}")));
+        if let Some(s) = specs
+            .iter()
+            .find(|s| CompiledSpec::new(s).max_objective() > k)
+        {
+            return Err(Error::Input(format!(
+                "spec `{s}` uses an objective beyond {k}"
+            )));
         }
-        let tokens = specs.iter().map(|s| vocab.encode_spec(s)).collect::<std::result::Result<Vec<_>, _>>()?;
+        let tokens = specs
+            .iter()
+            .map(|s| vocab.encode_spec(s))
+            .collect::<std::result::Result<Vec<_>, _>>()?;
         Ok(Self {
             cfg: cfg.clone(),
             device: device.clone(),
@@ -350,7 +390,10 @@ impl LogicTrainer {
             // 1. A new episode acts under one specification sampled from the curriculum-filtered set;
             //    its encoding is computed once and cached for the whole episode.
             if self.actor.episode.is_none() {
-                let spec = self.curriculum.sample(step, &mut self.actor.rng).expect("non-empty set");
+                let spec = self
+                    .curriculum
+                    .sample(step, &mut self.actor.rng)
+                    .expect("non-empty set");
                 self.actor.begin(spec, Vec::new());
                 self.encoding = None;
             }
@@ -365,11 +408,15 @@ impl LogicTrainer {
 
             // 3. Environment step; the transition is stored with its reward vector.
             let compiled = &self.compiled[spec];
-            self.actor.act(action, &mut self.replay, |r| compiled.eval(r));
+            self.actor
+                .act(action, &mut self.replay, |r| compiled.eval(r));
 
             // 4. Learning: every `update_every` steps, `updates_per_round` DQN updates.
             let step = self.actor.step;
-            if step >= cfg.learning_starts && step % cfg.update_every == 0 && self.replay.len() >= cfg.batch_size {
+            if step >= cfg.learning_starts
+                && step.is_multiple_of(cfg.update_every)
+                && self.replay.len() >= cfg.batch_size
+            {
                 for _ in 0..cfg.updates_per_round {
                     self.update(step)?;
                 }
@@ -383,11 +430,15 @@ impl LogicTrainer {
     fn greedy_action(&mut self, spec: usize) -> usize {
         let model = self.acting.get_or_insert_with(|| self.learner.model());
         if self.encoding.is_none() {
-            let (tokens, lengths) = token_batch(std::slice::from_ref(&self.tokens[spec]), &self.device);
+            let (tokens, lengths) =
+                token_batch(std::slice::from_ref(&self.tokens[spec]), &self.device);
             self.encoding = Some(model.encode(tokens, &lengths));
         }
         let s = self.actor.obs_size;
-        let state = Tensor::<2>::from_data(TensorData::new(self.actor.state().to_vec(), [1, s]), &self.device);
+        let state = Tensor::<2>::from_data(
+            TensorData::new(self.actor.state().to_vec(), [1, s]),
+            &self.device,
+        );
         model.greedy(state, self.encoding.clone().expect("encoded"))[0]
     }
 
@@ -396,7 +447,9 @@ impl LogicTrainer {
         let cfg = &self.cfg;
         let positions = self.replay.sample(cfg.batch_size, &mut self.actor.rng);
         let batch = self.replay.nstep(&positions, cfg.n_step, cfg.gamma);
-        let chosen = self.curriculum.sample_distinct(step, cfg.specs_per_batch, &mut self.actor.rng);
+        let chosen =
+            self.curriculum
+                .sample_distinct(step, cfg.specs_per_batch, &mut self.actor.rng);
         let specs: Vec<CompiledSpec> = chosen.iter().map(|&i| self.compiled[i].clone()).collect();
         let rewards = batch.relabel_specs(&specs);
         let tokens: Vec<Vec<u32>> = chosen.iter().map(|&i| self.tokens[i].clone()).collect();
@@ -404,7 +457,7 @@ impl LogicTrainer {
         self.learner.set_lr(cfg.learning_rate(step));
         self.last_loss = Some(self.learner.update(&pairs, &tokens));
         self.updates += 1;
-        if self.updates % cfg.target_sync == 0 {
+        if self.updates.is_multiple_of(cfg.target_sync) {
             self.learner.sync_target();
         }
         // The acting copy is refreshed lazily; the episode's encoding stays cached.
@@ -436,19 +489,34 @@ impl LogicTrainer {
 
     /// Resumes a run from a checkpoint written by [`LogicTrainer::checkpoint`] (same environment and
     /// specifications as the original run).
-    pub fn resume(env: &NavEnv, train_specs: &[Spec], vocab: &Vocab, ck: &Checkpoint, device: &Device) -> Result<Self> {
+    pub fn resume(
+        env: &NavEnv,
+        train_specs: &[Spec],
+        vocab: &Vocab,
+        ck: &Checkpoint,
+        device: &Device,
+    ) -> Result<Self> {
         if ck.header.kind != "logic" {
-            return Err(Error::Checkpoint(format!("a `{}` checkpoint, not a logic one", ck.header.kind)));
+            return Err(Error::Checkpoint(format!(
+                "a `{}` checkpoint, not a logic one",
+                ck.header.kind
+            )));
         }
         let cfg = ck.config()?;
         let mut t = Self::new(env, train_specs, vocab, &cfg, device)?;
         let fresh = t.learner.model();
         let online = load_module(fresh.clone(), &ck.model)?;
-        let target = if ck.target.is_empty() { online.clone() } else { load_module(fresh, &ck.target)? };
+        let target = if ck.target.is_empty() {
+            online.clone()
+        } else {
+            load_module(fresh, &ck.target)?
+        };
         t.learner = LogicLearner::from_model(online, &update_config(&cfg), device);
         t.learner.set_target(target);
         if !ck.optimizer.is_empty() {
-            t.learner.load_optimizer_bytes(&ck.optimizer).map_err(record_err)?;
+            t.learner
+                .load_optimizer_bytes(&ck.optimizer)
+                .map_err(record_err)?;
         }
         t.restore_counters(ck)?;
         Ok(t)
@@ -564,32 +632,46 @@ impl LinearTrainer {
                 let w = dirichlet_ones(k, &mut self.actor.rng);
                 self.actor.begin(0, w);
             }
-            let w = self.actor.episode.as_ref().map(|e| e.weights.clone()).unwrap_or_default();
+            let w = self
+                .actor
+                .episode
+                .as_ref()
+                .map(|e| e.weights.clone())
+                .unwrap_or_default();
             let action = match self.actor.explore(cfg.epsilon(step)) {
                 Some(a) => a,
                 None => {
                     let model = self.acting.get_or_insert_with(|| self.learner.model());
                     let s = self.actor.obs_size;
-                    let state =
-                        Tensor::<2>::from_data(TensorData::new(self.actor.state().to_vec(), [1, s]), &self.device);
-                    let wt = Tensor::<2>::from_data(TensorData::new(w.clone(), [1, k]), &self.device);
+                    let state = Tensor::<2>::from_data(
+                        TensorData::new(self.actor.state().to_vec(), [1, s]),
+                        &self.device,
+                    );
+                    let wt =
+                        Tensor::<2>::from_data(TensorData::new(w.clone(), [1, k]), &self.device);
                     model.greedy(state, wt)[0]
                 }
             };
-            self.actor.act(action, &mut self.replay, |r| w.iter().zip(r).map(|(a, b)| a * b).sum());
+            self.actor.act(action, &mut self.replay, |r| {
+                w.iter().zip(r).map(|(a, b)| a * b).sum()
+            });
             let step = self.actor.step;
-            if step >= cfg.learning_starts && step % cfg.update_every == 0 && self.replay.len() >= cfg.batch_size {
+            if step >= cfg.learning_starts
+                && step.is_multiple_of(cfg.update_every)
+                && self.replay.len() >= cfg.batch_size
+            {
                 for _ in 0..cfg.updates_per_round {
                     let positions = self.replay.sample(cfg.batch_size, &mut self.actor.rng);
                     let batch = self.replay.nstep(&positions, cfg.n_step, cfg.gamma);
-                    let weights: Vec<Vec<f32>> =
-                        (0..cfg.specs_per_batch).map(|_| dirichlet_ones(k, &mut self.actor.rng)).collect();
+                    let weights: Vec<Vec<f32>> = (0..cfg.specs_per_batch)
+                        .map(|_| dirichlet_ones(k, &mut self.actor.rng))
+                        .collect();
                     let rewards = batch.relabel_weights(&weights);
                     let pairs = pair_batch(&self.actor, &batch, rewards);
                     self.learner.set_lr(cfg.learning_rate(step));
                     self.last_loss = Some(self.learner.update(&pairs, &weights));
                     self.updates += 1;
-                    if self.updates % cfg.target_sync == 0 {
+                    if self.updates.is_multiple_of(cfg.target_sync) {
                         self.learner.sync_target();
                     }
                     self.acting = None;
@@ -626,7 +708,9 @@ impl DqnTrainer {
         let k = actor.env.n_objectives();
         let compiled = CompiledSpec::new(spec);
         if compiled.max_objective() > k {
-            return Err(Error::Input(format!("spec `{spec}` uses an objective beyond {k}")));
+            return Err(Error::Input(format!(
+                "spec `{spec}` uses an objective beyond {k}"
+            )));
         }
         let mcfg = PlainQConfig {
             state_dim: actor.obs_size,
@@ -684,15 +768,20 @@ impl DqnTrainer {
                 None => {
                     let model = self.acting.get_or_insert_with(|| self.learner.model());
                     let s = self.actor.obs_size;
-                    let state =
-                        Tensor::<2>::from_data(TensorData::new(self.actor.state().to_vec(), [1, s]), &self.device);
+                    let state = Tensor::<2>::from_data(
+                        TensorData::new(self.actor.state().to_vec(), [1, s]),
+                        &self.device,
+                    );
                     model.greedy(state)[0]
                 }
             };
             let spec = &self.spec;
             self.actor.act(action, &mut self.replay, |r| spec.eval(r));
             let step = self.actor.step;
-            if step >= cfg.learning_starts && step % cfg.update_every == 0 && self.replay.len() >= cfg.batch_size {
+            if step >= cfg.learning_starts
+                && step.is_multiple_of(cfg.update_every)
+                && self.replay.len() >= cfg.batch_size
+            {
                 for _ in 0..cfg.updates_per_round {
                     let positions = self.replay.sample(cfg.batch_size, &mut self.actor.rng);
                     let batch = self.replay.nstep(&positions, cfg.n_step, cfg.gamma);
@@ -701,7 +790,7 @@ impl DqnTrainer {
                     self.learner.set_lr(cfg.learning_rate(step));
                     self.last_loss = Some(self.learner.update(&pairs));
                     self.updates += 1;
-                    if self.updates % cfg.target_sync == 0 {
+                    if self.updates.is_multiple_of(cfg.target_sync) {
                         self.learner.sync_target();
                     }
                     self.acting = None;

@@ -13,6 +13,7 @@ use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::store::RecordError;
 use burn::tensor::{Bytes, Device, Int, Tensor, TensorData};
 
+use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
 use crate::encoder::token_batch;
@@ -39,6 +40,11 @@ pub struct UpdateConfig {
     /// Adam's ε (PyTorch's default).
     #[config(default = 1e-8)]
     pub adam_epsilon: f32,
+    /// Logic agent: use a second thread — the target network's side of a step (target encoder
+    /// and Q̂ on the next states) overlaps the online forward pass, and the two directions of
+    /// the encoder's backward pass run concurrently. Results are identical either way.
+    #[config(default = true)]
+    pub parallel: bool,
 }
 
 /// A relabelled batch: `B` tuples × `M` conditions (specs or weight vectors).
@@ -73,8 +79,12 @@ pub struct UpdateTimings {
     pub q_forward: Duration,
     /// TD targets: target Q-network (and online, for Double DQN) on the next states.
     pub target_q: Duration,
-    /// Huber loss and backward pass.
+    /// Huber loss and the autodiff backward pass (Q-network, down to the encodings).
     pub backward: Duration,
+    /// Hand-written backward pass through the encoder (logic agent only).
+    pub encoder_backward: Duration,
+    /// Time the learning thread waited for the target thread (logic agent, parallel targets).
+    pub target_wait: Duration,
     /// Gradient collection, clipping and the Adam step.
     pub optimizer: Duration,
 }
@@ -82,7 +92,13 @@ pub struct UpdateTimings {
 impl UpdateTimings {
     /// Sum of all phases.
     pub fn total(&self) -> Duration {
-        self.encoder + self.target_encoder + self.q_forward + self.target_q + self.backward + self.optimizer
+        self.encoder
+            + self.target_encoder
+            + self.q_forward
+            + self.target_q
+            + self.backward
+            + self.encoder_backward
+            + self.optimizer
     }
 }
 
@@ -93,6 +109,8 @@ impl std::ops::AddAssign for UpdateTimings {
         self.q_forward += o.q_forward;
         self.target_q += o.target_q;
         self.backward += o.backward;
+        self.encoder_backward += o.encoder_backward;
+        self.target_wait += o.target_wait;
         self.optimizer += o.optimizer;
     }
 }
@@ -102,7 +120,9 @@ fn float2(values: &[f32], shape: [usize; 2], device: &Device) -> Tensor<2> {
 }
 
 fn adam(cfg: &UpdateConfig) -> ModuleOptimizer {
-    let clip = (cfg.grad_clip > 0.0).then(|| burn::grad_clipping::GradientClippingConfig::Norm(cfg.grad_clip));
+    let clip = (cfg.grad_clip > 0.0).then_some(burn::grad_clipping::GradientClippingConfig::Norm(
+        cfg.grad_clip,
+    ));
     AdamConfig::new()
         .with_epsilon(cfg.adam_epsilon)
         .with_grad_clipping(clip)
@@ -140,7 +160,8 @@ pub fn td_target(
     let mut r = rewards.to_vec();
     r.resize(rows, 0.0);
     let r: Tensor<1> = Tensor::from_data(TensorData::new(r, [rows]), &device);
-    let boot: Tensor<1> = Tensor::from_data(TensorData::new(expand(bootstrap, rows), [rows]), &device);
+    let boot: Tensor<1> =
+        Tensor::from_data(TensorData::new(expand(bootstrap, rows), [rows]), &device);
     r + boot * next
 }
 
@@ -178,9 +199,11 @@ impl Core {
         timings: &mut UpdateTimings,
     ) -> (M, f32) {
         let t0 = Instant::now();
-        let loss = HuberLossConfig::new(self.cfg.huber_delta)
-            .init()
-            .forward(q_sa, y.autodiff(), Reduction::Mean);
+        let loss = HuberLossConfig::new(self.cfg.huber_delta).init().forward(
+            q_sa,
+            y.autodiff(),
+            Reduction::Mean,
+        );
         let value = to_host(loss.clone().inner())
             .first()
             .copied()
@@ -200,7 +223,8 @@ impl Core {
     }
 
     fn load_optimizer_bytes(&mut self, bytes: &[u8]) -> Result<(), RecordError> {
-        let record = burn::optim::OptimizerRecord::from_bytes(Bytes::from_bytes_vec(bytes.to_vec()))?;
+        let record =
+            burn::optim::OptimizerRecord::from_bytes(Bytes::from_bytes_vec(bytes.to_vec()))?;
         self.optim = adam(&self.cfg).load_record(record);
         Ok(())
     }
@@ -219,13 +243,22 @@ fn q_taken(q: Tensor<2>, actions: &[usize], device: &Device) -> Tensor<1> {
     q.gather(1, idx).reshape([rows])
 }
 
-macro_rules! learner_common {
+macro_rules! target_common {
     ($model:ty) => {
         /// Copies the online weights into the target network.
         pub fn sync_target(&mut self) {
             self.target = self.online.valid();
         }
 
+        /// Replaces the target model (e.g. when resuming from a checkpoint).
+        pub fn set_target(&mut self, target: $model) {
+            self.target = target.valid().to_device(&self.core.device);
+        }
+    };
+}
+
+macro_rules! learner_common {
+    ($model:ty) => {
         /// A copy of the online model without autodiff (for acting, evaluation and saving).
         pub fn model(&self) -> $model {
             self.online.valid()
@@ -234,11 +267,6 @@ macro_rules! learner_common {
         /// A copy of the target model.
         pub fn target_model(&self) -> $model {
             self.target.clone()
-        }
-
-        /// Replaces the target model (e.g. when resuming from a checkpoint).
-        pub fn set_target(&mut self, target: $model) {
-            self.target = target.valid().to_device(&self.core.device);
         }
 
         /// Sets the learning rate of the following steps.
@@ -276,11 +304,20 @@ macro_rules! learner_common {
 // ---------------------------------------------------------------------------------------------
 
 /// Learner of the logic agent ([`LogicQ`]): the encoder trains end to end with the Q-network.
+///
+/// The target network's encodings are cached per token sequence until the next
+/// [`LogicLearner::sync_target`] (they cannot change before it), so a spec seen again within a
+/// target period costs no target-encoder work. This is exact.
 pub struct LogicLearner {
     online: LogicQ,
     target: LogicQ,
     core: Core,
+    /// Target encodings `[1, C]` by token sequence (cleared when the target changes).
+    target_cache: HashMap<Vec<u32>, Tensor<2>>,
 }
+
+/// At most this many cached target encodings (then the cache starts over).
+const TARGET_CACHE_MAX: usize = 1 << 16;
 
 impl LogicLearner {
     /// A fresh model whose initial weights are fixed by `seed`.
@@ -291,6 +328,7 @@ impl LogicLearner {
             target: online.valid(),
             online,
             core,
+            target_cache: HashMap::new(),
         }
     }
 
@@ -302,10 +340,23 @@ impl LogicLearner {
             target: online.valid(),
             online,
             core,
+            target_cache: HashMap::new(),
         }
     }
 
     learner_common!(LogicQ);
+
+    /// Copies the online weights into the target network.
+    pub fn sync_target(&mut self) {
+        self.target = self.online.valid();
+        self.target_cache.clear();
+    }
+
+    /// Replaces the target model (e.g. when resuming from a checkpoint).
+    pub fn set_target(&mut self, target: LogicQ) {
+        self.target = target.valid().to_device(&self.core.device);
+        self.target_cache.clear();
+    }
 
     /// One learning step on `batch` relabelled with the `M = spec_tokens.len()` specs; returns
     /// the loss. The specs are encoded once by each network; Q covers all `M × B` pairs.
@@ -314,6 +365,10 @@ impl LogicLearner {
     }
 
     /// [`Self::update`], also returning where the time went.
+    ///
+    /// The encoder runs without autodiff ([`crate::encoder::SpecEncoder::forward_tape`]); its
+    /// gradients come from the hand-written backward pass through time, fed with the gradient
+    /// of the loss with respect to the encodings; the Q-network uses Burn's autodiff.
     pub fn update_timed(
         &mut self,
         batch: &PairBatch,
@@ -327,43 +382,134 @@ impl LogicLearner {
         }
         let s = batch.states.len() / b;
         let (dev, ad) = (self.core.device.clone(), self.core.ad.clone());
-
-        // Online encoder (autodiff).
-        let t0 = Instant::now();
-        let (tokens, lengths) = token_batch(spec_tokens, &ad);
-        let enc = self.online.encode(tokens, &lengths);
-        let t1 = Instant::now();
-        // Target encoder.
         let (tokens, lengths) = token_batch(spec_tokens, &dev);
-        let enc_t = self.target.encode(tokens, &lengths);
-        let t2 = Instant::now();
-        // Online Q(s, a) over all pairs (autodiff).
-        let states = float2(&batch.states, [b, s], &ad);
-        let q = self.online.q_pairs(states, enc.clone());
-        let [_, _, a] = q.dims();
-        let q_sa = q_taken(q.reshape([m * b, a]), &batch.actions, &ad);
-        let t3 = Instant::now();
-        // TD targets (no autodiff).
         let next = float2(&batch.next_states, [b, s], &dev);
-        let q_next_t = self.target.q_pairs(next.clone(), enc_t).reshape([m * b, a]);
-        let q_next_o = self.core.cfg.double_dqn.then(|| {
-            self.online
-                .q
-                .valid()
-                .forward_pairs(next, enc.inner())
-                .reshape([m * b, a])
-        });
-        let y = td_target(q_next_t, q_next_o, &batch.rewards, &batch.bootstrap);
-        let t4 = Instant::now();
-        tm.encoder = t1 - t0;
-        tm.target_encoder = t2 - t1;
-        tm.q_forward = t3 - t2;
-        tm.target_q = t4 - t3;
 
-        let online = self.online.clone();
-        let (online, loss) = self.core.step(online, q_sa, y, &mut tm);
-        self.online = online;
-        (loss, tm)
+        // The target network's side: Q̂(s', ·) for all pairs, encoding only the specs whose
+        // target encoding is not cached.
+        let cached: Vec<Option<Tensor<2>>> = spec_tokens
+            .iter()
+            .map(|sp| self.target_cache.get(sp).cloned())
+            .collect();
+        let mut missing: Vec<Vec<u32>> = Vec::new();
+        for (sp, c) in spec_tokens.iter().zip(&cached) {
+            if c.is_none() && !missing.contains(sp) {
+                missing.push(sp.clone());
+            }
+        }
+        let target_side = {
+            let target = self.target.clone();
+            let (next, dev) = (next.clone(), dev.clone());
+            let specs = spec_tokens.to_vec();
+            let missing = missing.clone();
+            move || {
+                let t0 = Instant::now();
+                let fresh: Vec<Tensor<2>> = if missing.is_empty() {
+                    Vec::new()
+                } else {
+                    let enc = target.encode_specs(&missing, &dev);
+                    (0..missing.len())
+                        .map(|i| enc.clone().slice(i..i + 1))
+                        .collect()
+                };
+                let rows: Vec<Tensor<2>> = specs
+                    .iter()
+                    .zip(cached)
+                    .map(|(sp, c)| match c {
+                        Some(row) => row,
+                        None => {
+                            let i = missing.iter().position(|x| x == sp).unwrap_or(0);
+                            fresh[i].clone()
+                        }
+                    })
+                    .collect();
+                let enc_t = Tensor::cat(rows, 0);
+                let t1 = Instant::now();
+                let q = target.q_pairs(next, enc_t);
+                let [m, b, a] = q.dims();
+                let q = q.reshape([m * b, a]);
+                (q, fresh, t1 - t0, t1.elapsed())
+            }
+        };
+
+        std::thread::scope(|scope| {
+            let (handle, inline) = if self.core.cfg.parallel {
+                (Some(scope.spawn(target_side)), None)
+            } else {
+                (None, Some(target_side()))
+            };
+
+            // Online encoder (plain, taped).
+            let t0 = Instant::now();
+            let (enc, tape) = self.online.encoder.forward_tape(tokens, &lengths);
+            let t1 = Instant::now();
+            // Online Q(s, a) over all pairs (autodiff from the encodings on).
+            let enc_leaf = enc.clone().autodiff().require_grad();
+            let states = float2(&batch.states, [b, s], &ad);
+            let q = self.online.q_pairs(states, enc_leaf.clone());
+            let [_, _, a] = q.dims();
+            let q_sa = q_taken(q.reshape([m * b, a]), &batch.actions, &ad);
+            let t2 = Instant::now();
+            // Double DQN: the online network's choice on the next states.
+            let q_next_o = self.core.cfg.double_dqn.then(|| {
+                self.online
+                    .q
+                    .valid()
+                    .forward_pairs(next, enc)
+                    .reshape([m * b, a])
+            });
+            let t3 = Instant::now();
+            let (q_next_t, fresh, t_enc, t_q) = match (handle, inline) {
+                (Some(h), _) => h.join().expect("target thread"),
+                (None, Some(r)) => r,
+                (None, None) => unreachable!(),
+            };
+            let t4 = Instant::now();
+            if self.target_cache.len() + missing.len() > TARGET_CACHE_MAX {
+                self.target_cache.clear();
+            }
+            self.target_cache.extend(missing.into_iter().zip(fresh));
+            let y = td_target(q_next_t, q_next_o, &batch.rewards, &batch.bootstrap);
+            tm.encoder = t1 - t0;
+            tm.q_forward = t2 - t1;
+            tm.target_q = (t3 - t2) + t_q;
+            tm.target_encoder = t_enc;
+            tm.target_wait = t4 - t3;
+
+            // Loss, autodiff backward (Q-network), encoder backward through time, Adam.
+            let t5 = Instant::now();
+            let loss = HuberLossConfig::new(self.core.cfg.huber_delta)
+                .init()
+                .forward(q_sa, y.autodiff(), Reduction::Mean);
+            let value = to_host(loss.clone().inner())
+                .first()
+                .copied()
+                .unwrap_or(f32::NAN);
+            let mut grads = loss.backward();
+            let d_enc = enc_leaf.grad(&grads);
+            let t6 = Instant::now();
+            let mut params = GradientsParams::from_module(&mut grads, &self.online.q);
+            if let Some(d_enc) = d_enc {
+                let enc_grads = self
+                    .online
+                    .encoder
+                    .backward(tape, d_enc, self.core.cfg.parallel);
+                for (layer, g) in self.online.encoder.layers.iter().zip(enc_grads) {
+                    params.register(layer.w_ih.id, g.w_ih);
+                    params.register(layer.b_ih.id, g.b_ih);
+                    params.register(layer.w_hh.id, g.w_hh);
+                    params.register(layer.b_hh.id, g.b_hh);
+                }
+            }
+            let t7 = Instant::now();
+            let online = self.online.clone();
+            self.online = self.core.optim.step(self.core.lr, online, params);
+            let t8 = Instant::now();
+            tm.backward = t6 - t5;
+            tm.encoder_backward = t7 - t6;
+            tm.optimizer = t8 - t7;
+            (value, tm)
+        })
     }
 }
 
@@ -398,6 +544,7 @@ impl WeightLearner {
     }
 
     learner_common!(WeightQ);
+    target_common!(WeightQ);
 
     /// One learning step on `batch` relabelled with the `M = weights.len()` weight vectors
     /// (each of length `k`); returns the loss.
@@ -439,7 +586,9 @@ impl WeightLearner {
         let y = td_target(q_next_t, q_next_o, &batch.rewards, &batch.bootstrap);
 
         let online = self.online.clone();
-        let (online, loss) = self.core.step(online, q_sa, y, &mut UpdateTimings::default());
+        let (online, loss) = self
+            .core
+            .step(online, q_sa, y, &mut UpdateTimings::default());
         self.online = online;
         loss
     }
@@ -476,6 +625,7 @@ impl PlainLearner {
     }
 
     learner_common!(PlainQ);
+    target_common!(PlainQ);
 
     /// One learning step; returns the loss.
     pub fn update(&mut self, batch: &PairBatch) -> f32 {
@@ -496,7 +646,9 @@ impl PlainLearner {
             .then(|| self.online.valid().forward(next));
         let y = td_target(q_next_t, q_next_o, &batch.rewards, &batch.bootstrap);
         let online = self.online.clone();
-        let (online, loss) = self.core.step(online, q_sa, y, &mut UpdateTimings::default());
+        let (online, loss) = self
+            .core
+            .step(online, q_sa, y, &mut UpdateTimings::default());
         self.online = online;
         loss
     }
@@ -537,6 +689,7 @@ impl BatchedLearner {
     }
 
     learner_common!(BatchedQ);
+    target_common!(BatchedQ);
 
     /// One learning step of all networks; returns the mean loss.
     pub fn update(&mut self, batch: &PairBatch) -> f32 {
@@ -564,7 +717,9 @@ impl BatchedLearner {
             .then(|| self.online.valid().forward(next).reshape([n * b, a]));
         let y = td_target(q_next_t, q_next_o, &batch.rewards, &batch.bootstrap);
         let online = self.online.clone();
-        let (online, loss) = self.core.step(online, q_sa, y, &mut UpdateTimings::default());
+        let (online, loss) = self
+            .core
+            .step(online, q_sa, y, &mut UpdateTimings::default());
         self.online = online;
         loss
     }
@@ -592,10 +747,16 @@ mod tests {
         // Double DQN: the online network picks (0, 1); the target values them (1, 2).
         let qo = t2(&[1.0, 0.0, 0.0, 1.0], [2, 2]);
         let y = to_host(td_target(qt.clone(), Some(qo), &r, &boot));
-        assert!((y[0] - 1.4).abs() < 1e-6 && (y[1] - 1.0).abs() < 1e-6, "{y:?}");
+        assert!(
+            (y[0] - 1.4).abs() < 1e-6 && (y[1] - 1.0).abs() < 1e-6,
+            "{y:?}"
+        );
         // Plain DQN: max of the target (5, 3).
         let y = to_host(td_target(qt.clone(), None, &r, &boot));
-        assert!((y[0] - 5.0).abs() < 1e-6 && (y[1] - 1.0).abs() < 1e-6, "{y:?}");
+        assert!(
+            (y[0] - 5.0).abs() < 1e-6 && (y[1] - 1.0).abs() < 1e-6,
+            "{y:?}"
+        );
         // A [B] bootstrap is shared by all M conditions.
         let qt = t2(&[1.0, 5.0, 3.0, 2.0, 1.0, 5.0, 3.0, 2.0], [4, 2]);
         let y = to_host(td_target(qt, None, &[0.0, 0.0, 1.0, 1.0], &boot));
@@ -672,6 +833,26 @@ mod tests {
     }
 
     #[test]
+    fn cached_parallel_and_uncached_sequential_steps_agree() {
+        let mut a = LogicLearner::new(&logic_config(), &UpdateConfig::new(), &dev(), 11);
+        let seq = UpdateConfig::new().with_parallel(false);
+        let mut b = LogicLearner::new(&logic_config(), &seq, &dev(), 11);
+        // Overlapping spec sets: later steps hit a's target cache.
+        let sets = [specs(), vec![specs()[1].clone(), vec![9, 9, 1]], specs()];
+        for (i, sp) in sets.iter().enumerate() {
+            let batch = logic_batch(5, 6, sp.len(), 20 + i as u64);
+            let la = a.update(&batch, sp);
+            b.set_target(b.target_model()); // clears b's cache
+            let lb = b.update(&batch, sp);
+            assert_eq!(la, lb, "step {i}");
+        }
+        assert_eq!(
+            q_of(&a.model(), &logic_batch(5, 6, 3, 1)),
+            q_of(&b.model(), &logic_batch(5, 6, 3, 1))
+        );
+    }
+
+    #[test]
     fn warm_start_and_optimizer_bytes_resume_exactly() {
         let cfg = UpdateConfig::new();
         let mut a = LogicLearner::new(&logic_config(), &cfg, &dev(), 7);
@@ -681,11 +862,40 @@ mod tests {
         }
         let mut b = LogicLearner::from_model(a.model(), &cfg, &dev());
         b.set_target(a.target_model());
-        b.load_optimizer_bytes(&a.optimizer_bytes().unwrap()).unwrap();
+        b.load_optimizer_bytes(&a.optimizer_bytes().unwrap())
+            .unwrap();
         assert_eq!(q_of(&a.model(), &batch), q_of(&b.model(), &batch));
         let la = a.update(&batch, &specs());
         let lb = b.update(&batch, &specs());
         assert_eq!(la, lb);
+        assert_eq!(q_of(&a.model(), &batch), q_of(&b.model(), &batch));
+    }
+
+    #[test]
+    fn checkpoint_bytes_round_trip_resumes_exactly() {
+        use burn::store::ModuleRecord;
+        let bytes = |m: LogicQ| m.into_record().into_bytes().unwrap().to_vec();
+        let load = |b: Vec<u8>| {
+            let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(b)).unwrap();
+            logic_config().init_seeded(&dev(), 999).load_record(record)
+        };
+        let cfg = UpdateConfig::new();
+        let mut a = LogicLearner::new(&logic_config(), &cfg, &dev(), 7);
+        let batch = logic_batch(6, 6, 3, 8);
+        for _ in 0..3 {
+            a.update(&batch, &specs());
+        }
+        let (online, target, optim) = (
+            bytes(a.model()),
+            bytes(a.target_model()),
+            a.optimizer_bytes().unwrap(),
+        );
+        let mut b = LogicLearner::from_model(load(online), &cfg, &dev());
+        b.set_target(load(target));
+        b.load_optimizer_bytes(&optim).unwrap();
+        for _ in 0..2 {
+            assert_eq!(a.update(&batch, &specs()), b.update(&batch, &specs()));
+        }
         assert_eq!(q_of(&a.model(), &batch), q_of(&b.model(), &batch));
     }
 
@@ -697,7 +907,12 @@ mod tests {
             ..logic_batch(8, 6, 2, 3)
         };
         let weights = vec![vec![1.0, 0.0], vec![0.0, 1.0]];
-        let mut w = WeightLearner::new(&WeightQConfig::new(2, 6, 4).with_hidden(32), &cfg, &dev(), 1);
+        let mut w = WeightLearner::new(
+            &WeightQConfig::new(2, 6, 4).with_hidden(32),
+            &cfg,
+            &dev(),
+            1,
+        );
         let first = w.update(&batch, &weights);
         let last = (0..60).map(|_| w.update(&batch, &weights)).last().unwrap();
         assert!(last < 0.3 * first, "weight: {first} -> {last}");
@@ -719,7 +934,12 @@ mod tests {
             rewards: batch.rewards.clone(),
             bootstrap: vec![0.0; 16],
         };
-        let mut n = BatchedLearner::new(&BatchedQConfig::new(2, 6, 4).with_hidden(32), &cfg, &dev(), 1);
+        let mut n = BatchedLearner::new(
+            &BatchedQConfig::new(2, 6, 4).with_hidden(32),
+            &cfg,
+            &dev(),
+            1,
+        );
         let first = n.update(&two);
         let last = (0..60).map(|_| n.update(&two)).last().unwrap();
         assert!(last < 0.3 * first, "batched: {first} -> {last}");

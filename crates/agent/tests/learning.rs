@@ -20,7 +20,10 @@ fn cfg5(seed: u64, steps: usize) -> TrainConfig {
         learning_starts: 500,
         buffer_size: 20_000,
         eps_decay_steps: steps / 4,
-        curriculum: CurriculumConfig { period: steps / 40, ..Default::default() },
+        curriculum: CurriculumConfig {
+            period: steps / 40,
+            ..Default::default()
+        },
         ..Default::default()
     }
 }
@@ -39,7 +42,10 @@ fn single_spec_dqn_reaches_09_on_5x5() {
     b.run(cfg.total_steps, &mut |_| {}).unwrap();
     let recs = b.evaluate(&oracle, 50, 1).unwrap();
     for r in &recs {
-        eprintln!("baseline {:<20} normalised {:.3} (exact {:.2}, opt {:.2})", r.spec, r.normalised, r.exact, r.optimum);
+        eprintln!(
+            "baseline {:<20} normalised {:.3} (exact {:.2}, opt {:.2})",
+            r.spec, r.normalised, r.exact, r.optimum
+        );
     }
     assert!(recs.iter().all(|r| r.normalised >= 0.9), "{recs:?}");
 
@@ -66,18 +72,28 @@ fn logic_agent_generalises_to_unseen_specs_on_5x5() {
     let ev = LogicEval::new(t.model(), &env, &vocab, &dev).unwrap();
     let recs = ev.evaluate(&test, &oracle, t.step(), 20, 9).unwrap();
     let s = summarise(&recs);
-    eprintln!("logic agent on {} unseen specs: mean {:.3} median {:.3} min {:.3}", s.n, s.mean, s.median, s.min);
+    eprintln!(
+        "logic agent on {} unseen specs: mean {:.3} median {:.3} min {:.3}",
+        s.n, s.mean, s.median, s.min
+    );
     assert!(test.iter().all(|x| !set.train.contains(x)));
     assert!(s.mean >= 0.8, "{s:?}");
 
     // Warm start from the trained model on one spec keeps (or improves) its score.
     let spec = &test[0];
     let before = recs[0].normalised;
-    let wcfg = TrainConfig { eps_start: 0.2, learning_starts: 200, ..cfg5(6, 2_000) };
+    let wcfg = TrainConfig {
+        eps_start: 0.2,
+        learning_starts: 200,
+        ..cfg5(6, 2_000)
+    };
     let mut w = LogicTrainer::warm_start(t.model(), &env, spec, &vocab, &wcfg, &dev).unwrap();
     w.run(2_000, &mut |_| {}).unwrap();
     let ev = LogicEval::new(w.model(), &env, &vocab, &dev).unwrap();
-    let after = ev.evaluate(std::slice::from_ref(spec), &oracle, w.step(), 0, 0).unwrap()[0].normalised;
+    let after = ev
+        .evaluate(std::slice::from_ref(spec), &oracle, w.step(), 0, 0)
+        .unwrap()[0]
+        .normalised;
     eprintln!("warm start on {spec}: {before:.3} -> {after:.3}");
     assert!(after >= 0.9_f64.min(before) - 0.05, "{before} -> {after}");
 }

@@ -5,8 +5,8 @@ use agent::config::{CurriculumConfig, TrainConfig};
 use agent::eval::LogicEval;
 use agent::model::LogicQ;
 use agent::train::{DqnTrainer, LinearTrainer, LogicTrainer, observation_table};
-use burn::tensor::{Tensor, TensorData};
 use burn::tensor::Device;
+use burn::tensor::{Tensor, TensorData};
 use morl_env::{GridMap, NavEnv, ObsKind};
 use spec_lang::{Spec, Vocab};
 
@@ -27,7 +27,10 @@ fn small_cfg(seed: u64) -> TrainConfig {
         eps_decay_steps: 500,
         target_sync: 20,
         n_step: 3,
-        curriculum: CurriculumConfig { period: 100, ..Default::default() },
+        curriculum: CurriculumConfig {
+            period: 100,
+            ..Default::default()
+        },
         ..Default::default()
     }
 }
@@ -40,7 +43,10 @@ fn fingerprint(m: LogicQ) -> Vec<f32> {
 
 fn states(dev: &Device) -> Tensor<2> {
     let e = env();
-    Tensor::from_data(TensorData::new(observation_table(&e), [e.n_cells(), e.obs_size()]), dev)
+    Tensor::from_data(
+        TensorData::new(observation_table(&e), [e.n_cells(), e.obs_size()]),
+        dev,
+    )
 }
 
 fn run_logic(cfg: &TrainConfig, steps: usize) -> LogicTrainer {
@@ -57,9 +63,15 @@ fn same_seed_same_run_different_seed_different_run() {
     let b = run_logic(&cfg, 400);
     assert_eq!(a.progress(), b.progress());
     assert!(a.updates() > 0);
-    assert!(fingerprint(a.model()) == fingerprint(b.model()), "same seed, different weights");
+    assert!(
+        fingerprint(a.model()) == fingerprint(b.model()),
+        "same seed, different weights"
+    );
     let c = run_logic(&small_cfg(4), 400);
-    assert!(fingerprint(a.model()) != fingerprint(c.model()), "different seeds, same weights");
+    assert!(
+        fingerprint(a.model()) != fingerprint(c.model()),
+        "different seeds, same weights"
+    );
 }
 
 #[test]
@@ -78,7 +90,10 @@ fn checkpoint_resumes_identically() {
     assert_eq!(resumed.step(), 417);
     resumed.run(300, &mut |_| {}).unwrap();
     assert_eq!(resumed.progress(), full.progress());
-    assert!(fingerprint(resumed.model()) == fingerprint(full.model()), "resumed run differs");
+    assert!(
+        fingerprint(resumed.model()) == fingerprint(full.model()),
+        "resumed run differs"
+    );
 }
 
 #[test]
@@ -108,7 +123,10 @@ fn linear_and_dqn_trainers_are_reproducible() {
 #[test]
 fn bad_inputs_are_errors_not_panics() {
     let dev = Device::flex();
-    let bad = TrainConfig { gamma: 1.5, ..Default::default() };
+    let bad = TrainConfig {
+        gamma: 1.5,
+        ..Default::default()
+    };
     assert!(LogicTrainer::new(&env(), &specs(), &Vocab::new(2), &bad, &dev).is_err());
     assert!(LogicTrainer::new(&env(), &[], &Vocab::new(2), &TrainConfig::default(), &dev).is_err());
     // An objective beyond the environment's two.

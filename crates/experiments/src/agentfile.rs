@@ -47,8 +47,6 @@ pub struct LoadedAgent {
     pub env: NavEnv,
     /// The model (no autodiff).
     pub model: LogicQ,
-    /// The full checkpoint (for warm starts and resuming).
-    pub checkpoint: Checkpoint,
 }
 
 /// Writes an agent file atomically.
@@ -115,6 +113,5 @@ pub fn load(path: &Path, device: &Device) -> Result<LoadedAgent, Failure> {
         config,
         env,
         model,
-        checkpoint,
     })
 }

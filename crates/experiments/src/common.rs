@@ -4,7 +4,6 @@
 use std::path::{Path, PathBuf};
 
 use clap::Args;
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use morl_env::{GridMap, NavEnv, ObsKind};
 use serde::{Deserialize, Serialize};
 use spec_lang::Spec;
@@ -171,19 +170,6 @@ pub fn load_spec_set(objectives: usize) -> Result<(Vec<Spec>, Vec<Spec>), Failur
     let train = read_spec_file(&dir.join(def.file_name("train")), objectives)?;
     let test = read_spec_file(&dir.join(def.file_name("test")), objectives)?;
     Ok((train, test))
-}
-
-/// A progress bar with an ETA, drawn only when stderr is a terminal.
-pub fn progress(len: u64, what: &str) -> ProgressBar {
-    let pb = ProgressBar::with_draw_target(Some(len), ProgressDrawTarget::stderr());
-    pb.set_style(
-        ProgressStyle::with_template(
-            "{prefix:>12} [{elapsed_precise}] {wide_bar} {pos}/{len} (ETA {eta}) {msg}",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
-    pb.set_prefix(what.to_string());
-    pb
 }
 
 /// The run folder: `--out` if given, else `runs/<name>`.

@@ -6,7 +6,11 @@
 
 mod agentfile;
 mod backend;
+mod cmd_agent;
+mod cmd_bench;
+mod cmd_compare;
 mod cmd_env;
+mod cmd_report;
 mod cmd_spec;
 mod cmd_zero_shot;
 mod common;
@@ -46,8 +50,25 @@ enum Command {
     /// Zero-shot generalisation: logic agents (with / without curriculum) on unseen specs vs
     /// single-spec DQN baselines (the paper's left plot). The main job.
     ZeroShot(cmd_zero_shot::ZeroShotArgs),
+    /// Warm start: the curriculum agent fine-tuned on single test specs vs baselines from scratch
+    /// (the paper's middle plot).
+    WarmStart(cmd_compare::WarmStartArgs),
+    /// The logic agent vs a linear Dirichlet-weights agent on the conjunctions of soft objectives,
+    /// each scored by both scalarisations (the paper's right plot).
+    Linear(cmd_compare::LinearArgs),
     /// The 3x3 grid of sizes (5, 12, 20) x objective counts (2, 4, 6), nine panels.
     Grid(cmd_zero_shot::GridArgs),
+    /// Reward maps and greedy policies of given specs beside the oracle's optimal policies.
+    Policies(cmd_agent::StudyArgs),
+    /// Value maps along the interpolation -o3 → o3, t-SNE of equivalent specs, and value maps of
+    /// equivalent specs.
+    Encodings(cmd_agent::StudyArgs),
+    /// Load a trained agent and give it any spec: its greedy policy and exact score.
+    Query(cmd_agent::QueryArgs),
+    /// Write `report.md` for a run folder: final scores and figures.
+    Report(cmd_report::ReportArgs),
+    /// Throughput figures: environment steps, oracle solves, spec evaluations, training.
+    Bench(cmd_bench::BenchArgs),
 }
 
 /// A failure, with the exit code it maps to.
@@ -94,6 +115,13 @@ fn main() -> ExitCode {
         Command::Oracle(a) => cmd_env::run_oracle(a),
         Command::ZeroShot(a) => cmd_zero_shot::run(a),
         Command::Grid(a) => cmd_zero_shot::run_grid(a),
+        Command::WarmStart(a) => cmd_compare::run_warm_start(a),
+        Command::Linear(a) => cmd_compare::run_linear(a),
+        Command::Policies(a) => cmd_agent::run_policies(a),
+        Command::Encodings(a) => cmd_agent::run_encodings(a),
+        Command::Query(a) => cmd_agent::run_query(a),
+        Command::Report(a) => cmd_report::run(a),
+        Command::Bench(a) => cmd_bench::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

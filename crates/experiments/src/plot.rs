@@ -142,7 +142,7 @@ pub fn grid_panels(
 ) -> Result<Vec<PathBuf>, PlotError> {
     let cols = cols.clamp(1, panels.len().max(1));
     let rows = panels.len().div_ceil(cols).max(1);
-    let cell_px = 300u32;
+    let cell_px = 340u32;
     let size = (cols as u32 * cell_px, rows as u32 * (cell_px + 30) + 40);
     both(
         stem,

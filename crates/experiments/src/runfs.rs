@@ -68,13 +68,6 @@ impl RunDir {
         self.root.join(name)
     }
 
-    /// Writes a file inside the folder atomically.
-    pub fn write(&self, name: &str, bytes: &[u8]) -> io::Result<PathBuf> {
-        let p = self.path(name);
-        write_atomic(&p, bytes)?;
-        Ok(p)
-    }
-
     /// Writes JSON inside the folder atomically.
     pub fn write_json<T: Serialize + ?Sized>(&self, name: &str, value: &T) -> io::Result<PathBuf> {
         let p = self.path(name);
@@ -104,16 +97,6 @@ impl Csv {
     pub fn push(&mut self, row: Vec<String>) {
         debug_assert_eq!(row.len(), self.header.len());
         self.rows.push(row);
-    }
-
-    /// The number of rows.
-    pub fn len(&self) -> usize {
-        self.rows.len()
-    }
-
-    /// Whether there are no rows.
-    pub fn is_empty(&self) -> bool {
-        self.rows.is_empty()
     }
 
     /// The CSV text (RFC 4180 quoting where needed).

@@ -1,0 +1,627 @@
+//! Commands that look inside one trained logic agent: `policies` (greedy policies beside the
+//! oracle's), `encodings` (value maps along an interpolation, t-SNE of equivalent specs, value maps
+//! of equivalent specs) and `query` (any spec typed on the command line).
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use agent::eval::{EvalRecord, LogicEval};
+use agent::train::LogicTrainer;
+use burn::tensor::Device;
+use clap::Args;
+use morl_env::Oracle;
+use serde::{Deserialize, Serialize};
+use serde_json::json;
+use spec_lang::Spec;
+
+use crate::agentfile::{self, AgentMeta, LoadedAgent};
+use crate::cmd_env::marks;
+use crate::cmd_zero_shot::{World, ZeroShotConfig, quick_train};
+use crate::plot::{self, GridPanel, PointGroup};
+use crate::runfs::RunDir;
+use crate::runner::{self, Bars, EvalPlan};
+use crate::settings::{self, CommonArgs, ExperimentConfig, RunRecord};
+use crate::{CmdResult, Failure, backend, common, diag, tsne};
+
+/// The paper's three zero-shot policy specs (its policy figure).
+pub const PAPER_POLICY_SPECS: [&str; 3] =
+    ["o2 >= 1 & o3", "o3 >= .9 | o3 <= 0", "o1 >= .8 & o3 <= .6"];
+
+/// The eight buckets of the t-SNE figure: each bucket is one spec and its equivalent rewrites.
+pub const TSNE_BUCKETS: [&str; 8] = [
+    "o1 & o2 & o3",
+    "!o3",
+    "o3",
+    "o1 | o2",
+    "o2 >= .5 & o3",
+    "!o1 & o2",
+    "o1 >= .8 | o3 <= .2",
+    "o2 & (o1 | o3)",
+];
+
+/// Equivalent specs whose value maps the paper compares (A–D).
+pub const EQUIVALENT_TEXTS: [&str; 4] = ["-o3", "(-o3)", "((-o3))", "((-o3 | -o3))"];
+
+/// Settings of the commands that need a trained agent.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AgentStudyConfig {
+    /// The agent to study; without one, a curriculum agent is trained first (`train_run`).
+    pub agent: Option<PathBuf>,
+    /// How to train the agent when none is given.
+    pub train_run: ZeroShotConfig,
+    /// Specs (policies figure).
+    pub specs: Vec<String>,
+    /// Variants per t-SNE bucket (the paper: 200).
+    pub tsne_per_bucket: usize,
+    /// t-SNE iterations.
+    pub tsne_epochs: usize,
+    /// Interpolation points between `-o3` and `o3`.
+    pub interpolation_steps: usize,
+    /// Sampled episodes per spec.
+    pub episodes: usize,
+    /// Seed (t-SNE, rewrites, sampled episodes).
+    pub seed: u64,
+}
+
+impl Default for AgentStudyConfig {
+    fn default() -> Self {
+        AgentStudyConfig {
+            agent: None,
+            train_run: ZeroShotConfig {
+                no_curriculum: false,
+                baselines: 0,
+                ..ZeroShotConfig::default()
+            },
+            specs: PAPER_POLICY_SPECS.iter().map(|s| s.to_string()).collect(),
+            tsne_per_bucket: 200,
+            tsne_epochs: 1000,
+            interpolation_steps: 7,
+            episodes: 100,
+            seed: 0,
+        }
+    }
+}
+
+impl ExperimentConfig for AgentStudyConfig {
+    const NAME: &'static str = "agent study";
+
+    fn quick() -> Self {
+        AgentStudyConfig {
+            train_run: ZeroShotConfig {
+                steps: 300,
+                eval_every: 300,
+                test_specs: 2,
+                train_specs: 200,
+                baselines: 0,
+                no_curriculum: false,
+                train: quick_train(),
+                size: 12,
+                ..ZeroShotConfig::default()
+            },
+            tsne_per_bucket: 12,
+            tsne_epochs: 100,
+            interpolation_steps: 3,
+            episodes: 2,
+            ..Default::default()
+        }
+    }
+
+    fn apply(&mut self, seed: Option<u64>, steps: Option<usize>) {
+        if let Some(s) = seed {
+            self.seed = s;
+            self.train_run.seed = s;
+        }
+        if let Some(s) = steps {
+            self.train_run.steps = s;
+        }
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        if self.tsne_per_bucket == 0 || self.interpolation_steps < 2 {
+            return Err("tsne_per_bucket must be >= 1 and interpolation_steps >= 2".into());
+        }
+        self.train_run
+            .train
+            .validate()
+            .map_err(|e| format!("train_run.train: {e}"))
+    }
+}
+
+/// Flags of `policies` and `encodings`.
+#[derive(Args, Debug)]
+pub struct StudyArgs {
+    #[command(flatten)]
+    pub common: CommonArgs,
+    /// A trained agent (`checkpoints/*.ckpt` of a zero-shot or grid run); without it, one is trained.
+    #[arg(long)]
+    pub agent: Option<PathBuf>,
+    /// Specs to draw (`policies`; default: the paper's three).
+    #[arg(long = "spec")]
+    pub specs: Vec<String>,
+}
+
+/// The agent of a study: loaded from `--agent`, or trained now (and saved in the run folder).
+fn obtain_agent(
+    c: &AgentStudyConfig,
+    dir: &RunDir,
+    device: &Device,
+) -> Result<LoadedAgent, Failure> {
+    if let Some(path) = &c.agent {
+        return agentfile::load(path, device);
+    }
+    let run = &c.train_run;
+    let world = World::load(run)?;
+    let bars = Bars::new();
+    let mut t = run.train.clone();
+    t.seed = run.seed;
+    t.total_steps = run.steps;
+    t.curriculum.enabled = run.curriculum;
+    let path = dir.path("checkpoints/agent.ckpt");
+    let meta = AgentMeta {
+        kind: "logic".into(),
+        label: "curriculum".into(),
+        map: world.env.map().rows(),
+        objectives: run.objectives,
+        vocab: world.vocab.clone(),
+        step: 0,
+    };
+    let plan = EvalPlan {
+        env: &world.env,
+        oracle: &world.oracle,
+        test: &world.test,
+        every: run.eval_every,
+        episodes: 0,
+        seed: run.seed,
+    };
+    let pb = bars.bar(run.steps as u64, "training agent");
+    let mut trainer = LogicTrainer::new(&world.env, &world.train, &world.vocab, &t, device)
+        .map_err(Failure::other)?;
+    let recs = runner::logic_run(
+        &mut trainer,
+        &plan,
+        &world.vocab,
+        device,
+        run.steps,
+        &pb,
+        Some((&path, meta)),
+        &[],
+    )?;
+    runner::write_metrics(
+        &dir.path("training-metrics.csv"),
+        &runner::rows_of("curriculum", run.seed, recs),
+    )?;
+    agentfile::load(&path, device)
+}
+
+fn study_setup(a: &StudyArgs, name: &str) -> Result<(AgentStudyConfig, RunDir, Device), Failure> {
+    let mut c: AgentStudyConfig = settings::resolve(&a.common)?;
+    if a.agent.is_some() {
+        c.agent = a.agent.clone();
+    }
+    if !a.specs.is_empty() {
+        c.specs = a.specs.clone();
+    }
+    let (device, backend_name) = backend::device().map_err(Failure::other)?;
+    let threads = runner::threads(a.common.threads);
+    let out = common::out_dir(&a.common.out, name);
+    let dir = RunDir::create(
+        &out,
+        &RunRecord {
+            experiment: name,
+            version: env!("CARGO_PKG_VERSION"),
+            backend: backend_name,
+            threads,
+            quick: a.common.quick,
+            config: &c,
+        },
+    )?;
+    Ok((c, dir, device))
+}
+
+/// Parses a user's spec for an agent: syntax and objectives, then the vocabulary, each error with
+/// a caret under the offending text.
+pub fn spec_for_agent(src: &str, agent: &LoadedAgent) -> Result<Spec, Failure> {
+    let spec = common::parse_spec(src, Some(agent.meta.objectives))?;
+    agent
+        .meta
+        .vocab
+        .encode(src)
+        .map_err(|e| Failure::Input(diag::render(src, &e)))?;
+    Ok(spec)
+}
+
+fn values_f64(v: &[f32]) -> Vec<f64> {
+    v.iter().map(|&x| f64::from(x)).collect()
+}
+
+/// Runs `policies`.
+pub fn run_policies(a: StudyArgs) -> CmdResult {
+    let start = Instant::now();
+    let (c, dir, device) = study_setup(&a, "policies")?;
+    let ag = obtain_agent(&c, &dir, &device)?;
+    let specs: Vec<Spec> = c
+        .specs
+        .iter()
+        .map(|s| spec_for_agent(s, &ag))
+        .collect::<Result<_, _>>()?;
+    let oracle = Oracle::new(&ag.env);
+    let ev = LogicEval::new(ag.model.clone(), &ag.env, &ag.meta.vocab, &device)
+        .map_err(Failure::other)?;
+    let records = ev
+        .evaluate(&specs, &oracle, ag.meta.step, c.episodes, c.seed)
+        .map_err(Failure::other)?;
+    let policies = ev.policies(&specs).map_err(Failure::other)?;
+    let n = ag.env.size();
+    let mut panels = Vec::new();
+    let mut out_json = Vec::new();
+    for ((spec, policy), rec) in specs.iter().zip(&policies).zip(&records) {
+        let rewards = oracle.spec_rewards(spec);
+        let opt = oracle.optimum(&rewards);
+        panels.push(GridPanel {
+            title: format!("{spec}: agent (normalised {:.2})", rec.normalised),
+            size: n,
+            values: values_f64(&rewards),
+            arrows: Some(policy.clone()),
+            marks: Some(marks(ag.env.map())),
+            range: None,
+        });
+        panels.push(GridPanel {
+            title: format!("{spec}: oracle's optimal policy"),
+            size: n,
+            values: values_f64(&rewards),
+            arrows: Some(opt.policy.clone()),
+            marks: Some(marks(ag.env.map())),
+            range: None,
+        });
+        out_json.push(json!({
+            "spec": spec.to_string(),
+            "scores": rec,
+            "policy": policy,
+            "optimal_policy": opt.policy,
+            "policy_arrows": ag.env.map().render_policy(policy).map_err(Failure::other)?.lines().collect::<Vec<_>>(),
+        }));
+    }
+    let files = plot::grid_panels(
+        &dir.path("policies"),
+        "Agent policy (left), optimal policy (right)",
+        &panels,
+        2,
+    )?;
+    runner::write_metrics(
+        &dir.path("metrics.csv"),
+        &runner::rows_of(&ag.meta.label, ag.config.seed, records.clone()),
+    )?;
+    dir.write_json("policies.json", &out_json)?;
+    dir.write_json(
+        "summary.json",
+        &json!({
+            "experiment": "policies",
+            "wall_seconds": start.elapsed().as_secs_f64(),
+            "agent_step": ag.meta.step,
+            "agents": runner::summarise(&runner::rows_of(&ag.meta.label, ag.config.seed, records.clone())),
+        }),
+    )?;
+    for r in &records {
+        println!(
+            "{:<28} exact {:>7.2}  optimum {:>7.2}  random {:>7.2}  normalised {:>6.3}",
+            r.spec, r.exact, r.optimum, r.random, r.normalised
+        );
+    }
+    for f in files {
+        println!("wrote {}", f.display());
+    }
+    Ok(())
+}
+
+/// Runs `encodings`.
+pub fn run_encodings(a: StudyArgs) -> CmdResult {
+    let start = Instant::now();
+    let (c, dir, device) = study_setup(&a, "encodings")?;
+    let ag = obtain_agent(&c, &dir, &device)?;
+    let ev = LogicEval::new(ag.model.clone(), &ag.env, &ag.meta.vocab, &device)
+        .map_err(Failure::other)?;
+    let n = ag.env.size();
+    let mut files = Vec::new();
+
+    // 1. Interpolation between the encodings of -o3 and o3.
+    let ends = ev
+        .encodings(&["-o3".to_string(), "o3".to_string()])
+        .map_err(Failure::other)?;
+    let k = c.interpolation_steps;
+    let mut panels = Vec::new();
+    for i in 0..k {
+        let t = i as f32 / (k - 1) as f32;
+        let enc: Vec<f32> = ends[0]
+            .iter()
+            .zip(&ends[1])
+            .map(|(x, y)| (1.0 - t) * x + t * y)
+            .collect();
+        panels.push(GridPanel {
+            title: format!("{:.2}·enc(-o3) + {:.2}·enc(o3)", 1.0 - t, t),
+            size: n,
+            values: values_f64(&ev.values_from_encoding(&enc)),
+            arrows: None,
+            marks: Some(marks(ag.env.map())),
+            range: None,
+        });
+    }
+    files.extend(plot::grid_panels(
+        &dir.path("interpolation"),
+        "Predicted state values along the encodings from -o3 to o3",
+        &panels,
+        k.min(7),
+    )?);
+
+    // 2. t-SNE of equivalent specs in 8 buckets.
+    let mut texts = Vec::new();
+    let mut groups: Vec<(String, std::ops::Range<usize>)> = Vec::new();
+    for (b, base) in TSNE_BUCKETS.iter().enumerate() {
+        let spec = common::parse_spec(base, Some(ag.meta.objectives))?;
+        let from = texts.len();
+        texts.push(base.to_string());
+        texts.extend(spec_lang::equivalent_variants(
+            &spec,
+            c.tsne_per_bucket.saturating_sub(1),
+            c.seed + b as u64,
+        ));
+        groups.push((base.to_string(), from..texts.len()));
+    }
+    let encs = ev.encodings(&texts).map_err(Failure::other)?;
+    let xy = tsne::embed(&encs, c.seed, c.tsne_epochs);
+    let point_groups: Vec<PointGroup> = groups
+        .iter()
+        .map(|(label, r)| PointGroup {
+            label: format!("{label} ({})", r.len()),
+            points: xy[r.clone()].to_vec(),
+        })
+        .collect();
+    files.extend(plot::scatter(
+        &dir.path("tsne"),
+        &format!(
+            "t-SNE of {} spec encodings: {} buckets of equivalent specs",
+            texts.len(),
+            groups.len()
+        ),
+        &point_groups,
+    )?);
+    let mut csv = crate::runfs::Csv::new(&["bucket", "text", "x", "y"]);
+    for (label, r) in &groups {
+        for i in r.clone() {
+            csv.push(vec![
+                label.clone(),
+                texts[i].clone(),
+                crate::runfs::f(xy[i].0),
+                crate::runfs::f(xy[i].1),
+            ]);
+        }
+    }
+    csv.write(&dir.path("tsne.csv"))?;
+    let cohesion = bucket_cohesion(&encs, &groups);
+
+    // 3. Value maps of four equivalent specs.
+    let eq: Vec<String> = EQUIVALENT_TEXTS.iter().map(|s| s.to_string()).collect();
+    let eq_enc = ev.encodings(&eq).map_err(Failure::other)?;
+    let maps: Vec<Vec<f32>> = eq_enc.iter().map(|e| ev.values_from_encoding(e)).collect();
+    let panels: Vec<GridPanel> = eq
+        .iter()
+        .zip(&maps)
+        .enumerate()
+        .map(|(i, (t, v))| GridPanel {
+            title: format!("{}) {t}", (b'A' + i as u8) as char),
+            size: n,
+            values: values_f64(v),
+            arrows: None,
+            marks: Some(marks(ag.env.map())),
+            range: None,
+        })
+        .collect();
+    files.extend(plot::grid_panels(
+        &dir.path("equivalent"),
+        "Predicted state values of four equivalent specs",
+        &panels,
+        4,
+    )?);
+    let max_diff: f64 = maps
+        .iter()
+        .skip(1)
+        .flat_map(|m| {
+            m.iter()
+                .zip(&maps[0])
+                .map(|(a, b)| f64::from((a - b).abs()))
+        })
+        .fold(0.0, f64::max);
+    dir.write_json(
+        "summary.json",
+        &json!({
+            "experiment": "encodings",
+            "wall_seconds": start.elapsed().as_secs_f64(),
+            "agent_step": ag.meta.step,
+            "tsne_points": texts.len(),
+            "bucket_cohesion": cohesion,
+            "equivalent_value_max_abs_diff": max_diff,
+        }),
+    )?;
+    println!(
+        "t-SNE: {} encodings; mean within-bucket / between-bucket distance {:.3}",
+        texts.len(),
+        cohesion
+    );
+    println!("equivalent specs: max |value difference| over cells {max_diff:.4}");
+    for f in files {
+        println!("wrote {}", f.display());
+    }
+    Ok(())
+}
+
+/// Mean within-bucket distance over mean between-bucket distance of the raw encodings (below 1:
+/// equivalent specs sit closer together than others).
+fn bucket_cohesion(encs: &[Vec<f32>], groups: &[(String, std::ops::Range<usize>)]) -> f64 {
+    let dist = |a: &[f32], b: &[f32]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| f64::from((x - y).powi(2)))
+            .sum::<f64>()
+            .sqrt()
+    };
+    let bucket_of = |i: usize| groups.iter().position(|(_, r)| r.contains(&i));
+    let (mut within, mut nw, mut between, mut nb) = (0.0, 0usize, 0.0, 0usize);
+    // A strided subsample keeps this quadratic measure cheap for 1,600 points.
+    let idx: Vec<usize> = (0..encs.len()).step_by((encs.len() / 400).max(1)).collect();
+    for (x, &i) in idx.iter().enumerate() {
+        for &j in &idx[x + 1..] {
+            let d = dist(&encs[i], &encs[j]);
+            if bucket_of(i) == bucket_of(j) {
+                within += d;
+                nw += 1;
+            } else {
+                between += d;
+                nb += 1;
+            }
+        }
+    }
+    if nw == 0 || nb == 0 || between == 0.0 {
+        return f64::NAN;
+    }
+    (within / nw as f64) / (between / nb as f64)
+}
+
+/// `query`: give a trained agent any spec.
+#[derive(Args, Debug)]
+pub struct QueryArgs {
+    /// The trained agent (`checkpoints/*.ckpt` of a zero-shot or grid run).
+    #[arg(long)]
+    pub agent: PathBuf,
+    /// The specification, e.g. "o1 >= .8 & o3 <= .6".
+    pub spec: String,
+    /// Draw the spec's reward map with the agent's and the optimal policy into this folder.
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    /// Print one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Sampled episodes for the sampled score.
+    #[arg(long, default_value_t = 100)]
+    pub episodes: usize,
+    /// Seed of the sampled episodes.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}
+
+/// Runs `query`.
+pub fn run_query(a: QueryArgs) -> CmdResult {
+    let (device, _) = backend::device().map_err(Failure::other)?;
+    let ag = agentfile::load(&a.agent, &device)?;
+    let spec = spec_for_agent(&a.spec, &ag)?;
+    let oracle = Oracle::new(&ag.env);
+    let ev = LogicEval::new(ag.model.clone(), &ag.env, &ag.meta.vocab, &device)
+        .map_err(Failure::other)?;
+    let rec: EvalRecord = ev
+        .evaluate(
+            std::slice::from_ref(&spec),
+            &oracle,
+            ag.meta.step,
+            a.episodes,
+            a.seed,
+        )
+        .map_err(Failure::other)?
+        .remove(0);
+    let policy = ev
+        .policies(std::slice::from_ref(&spec))
+        .map_err(Failure::other)?
+        .remove(0);
+    let arrows = ag
+        .env
+        .map()
+        .render_policy(&policy)
+        .map_err(Failure::other)?;
+    if let Some(dir) = &a.plot {
+        plot_query(dir, &ag, &spec, &policy, &oracle, &ev, &rec)?;
+    }
+    if a.json {
+        println!(
+            "{}",
+            json!({
+                "spec": spec.to_string(),
+                "agent_step": ag.meta.step,
+                "exact": rec.exact,
+                "normalised": rec.normalised,
+                "sampled": rec.sampled,
+                "optimum": rec.optimum,
+                "random": rec.random,
+                "policy": policy,
+                "policy_arrows": arrows.lines().collect::<Vec<_>>(),
+            })
+        );
+    } else {
+        println!("spec:       {spec}");
+        println!(
+            "agent:      {} ({} steps), {}x{} with {} objectives",
+            ag.meta.label,
+            ag.meta.step,
+            ag.env.size(),
+            ag.env.size(),
+            ag.meta.objectives
+        );
+        println!("exact:      {:.4}", rec.exact);
+        println!("optimum:    {:.4}", rec.optimum);
+        println!("random:     {:.4}", rec.random);
+        println!(
+            "normalised: {:.4}  (1 = optimal, 0 = random)",
+            rec.normalised
+        );
+        println!(
+            "sampled:    {:.4}  (mean of {} episodes)",
+            rec.sampled, a.episodes
+        );
+        println!("greedy policy:");
+        print!("{arrows}");
+    }
+    Ok(())
+}
+
+fn plot_query(
+    dir: &Path,
+    ag: &LoadedAgent,
+    spec: &Spec,
+    policy: &[usize],
+    oracle: &Oracle,
+    ev: &LogicEval,
+    rec: &EvalRecord,
+) -> Result<(), Failure> {
+    let n = ag.env.size();
+    let rewards = oracle.spec_rewards(spec);
+    let opt = oracle.optimum(&rewards);
+    let values = ev.state_values(spec).map_err(Failure::other)?;
+    let panels = vec![
+        GridPanel {
+            title: format!("agent policy (normalised {:.2})", rec.normalised),
+            size: n,
+            values: values_f64(&rewards),
+            arrows: Some(policy.to_vec()),
+            marks: Some(marks(ag.env.map())),
+            range: None,
+        },
+        GridPanel {
+            title: "optimal policy (oracle)".into(),
+            size: n,
+            values: values_f64(&rewards),
+            arrows: Some(opt.policy),
+            marks: Some(marks(ag.env.map())),
+            range: None,
+        },
+        GridPanel {
+            title: "agent's predicted state values".into(),
+            size: n,
+            values: values_f64(&values),
+            arrows: None,
+            marks: Some(marks(ag.env.map())),
+            range: None,
+        },
+    ];
+    let files = plot::grid_panels(&dir.join("query"), &format!("{spec}"), &panels, 3)?;
+    for f in files {
+        eprintln!("wrote {}", f.display());
+    }
+    Ok(())
+}

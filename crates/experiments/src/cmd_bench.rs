@@ -1,0 +1,158 @@
+//! `bench`: throughput figures of the whole stack on this machine — environment steps (single and
+//! vectorised), oracle solves, batched spec evaluation, and full logic-agent training (environment
+//! steps and gradient updates per second). Criterion benches (`cargo bench`) hold the detailed
+//! per-crate measurements; this prints one table a person can compare across machines.
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use agent::config::TrainConfig;
+use agent::train::LogicTrainer;
+use clap::Args;
+use morl_env::{GridMap, NavEnv, ObsKind, Oracle, VecNavEnv};
+use serde::Serialize;
+use spec_lang::{CompiledSpec, GeneratorConfig, Vocab};
+
+use crate::{CmdResult, Failure, backend, common};
+
+/// `bench`.
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// Environment steps of the timed training run (after the replay warm-up).
+    #[arg(long, default_value_t = 5_000)]
+    pub train_steps: usize,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    /// A tiny scale (smoke test).
+    #[arg(long)]
+    pub quick: bool,
+}
+
+#[derive(Serialize)]
+struct Figures {
+    backend: String,
+    env_steps_per_s: f64,
+    vec_env_steps_per_s: f64,
+    oracle_solves_per_s: f64,
+    spec_evals_per_s: f64,
+    train_env_steps_per_s: f64,
+    train_updates_per_s: f64,
+    train_steps_timed: usize,
+}
+
+fn rate(n: usize, start: Instant) -> f64 {
+    n as f64 / start.elapsed().as_secs_f64().max(1e-9)
+}
+
+/// Runs `bench`.
+pub fn run(a: BenchArgs) -> CmdResult {
+    let (device, backend_name) = backend::device().map_err(Failure::other)?;
+    let scale = if a.quick { 100 } else { 1 };
+    let map = GridMap::builtin(12).map_err(Failure::other)?;
+    let env = NavEnv::new(map, 3, ObsKind::OneHot).map_err(Failure::other)?;
+
+    // Single environment.
+    let mut e = env.clone();
+    let n = 5_000_000 / scale;
+    let mut obs = vec![0.0f32; env.n_objectives()];
+    morl_env::MoEnv::reset(&mut e, Some(0));
+    let start = Instant::now();
+    for i in 0..n {
+        let (_, _, trunc) = e.step_into(i % 4, &mut obs);
+        if trunc {
+            morl_env::MoEnv::reset(&mut e, None);
+        }
+    }
+    let env_rate = rate(n, start);
+
+    // 64 environments in lockstep.
+    let mut v = VecNavEnv::new(&env, 64, 0);
+    v.reset_all();
+    let actions: Vec<usize> = (0..64).map(|i| i % 4).collect();
+    let rounds = 50_000 / scale;
+    let start = Instant::now();
+    for _ in 0..rounds {
+        black_box(v.step_all(&actions));
+    }
+    let vec_rate = rate(rounds * 64, start);
+
+    // Oracle solves.
+    let oracle = Oracle::new(&env);
+    let specs = spec_lang::generate_unique(&GeneratorConfig::new(3), 200, 1);
+    let tables: Vec<Vec<f32>> = specs.iter().map(|s| oracle.spec_rewards(s)).collect();
+    let solves = 20_000 / scale;
+    let start = Instant::now();
+    for i in 0..solves {
+        black_box(oracle.optimum(&tables[i % tables.len()]));
+    }
+    let oracle_rate = rate(solves, start);
+
+    // Batched spec evaluation: 10,000 specs × 1,000 reward vectors.
+    let n_specs = 10_000 / scale;
+    let many = spec_lang::generate_unique(&GeneratorConfig::new(3), n_specs, 2);
+    let compiled: Vec<CompiledSpec> = many.iter().map(CompiledSpec::new).collect();
+    let rewards: Vec<f32> = (0..3_000)
+        .map(|i| ((i * 37) % 101) as f32 / 100.0)
+        .collect();
+    let start = Instant::now();
+    black_box(spec_lang::eval_many(&compiled, &rewards, 3));
+    let eval_rate = rate(n_specs * 1_000, start);
+
+    // Full logic-agent training at the paper's sizes (12x12, batch 32 x 8 specs).
+    let (train, _) = common::load_spec_set(3)?;
+    let vocab = Vocab::new(3);
+    let steps = (a.train_steps / scale).max(200);
+    let cfg = TrainConfig {
+        learning_starts: 1_000 / scale.min(10),
+        total_steps: steps + 1_000,
+        ..TrainConfig::default()
+    };
+    let mut t = LogicTrainer::new(&env, &train, &vocab, &cfg, &device).map_err(Failure::other)?;
+    t.run(cfg.learning_starts, &mut |_| {})
+        .map_err(Failure::other)?;
+    let updates0 = t.updates();
+    let start = Instant::now();
+    t.run(steps, &mut |_| {}).map_err(Failure::other)?;
+    let secs = start.elapsed().as_secs_f64().max(1e-9);
+    let figures = Figures {
+        backend: backend_name.to_string(),
+        env_steps_per_s: env_rate,
+        vec_env_steps_per_s: vec_rate,
+        oracle_solves_per_s: oracle_rate,
+        spec_evals_per_s: eval_rate,
+        train_env_steps_per_s: steps as f64 / secs,
+        train_updates_per_s: (t.updates() - updates0) as f64 / secs,
+        train_steps_timed: steps,
+    };
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string(&figures).map_err(Failure::other)?
+        );
+    } else {
+        println!("backend: {}", figures.backend);
+        println!(
+            "environment steps/s (12x12, single):       {:>14.0}",
+            figures.env_steps_per_s
+        );
+        println!(
+            "environment steps/s (12x12, 64 in lockstep): {:>12.0}",
+            figures.vec_env_steps_per_s
+        );
+        println!(
+            "oracle solves/s (12x12, optimum):          {:>14.0}",
+            figures.oracle_solves_per_s
+        );
+        println!(
+            "spec evaluations/s (batched, 3 objectives): {:>13.0}",
+            figures.spec_evals_per_s
+        );
+        println!(
+            "logic-agent training: {:.0} env steps/s, {:.1} updates/s (batch 32 x 8 specs, {} steps timed)",
+            figures.train_env_steps_per_s, figures.train_updates_per_s, figures.train_steps_timed
+        );
+        println!("PyTorch yardstick for the same update on 2 cores: 36 updates/s");
+    }
+    Ok(())
+}

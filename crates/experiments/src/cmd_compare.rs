@@ -1,0 +1,565 @@
+//! `warm-start` (the paper's middle plot) and `linear` (its right plot).
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use agent::config::TrainConfig;
+use agent::eval::{self, EvalRecord, LogicEval};
+use agent::train::{LinearTrainer, LogicTrainer};
+use clap::Args;
+use morl_env::{NavEnv, Oracle};
+use serde::{Deserialize, Serialize};
+use serde_json::json;
+use spec_lang::Spec;
+
+use crate::agentfile::{self, AgentMeta};
+use crate::cmd_zero_shot::{World, ZeroShotConfig, print_summary, quick_train};
+use crate::runfs::RunDir;
+use crate::runner::{self, Bars, EvalPlan, Row};
+use crate::settings::{self, CommonArgs, ExperimentConfig, RunRecord};
+use crate::{CmdResult, Failure, backend, common};
+
+fn setup<C: ExperimentConfig>(
+    common_args: &CommonArgs,
+    name: &str,
+    c: &C,
+) -> Result<(RunDir, burn::tensor::Device, usize), Failure> {
+    let (device, backend_name) = backend::device().map_err(Failure::other)?;
+    let threads = runner::threads(common_args.threads);
+    let out = common::out_dir(&common_args.out, name);
+    let dir = RunDir::create(
+        &out,
+        &RunRecord {
+            experiment: name,
+            version: env!("CARGO_PKG_VERSION"),
+            backend: backend_name,
+            threads,
+            quick: common_args.quick,
+            config: c,
+        },
+    )?;
+    Ok((dir, device, threads))
+}
+
+fn finish(
+    dir: &RunDir,
+    name: &str,
+    title: &str,
+    rows: &[Row],
+    start: Instant,
+    extra: serde_json::Value,
+) -> CmdResult {
+    runner::write_metrics(&dir.path("metrics.csv"), rows)?;
+    let files = runner::curve_figures(dir.root(), name, title, rows)?;
+    let summary = runner::summarise(rows);
+    let wall = start.elapsed().as_secs_f64();
+    dir.write_json(
+        "summary.json",
+        &json!({ "experiment": name, "wall_seconds": wall, "agents": summary, "details": extra }),
+    )?;
+    print_summary(&format!("{title} (wall time {wall:.0} s)"), &summary);
+    for f in files {
+        println!("wrote {}", f.display());
+    }
+    println!("run folder: {}", dir.root().display());
+    Ok(())
+}
+
+// ------------------------------------------------------------------------------------------------
+// warm-start
+
+/// Configuration of `warm-start`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct WarmStartConfig {
+    /// The curriculum agent to start from (e.g. `runs/zero-shot/checkpoints/curriculum-100000.ckpt`);
+    /// without one, it is trained first with `pretrain`.
+    pub from: Option<PathBuf>,
+    /// How to pretrain the agent when `from` is not given.
+    pub pretrain: ZeroShotConfig,
+    /// Test specs fine-tuned on (each against a baseline from scratch).
+    pub specs: usize,
+    /// Fine-tuning (and baseline) steps per spec.
+    pub steps: usize,
+    /// Evaluate every this many steps.
+    pub eval_every: usize,
+    /// Sampled episodes per evaluation.
+    pub episodes: usize,
+    /// Seed.
+    pub seed: u64,
+    /// Fine-tuning and baseline settings (ε starts low for the warm agent: see `warm_eps_start`).
+    pub train: TrainConfig,
+    /// ε at the start of fine-tuning (the warm agent already acts well).
+    pub warm_eps_start: f64,
+}
+
+impl Default for WarmStartConfig {
+    fn default() -> Self {
+        WarmStartConfig {
+            from: None,
+            pretrain: ZeroShotConfig {
+                no_curriculum: false,
+                baselines: 0,
+                ..ZeroShotConfig::default()
+            },
+            specs: 10,
+            steps: 20_000,
+            eval_every: 2_000,
+            episodes: 10,
+            seed: 0,
+            train: TrainConfig {
+                eps_decay_steps: 10_000,
+                ..TrainConfig::default()
+            },
+            warm_eps_start: 0.2,
+        }
+    }
+}
+
+impl ExperimentConfig for WarmStartConfig {
+    const NAME: &'static str = "warm-start";
+
+    fn quick() -> Self {
+        WarmStartConfig {
+            pretrain: ZeroShotConfig {
+                steps: 300,
+                eval_every: 300,
+                test_specs: 2,
+                train_specs: 200,
+                baselines: 0,
+                no_curriculum: false,
+                size: 5,
+                train: quick_train(),
+                ..ZeroShotConfig::default()
+            },
+            specs: 2,
+            steps: 300,
+            eval_every: 150,
+            episodes: 2,
+            train: quick_train(),
+            ..Default::default()
+        }
+    }
+
+    fn apply(&mut self, seed: Option<u64>, steps: Option<usize>) {
+        if let Some(s) = seed {
+            self.seed = s;
+            self.pretrain.seed = s;
+        }
+        if let Some(s) = steps {
+            self.steps = s;
+        }
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        if self.specs == 0 || self.steps == 0 || self.eval_every == 0 {
+            return Err("specs, steps and eval_every must be >= 1".into());
+        }
+        if !(0.0..=1.0).contains(&self.warm_eps_start) {
+            return Err("warm_eps_start must be in [0, 1]".into());
+        }
+        self.train.validate().map_err(|e| format!("train: {e}"))
+    }
+}
+
+/// `warm-start`.
+#[derive(Args, Debug)]
+pub struct WarmStartArgs {
+    #[command(flatten)]
+    pub common: CommonArgs,
+    /// The curriculum agent to fine-tune (a `.ckpt`); without it, one is pretrained first.
+    #[arg(long)]
+    pub from: Option<PathBuf>,
+    /// Number of test specs.
+    #[arg(long)]
+    pub specs: Option<usize>,
+}
+
+/// Runs `warm-start`.
+pub fn run_warm_start(a: WarmStartArgs) -> CmdResult {
+    let mut c: WarmStartConfig = settings::resolve(&a.common)?;
+    if a.from.is_some() {
+        c.from = a.from.clone();
+    }
+    if let Some(s) = a.specs {
+        c.specs = s;
+    }
+    c.validate()
+        .map_err(|e| Failure::input(format!("error: invalid warm-start configuration: {e}")))?;
+    let (dir, device, threads) = setup(&a.common, "warm-start", &c)?;
+    let start = Instant::now();
+    let bars = Bars::new();
+    // The starting agent.
+    let path = match &c.from {
+        Some(p) => p.clone(),
+        None => {
+            let pre = ZeroShotConfig {
+                seed: c.seed,
+                curriculum: true,
+                no_curriculum: false,
+                baselines: 0,
+                ..c.pretrain.clone()
+            };
+            crate::cmd_zero_shot::run_config(
+                &pre,
+                dir.root(),
+                &device,
+                threads,
+                &bars,
+                "pretrain ",
+            )?;
+            dir.path("checkpoints/curriculum.ckpt")
+        }
+    };
+    let ag = agentfile::load(&path, &device)?;
+    let env = ag.env.clone();
+    let oracle = Oracle::new(&env);
+    let (_, test) = common::load_spec_set(ag.meta.objectives)?;
+    let specs: Vec<Spec> = test.into_iter().take(c.specs).collect();
+    let mut fine = c.train.clone();
+    fine.seed = c.seed;
+    fine.total_steps = c.steps;
+    fine.obs = ag.config.obs;
+    fine.learning_starts = fine.learning_starts.min(c.steps / 10);
+    let mut warm_cfg = fine.clone();
+    warm_cfg.eps_start = c.warm_eps_start;
+    warm_cfg.eps_end = warm_cfg.eps_end.min(c.warm_eps_start);
+    // The warm agent keeps the pretrained architecture.
+    warm_cfg.enc_hidden = ag.config.enc_hidden;
+    warm_cfg.enc_layers = ag.config.enc_layers;
+    warm_cfg.q_hidden = ag.config.q_hidden;
+    warm_cfg.q_layers = ag.config.q_layers;
+    let env_ref = &env;
+    let oracle_ref = &oracle;
+    let ag_ref = &ag;
+    let device_ref = &device;
+    let bars_ref = &bars;
+    let warm_cfg_ref = &warm_cfg;
+    let mut jobs: Vec<Box<dyn FnOnce() -> Result<Vec<Row>, Failure> + Send + '_>> = Vec::new();
+    for (i, spec) in specs.iter().enumerate() {
+        jobs.push(Box::new(move || {
+            let plan = EvalPlan {
+                env: env_ref,
+                oracle: oracle_ref,
+                test: std::slice::from_ref(spec),
+                every: c.eval_every,
+                episodes: c.episodes,
+                seed: c.seed ^ 0xE7A1,
+            };
+            let cfg = TrainConfig {
+                seed: morl_env::sub_seed(c.seed, i),
+                ..warm_cfg_ref.clone()
+            };
+            let mut t = LogicTrainer::warm_start(
+                ag_ref.model.clone(),
+                env_ref,
+                spec,
+                &ag_ref.meta.vocab,
+                &cfg,
+                device_ref,
+            )
+            .map_err(Failure::other)?;
+            let pb = bars_ref.bar(c.steps as u64, &format!("warm {}", i + 1));
+            let recs = runner::logic_run(
+                &mut t,
+                &plan,
+                &ag_ref.meta.vocab,
+                device_ref,
+                c.steps,
+                &pb,
+                None,
+                &[],
+            )?;
+            Ok(runner::rows_of("warm start", c.seed, recs))
+        }));
+    }
+    let plan = EvalPlan {
+        env: &env,
+        oracle: &oracle,
+        test: &specs,
+        every: c.eval_every,
+        episodes: c.episodes,
+        seed: c.seed ^ 0xE7A1,
+    };
+    let fine_ref = &fine;
+    for job in runner::baseline_jobs(&env, &plan, &specs, fine_ref, 25, c.steps, &device, &bars) {
+        jobs.push(Box::new(move || {
+            Ok(runner::rows_of("baseline", c.seed, job()?))
+        }));
+    }
+    let rows: Vec<Row> = runner::run_jobs(threads, jobs)?
+        .into_iter()
+        .flatten()
+        .collect();
+    finish(
+        &dir,
+        "warm-start",
+        &format!(
+            "Warm start from the curriculum agent at {} steps vs baselines ({} specs)",
+            ag.meta.step,
+            specs.len()
+        ),
+        &rows,
+        start,
+        json!({ "from": path, "from_step": ag.meta.step }),
+    )
+}
+
+// ------------------------------------------------------------------------------------------------
+// linear
+
+/// Configuration of `linear`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LinearConfig {
+    /// The world and training scale (`test_specs`, `baselines` and `no_curriculum` are unused).
+    pub run: ZeroShotConfig,
+}
+
+impl Default for LinearConfig {
+    fn default() -> Self {
+        LinearConfig {
+            run: ZeroShotConfig {
+                baselines: 0,
+                no_curriculum: false,
+                ..ZeroShotConfig::default()
+            },
+        }
+    }
+}
+
+impl ExperimentConfig for LinearConfig {
+    const NAME: &'static str = "linear";
+
+    fn quick() -> Self {
+        LinearConfig {
+            run: ZeroShotConfig {
+                baselines: 0,
+                no_curriculum: false,
+                ..ZeroShotConfig::quick()
+            },
+        }
+    }
+
+    fn apply(&mut self, seed: Option<u64>, steps: Option<usize>) {
+        self.run.apply(seed, steps);
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        if self.run.objectives < 1 {
+            return Err("objectives must be >= 1".into());
+        }
+        self.run
+            .train
+            .validate()
+            .map_err(|e| format!("run.train: {e}"))
+    }
+}
+
+/// `linear`.
+#[derive(Args, Debug)]
+pub struct LinearArgs {
+    #[command(flatten)]
+    pub common: CommonArgs,
+}
+
+/// The 2^k − 1 conjunctions of soft objectives and their weight vectors (normalised to sum 1, as
+/// the Dirichlet weights the linear agent trains on).
+pub fn conjunctions(k: usize) -> Vec<(Spec, Vec<f32>)> {
+    (1..(1usize << k))
+        .map(|mask| {
+            let idx: Vec<usize> = (0..k).filter(|i| mask & (1 << i) != 0).collect();
+            let spec = idx[1..].iter().fold(Spec::Obj(idx[0] + 1), |acc, &i| {
+                Spec::And(Box::new(acc), Box::new(Spec::Obj(i + 1)))
+            });
+            let mut w = vec![0.0f32; k];
+            for &i in &idx {
+                w[i] = 1.0 / idx.len() as f32;
+            }
+            (spec, w)
+        })
+        .collect()
+}
+
+/// Cell rewards `w · r` of a weight vector.
+fn linear_rewards(env: &NavEnv, w: &[f32]) -> Vec<f32> {
+    env.rewards()
+        .chunks(env.n_objectives())
+        .map(|r| r.iter().zip(w).map(|(a, b)| a * b).sum())
+        .collect()
+}
+
+/// Scores policies of the conjunctions under both scalarisations: the spec's semantics (min) and
+/// the weighted sum.
+#[allow(clippy::too_many_arguments)]
+fn score_both(
+    env: &NavEnv,
+    oracle: &Oracle,
+    combos: &[(Spec, Vec<f32>)],
+    policies: &[Vec<usize>],
+    agent: &str,
+    seed: u64,
+    step: usize,
+    episodes: usize,
+) -> Result<Vec<Row>, Failure> {
+    let specs: Vec<Spec> = combos.iter().map(|c| c.0.clone()).collect();
+    let mut rows = runner::rows_of(
+        &format!("{agent} (scored by logic)"),
+        seed,
+        eval::score_policies(env, oracle, &specs, policies, step, episodes, seed)
+            .map_err(Failure::other)?,
+    );
+    for (i, ((spec, w), policy)) in combos.iter().zip(policies).enumerate() {
+        let r = linear_rewards(env, w);
+        let opt = oracle.optimum(&r);
+        let random = oracle.random(&r);
+        let exact = oracle.evaluate(&r, policy);
+        let sampled = if episodes == 0 {
+            f64::NAN
+        } else {
+            morl_env::sample_score(env, &r, policy, episodes, seed.wrapping_add(i as u64))
+        };
+        rows.push(Row {
+            agent: format!("{agent} (scored by weights)"),
+            seed,
+            rec: EvalRecord {
+                step,
+                spec: spec.to_string(),
+                sampled,
+                exact,
+                normalised: morl_env::normalise(exact, opt.value, random),
+                optimum: opt.value,
+                random,
+            },
+        });
+    }
+    Ok(rows)
+}
+
+/// Runs `linear`.
+pub fn run_linear(a: LinearArgs) -> CmdResult {
+    let c: LinearConfig = settings::resolve(&a.common)?;
+    let (dir, device, threads) = setup(&a.common, "linear", &c)?;
+    let start = Instant::now();
+    let bars = Bars::new();
+    let run = &c.run;
+    let world = World::load(run)?;
+    let combos = conjunctions(run.objectives);
+    let mut t = run.train.clone();
+    t.seed = run.seed;
+    t.total_steps = run.steps;
+    let (w, combos_ref, t_ref, device_ref, bars_ref) = (&world, &combos, &t, &device, &bars);
+    let dir_ref = &dir;
+    let logic_job = move || -> Result<Vec<Row>, Failure> {
+        let pb = bars_ref.bar(run.steps as u64, "logic");
+        let mut tr = LogicTrainer::new(&w.env, &w.train, &w.vocab, t_ref, device_ref)
+            .map_err(Failure::other)?;
+        let mut rows = Vec::new();
+        loop {
+            let ev =
+                LogicEval::new(tr.model(), &w.env, &w.vocab, device_ref).map_err(Failure::other)?;
+            let specs: Vec<Spec> = combos_ref.iter().map(|c| c.0.clone()).collect();
+            let pol = ev.policies(&specs).map_err(Failure::other)?;
+            rows.extend(score_both(
+                &w.env,
+                &w.oracle,
+                combos_ref,
+                &pol,
+                "logic",
+                run.seed,
+                tr.step(),
+                run.episodes,
+            )?);
+            if tr.step() >= run.steps {
+                break;
+            }
+            let chunk = run.eval_every.min(run.steps - tr.step());
+            tr.run(chunk, &mut |p| pb.set_position(p.step as u64))
+                .map_err(Failure::other)?;
+        }
+        pb.finish();
+        let meta = AgentMeta {
+            kind: "logic".into(),
+            label: "logic".into(),
+            map: w.env.map().rows(),
+            objectives: run.objectives,
+            vocab: w.vocab.clone(),
+            step: tr.step(),
+        };
+        agentfile::save(
+            &dir_ref.path("checkpoints/logic.ckpt"),
+            &meta,
+            &tr.checkpoint(false).map_err(Failure::other)?,
+        )?;
+        Ok(rows)
+    };
+    let linear_job = move || -> Result<Vec<Row>, Failure> {
+        let pb = bars_ref.bar(run.steps as u64, "linear");
+        let mut tr = LinearTrainer::new(&w.env, t_ref, device_ref).map_err(Failure::other)?;
+        let mut rows = Vec::new();
+        let weights: Vec<Vec<f32>> = combos_ref.iter().map(|c| c.1.clone()).collect();
+        loop {
+            let pol = eval::weight_policies(&tr.model(), &w.env, &weights, device_ref)
+                .map_err(Failure::other)?;
+            rows.extend(score_both(
+                &w.env,
+                &w.oracle,
+                combos_ref,
+                &pol,
+                "linear",
+                run.seed,
+                tr.step(),
+                run.episodes,
+            )?);
+            if tr.step() >= run.steps {
+                break;
+            }
+            let chunk = run.eval_every.min(run.steps - tr.step());
+            tr.run(chunk, &mut |p| pb.set_position(p.step as u64))
+                .map_err(Failure::other)?;
+        }
+        pb.finish();
+        Ok(rows)
+    };
+    let jobs: Vec<Box<dyn FnOnce() -> Result<Vec<Row>, Failure> + Send + '_>> =
+        vec![Box::new(logic_job), Box::new(linear_job)];
+    let rows: Vec<Row> = runner::run_jobs(threads, jobs)?
+        .into_iter()
+        .flatten()
+        .collect();
+    finish(
+        &dir,
+        "linear",
+        &format!(
+            "Logic vs linear agent on the {} conjunctions of soft objectives",
+            combos.len()
+        ),
+        &rows,
+        start,
+        json!({
+            "combinations": combos.iter().map(|(s, w)| json!({"spec": s.to_string(), "weights": w})).collect::<Vec<_>>(),
+        }),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn seven_conjunctions_of_three_objectives() {
+        let c = conjunctions(3);
+        assert_eq!(c.len(), 7);
+        assert_eq!(c[0].0.to_string(), "o1");
+        assert_eq!(c[6].0.to_string(), "o1 & o2 & o3");
+        assert_eq!(c[5].0.to_string(), "o2 & o3");
+        assert_eq!(c[5].1, vec![0.0, 0.5, 0.5]);
+        for (spec, w) in &c {
+            // Each is a soft conjunction: the agent crate maps it to the same 0/1 support.
+            let ones = eval::linear_weights(spec, 3).unwrap();
+            for (a, b) in ones.iter().zip(w) {
+                assert_eq!(*a > 0.0, *b > 0.0);
+            }
+        }
+    }
+}

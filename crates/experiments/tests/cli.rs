@@ -1,0 +1,401 @@
+//! The `experiments` binary end to end: the language and oracle commands, their errors, a smoke
+//! test of every subcommand at `--quick` scale (checking the files each promises), and
+//! reproducibility of a run from its seed.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_experiments"))
+}
+
+fn run(args: &[&str]) -> Output {
+    bin()
+        .args(args)
+        .output()
+        .expect("the experiments binary runs")
+}
+
+fn ok(args: &[&str]) -> String {
+    let out = run(args);
+    assert!(
+        out.status.success(),
+        "{args:?} failed: {}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+fn json(args: &[&str]) -> serde_json::Value {
+    let text = ok(args);
+    serde_json::from_str(text.trim()).unwrap_or_else(|e| panic!("{args:?}: {e}: {text}"))
+}
+
+#[test]
+fn spec_check_prints_canonical_form_and_tokens() {
+    let v = json(&["spec", "check", "o2 ≥ 1 ∧ (o1 ∨ -o3)", "--json"]);
+    assert_eq!(v["spec"], "o2 >= 1 & (o1 | !o3)");
+    let tokens: Vec<&str> = v["tokens"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t.as_str().unwrap())
+        .collect();
+    assert_eq!(
+        tokens,
+        ["o2", ">=", "1", "&", "(", "o1", "|", "!", "o3", ")"]
+    );
+}
+
+#[test]
+fn spec_eval_follows_the_papers_semantics() {
+    for (spec, reward, want) in [
+        ("o1 >= .8 & o3 <= .6", "0.9,0.2,0.5", 1.0),
+        ("o1 >= .8 & o3 <= .6", "0.7,0.2,0.5", 0.0),
+        ("o1 | !o2", "0.2,0.9", 0.2),
+        ("o1 & o2", "0.2,0.9", 0.2),
+        ("not o2 or o1 <= .3", "0.5,0.25", 0.75),
+        ("o3", "0,0,1", 1.0),
+    ] {
+        let v = json(&["spec", "eval", spec, "--reward", reward, "--json"]);
+        let got = v["value"].as_f64().unwrap();
+        assert!((got - want).abs() < 1e-6, "{spec} on {reward}: {got}");
+    }
+}
+
+#[test]
+fn bad_specs_exit_2_with_a_caret_and_distinct_messages() {
+    let cases: &[&[&str]] = &[
+        &["spec", "check", ""],
+        &["spec", "check", "o0"],
+        &["spec", "check", "o7", "--objectives", "3"],
+        &["spec", "check", "o1 >= 1.5"],
+        &["spec", "check", "o1 >="],
+        &["spec", "check", "o1 & & o2"],
+        &["spec", "check", "(o1 | o2"],
+        &["spec", "check", "o1 o2"],
+        &["spec", "check", "!(o1 & o2)"],
+        &["spec", "check", "o1 $ o2"],
+        &["spec", "eval", "o4", "--reward", "0.1,0.2,0.3"],
+    ];
+    let mut first_lines = Vec::new();
+    for args in cases {
+        let out = run(args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert!(
+            err.contains('^') || err.contains('|'),
+            "{args:?}: no caret in\n{err}"
+        );
+        assert!(!err.contains("panicked"), "{err}");
+        first_lines.push(err.lines().next().unwrap_or_default().to_string());
+    }
+    let mut unique = first_lines.clone();
+    unique.sort();
+    unique.dedup();
+    assert_eq!(unique.len(), first_lines.len(), "{first_lines:#?}");
+}
+
+#[test]
+fn huge_and_deep_inputs_do_not_crash() {
+    let deep = format!("{}o1{}", "(".repeat(10_000), ")".repeat(10_000));
+    let out = run(&["spec", "check", &deep, "--json"]);
+    assert!(out.status.code() == Some(0) || out.status.code() == Some(2));
+    let long = "o1 & ".repeat(20_000) + "o2";
+    let out = run(&["spec", "check", &long]);
+    assert!(out.status.code() == Some(0) || out.status.code() == Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.len() < 5_000,
+        "error output is bounded: {} bytes",
+        err.len()
+    );
+}
+
+#[test]
+fn bad_rewards_and_maps_are_input_errors() {
+    let out = run(&["spec", "eval", "o1", "--reward", "1.5"]);
+    assert_eq!(out.status.code(), Some(2));
+    let dir = tempfile::tempdir().unwrap();
+    let map = dir.path().join("bad.txt");
+    std::fs::write(&map, "...\n.x.\n..H\n").unwrap();
+    let out = run(&[
+        "oracle",
+        "--map",
+        map.to_str().unwrap(),
+        "--objectives",
+        "2",
+        "--spec",
+        "o1",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("line 2") && err.contains("column 2"), "{err}");
+}
+
+#[test]
+fn oracle_gives_the_reference_figures() {
+    let v = json(&[
+        "oracle",
+        "--size",
+        "12",
+        "--objectives",
+        "3",
+        "--spec",
+        "o3",
+        "--json",
+    ]);
+    assert!((v["optimum"].as_f64().unwrap() - 33.88).abs() < 0.005);
+    assert!((v["random"].as_f64().unwrap() - 18.00).abs() < 0.005);
+    assert_eq!(v["policy"].as_array().unwrap().len(), 144);
+    let v = json(&["oracle", "--spec", "o1 >= .8 & o3 <= .6", "--json"]);
+    assert!((v["optimum"].as_f64().unwrap() - 32.90).abs() < 0.005);
+    assert!((v["random"].as_f64().unwrap() - 6.25).abs() < 0.005);
+}
+
+fn is_png(p: &Path) -> bool {
+    std::fs::read(p).is_ok_and(|b| b.starts_with(&[0x89, b'P', b'N', b'G']))
+}
+
+fn is_svg(p: &Path) -> bool {
+    std::fs::read_to_string(p).is_ok_and(|s| s.contains("<svg"))
+}
+
+fn assert_figure(dir: &Path, stem: &str) {
+    assert!(
+        is_png(&dir.join(format!("{stem}.png"))),
+        "{stem}.png in {}",
+        dir.display()
+    );
+    assert!(
+        is_svg(&dir.join(format!("{stem}.svg"))),
+        "{stem}.svg in {}",
+        dir.display()
+    );
+}
+
+fn assert_run_folder(dir: &Path) {
+    let cfg: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("config.json")).unwrap()).unwrap();
+    assert!(
+        cfg["config"].is_object(),
+        "config.json records the configuration"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert!(summary["experiment"].is_string());
+    let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    let mut lines = metrics.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "agent,seed,step,spec,sampled,exact,normalised,optimum,random"
+    );
+    assert!(lines.count() > 0, "metrics.csv has rows");
+    let leftovers: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.to_string_lossy().ends_with(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}
+
+#[test]
+fn env_show_and_dump() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    ok(&[
+        "env",
+        "show",
+        "--size",
+        "12",
+        "--objectives",
+        "3",
+        "--out",
+        out,
+    ]);
+    assert_figure(dir.path(), "env-12x12-3obj");
+    let v = json(&["env", "dump", "--size", "5", "--objectives", "2", "--json"]);
+    assert_eq!(v["cells"].as_array().unwrap().len(), 25);
+    assert_eq!(v["objectives"].as_array().unwrap().len(), 2);
+}
+
+#[test]
+fn every_experiment_runs_at_quick_scale() {
+    let root = tempfile::tempdir().unwrap();
+    let p = |name: &str| root.path().join(name);
+    let s = |name: &str| p(name).to_str().unwrap().to_string();
+
+    ok(&["zero-shot", "--quick", "--out", &s("zs")]);
+    assert_run_folder(&p("zs"));
+    for m in ["sampled", "exact", "normalised"] {
+        assert_figure(&p("zs"), &format!("zero-shot-{m}"));
+    }
+    let ckpt = p("zs").join("checkpoints/curriculum.ckpt");
+    assert!(ckpt.exists());
+    assert!(p("zs").join("checkpoints/no-curriculum.ckpt").exists());
+
+    let q = json(&[
+        "query",
+        "--agent",
+        ckpt.to_str().unwrap(),
+        "o1 >= .8 & o3 <= .6",
+        "--json",
+        "--plot",
+        &s("q"),
+    ]);
+    assert_eq!(q["spec"], "o1 >= .8 & o3 <= .6");
+    assert!(q["optimum"].as_f64().unwrap() > q["random"].as_f64().unwrap());
+    assert_figure(&p("q"), "query");
+    // A spec the agent cannot take: the spec-lang error with a caret, exit code 2.
+    let bad = run(&["query", "--agent", ckpt.to_str().unwrap(), "o1 >= .55"]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains('^'));
+    let bad = run(&["query", "--agent", s("zs/config.json").as_str(), "o1"]);
+    assert_eq!(bad.status.code(), Some(2));
+
+    ok(&[
+        "warm-start",
+        "--quick",
+        "--from",
+        ckpt.to_str().unwrap(),
+        "--out",
+        &s("ws"),
+    ]);
+    assert_run_folder(&p("ws"));
+    assert_figure(&p("ws"), "warm-start-normalised");
+
+    ok(&["linear", "--quick", "--out", &s("lin")]);
+    assert_run_folder(&p("lin"));
+    assert_figure(&p("lin"), "linear-normalised");
+    let metrics = std::fs::read_to_string(p("lin").join("metrics.csv")).unwrap();
+    for agent in [
+        "logic (scored by logic)",
+        "logic (scored by weights)",
+        "linear (scored by logic)",
+        "linear (scored by weights)",
+    ] {
+        assert!(metrics.contains(agent), "{agent}");
+    }
+
+    ok(&["grid", "--quick", "--out", &s("grid")]);
+    assert_run_folder(&p("grid"));
+    assert_figure(&p("grid"), "grid-sampled");
+    assert_figure(&p("grid"), "grid-normalised");
+
+    ok(&[
+        "policies",
+        "--quick",
+        "--agent",
+        ckpt.to_str().unwrap(),
+        "--out",
+        &s("pol"),
+    ]);
+    assert_run_folder(&p("pol"));
+    assert_figure(&p("pol"), "policies");
+    let pol: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(p("pol").join("policies.json")).unwrap())
+            .unwrap();
+    assert_eq!(
+        pol.as_array().unwrap().len(),
+        3,
+        "the paper's three specs by default"
+    );
+
+    ok(&[
+        "encodings",
+        "--quick",
+        "--agent",
+        ckpt.to_str().unwrap(),
+        "--out",
+        &s("enc"),
+    ]);
+    for f in ["interpolation", "tsne", "equivalent"] {
+        assert_figure(&p("enc"), f);
+    }
+    let tsne = std::fs::read_to_string(p("enc").join("tsne.csv")).unwrap();
+    assert_eq!(
+        tsne.lines().count(),
+        1 + 8 * 12,
+        "8 buckets of 12 in --quick"
+    );
+
+    ok(&["report", &s("zs")]);
+    let report = std::fs::read_to_string(p("zs").join("report.md")).unwrap();
+    assert!(report.contains("zero-shot-normalised.png") && report.contains("| curriculum |"));
+
+    let b = json(&["bench", "--quick", "--json"]);
+    assert!(b["train_updates_per_s"].as_f64().unwrap() > 0.0);
+
+    ok(&["specs", "verify"]);
+}
+
+#[test]
+fn the_same_seed_gives_the_same_metrics() {
+    let root = tempfile::tempdir().unwrap();
+    let go = |name: &str, seed: &str| {
+        let out = root.path().join(name);
+        ok(&[
+            "zero-shot",
+            "--quick",
+            "--seed",
+            seed,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        std::fs::read_to_string(out.join("metrics.csv")).unwrap()
+    };
+    let a = go("a", "7");
+    let b = go("b", "7");
+    assert_eq!(a, b, "same seed, same metrics.csv");
+    let c = go("c", "8");
+    assert_ne!(a, c, "another seed gives other numbers");
+    // The thread count does not change the numbers either.
+    let out = root.path().join("d");
+    ok(&[
+        "zero-shot",
+        "--quick",
+        "--seed",
+        "7",
+        "--threads",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(a, std::fs::read_to_string(out.join("metrics.csv")).unwrap());
+}
+
+#[test]
+fn a_config_file_sets_fields_and_typos_are_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("c.toml");
+    std::fs::write(
+        &cfg,
+        "test_specs = 2\nbaselines = 1\n[train]\ngamma = 0.9\n",
+    )
+    .unwrap();
+    let out = dir.path().join("run");
+    ok(&[
+        "zero-shot",
+        "--quick",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let rec: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap()).unwrap();
+    assert_eq!(rec["config"]["test_specs"], 2);
+    assert_eq!(rec["config"]["train"]["gamma"], 0.9);
+    std::fs::write(&cfg, "tset_specs = 2\n").unwrap();
+    let bad = run(&[
+        "zero-shot",
+        "--quick",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("tset_specs"));
+}
