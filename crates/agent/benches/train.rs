@@ -189,7 +189,7 @@ fn bench(c: &mut Criterion) {
 
     let mut rng = ChaCha8Rng::seed_from_u64(2);
     let data: Vec<_> = (0..8).map(|_| (batch(&mut rng), specs(&mut rng))).collect();
-    let mut l = learner(&device, true);
+    let mut l = learner(&device, false);
     let mut i = 0;
     c.bench_function("logic_update_32x8", |bch| {
         bch.iter(|| {

@@ -42,8 +42,10 @@ pub struct UpdateConfig {
     pub adam_epsilon: f32,
     /// Logic agent: use a second thread — the target network's side of a step (target encoder
     /// and Q̂ on the next states) overlaps the online forward pass, and the two directions of
-    /// the encoder's backward pass run concurrently. Results are identical either way.
-    #[config(default = true)]
+    /// the encoder's backward pass run concurrently. Results are identical either way. Off by
+    /// default: on the shared 2-core machine (other processes busy) it measured slower; it can
+    /// only pay on otherwise idle cores.
+    #[config(default = false)]
     pub parallel: bool,
 }
 
@@ -834,7 +836,8 @@ mod tests {
 
     #[test]
     fn cached_parallel_and_uncached_sequential_steps_agree() {
-        let mut a = LogicLearner::new(&logic_config(), &UpdateConfig::new(), &dev(), 11);
+        let par = UpdateConfig::new().with_parallel(true);
+        let mut a = LogicLearner::new(&logic_config(), &par, &dev(), 11);
         let seq = UpdateConfig::new().with_parallel(false);
         let mut b = LogicLearner::new(&logic_config(), &seq, &dev(), 11);
         // Overlapping spec sets: later steps hit a's target cache.

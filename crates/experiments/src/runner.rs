@@ -650,12 +650,14 @@ mod tests {
 
     #[test]
     fn jobs_keep_their_order_and_stop_on_failure() {
-        let jobs: Vec<Box<dyn FnOnce() -> Result<usize, Failure> + Send>> = (0..6)
+        let jobs: Vec<Box<dyn FnOnce() -> Result<usize, Failure> + Send>> = (0..6usize)
             .map(|i| Box::new(move || Ok(i * 10)) as Box<_>)
             .collect();
         assert_eq!(run_jobs(3, jobs).unwrap(), vec![0, 10, 20, 30, 40, 50]);
-        let jobs: Vec<Box<dyn FnOnce() -> Result<usize, Failure> + Send>> =
-            vec![Box::new(|| Ok(1)), Box::new(|| Err(Failure::other("boom")))];
+        let jobs: Vec<Box<dyn FnOnce() -> Result<usize, Failure> + Send>> = vec![
+            Box::new(|| Ok(1usize)),
+            Box::new(|| Err(Failure::other("boom"))),
+        ];
         assert!(run_jobs(1, jobs).is_err());
     }
 }

@@ -59,27 +59,22 @@ mod tests {
             pts.push(vec![0.0 + d, 0.0, 0.0]);
             pts.push(vec![5.0 + d, 5.0, 5.0]);
         }
-        let a = embed(&pts, 7, 300);
-        let b = embed(&pts, 7, 300);
+        let a = embed(&pts, 7, 1000);
+        let b = embed(&pts, 7, 1000);
         assert_eq!(a.len(), 40);
-        let centre = |k: usize| {
-            let v: Vec<_> = a.iter().skip(k).step_by(2).collect();
-            let x = v.iter().map(|p| p.0).sum::<f64>() / v.len() as f64;
-            let y = v.iter().map(|p| p.1).sum::<f64>() / v.len() as f64;
-            (x, y)
-        };
-        let (c0, c1) = (centre(0), centre(1));
-        let spread = a
-            .iter()
-            .step_by(2)
-            .map(|p| ((p.0 - c0.0).powi(2) + (p.1 - c0.1).powi(2)).sqrt())
-            .fold(0.0, f64::max);
-        let gap = ((c0.0 - c1.0).powi(2) + (c0.1 - c1.1).powi(2)).sqrt();
-        assert!(gap > spread, "gap {gap} spread {spread}");
-        // Same seed, same picture (up to float noise of a parallel sum).
-        for (p, q) in a.iter().zip(&b) {
-            assert!((p.0 - q.0).abs() < 1e-3 && (p.1 - q.1).abs() < 1e-3);
+        // Every point's nearest neighbour in the picture is from its own cluster (even/odd).
+        for (i, p) in a.iter().enumerate() {
+            let nearest = (0..a.len())
+                .filter(|&j| j != i)
+                .min_by(|&x, &y| {
+                    let d = |q: &(f64, f64)| (q.0 - p.0).powi(2) + (q.1 - p.1).powi(2);
+                    d(&a[x]).total_cmp(&d(&a[y]))
+                })
+                .unwrap();
+            assert_eq!(nearest % 2, i % 2, "point {i}");
         }
+        // Same seed, same picture.
+        assert_eq!(a, b);
     }
 
     #[test]
