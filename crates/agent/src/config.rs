@@ -3,6 +3,22 @@
 //! Every setting of a run lives in [`TrainConfig`]; it is serialisable so that each run saves it beside
 //! its results and checkpoints. The defaults were chosen by measuring the learned policies with the exact
 //! oracle of `morl-env` on the 12×12 / 3-objective world (see `examples/tune.rs` and the crate report).
+//!
+//! Measured (seed 0, `spec_set(3, 50_000, 0)`, first 100 test specs, mean / median normalised score):
+//!
+//! | configuration | 20k | 50k | 100k |
+//! |---|---|---|---|
+//! | paper-like: γ .95, lr 5e-4, target 250, ε over 40k, 1-step, batch 32 × 8 | .16 / .14 | – | – |
+//! | γ .9, lr 1e-3, target 100, 3-step, ε over 10k, no curriculum | .23 / .18 | .52 / .62 | – |
+//! | same, batch 128 × 8 | .33 / .31 | – | – |
+//! | same, batch 32 × 32 specs (4× slower per update) | .47 / .51 | – | – |
+//! | batch 128, lr 2e-3 → 2e-4, no curriculum | .44 / .48 | .80 / .91 | .87 / .97 |
+//! | batch 128, lr 2e-3 → 2e-4, curriculum (paper's) | .47 / .56 | .81 / .92 | .88 / .96 |
+//!
+//! The γ ceiling (greedy policy of the exact discounted optimal Q, `tune --ceiling`) is .996 mean at
+//! γ .9, .987 at γ .8 and ≈ 1 at .95–.98, so γ is chosen for learnability, not for the ceiling. The
+//! normalised mean is dragged down by a few near-degenerate specs whose optimum is within a point of
+//! the random policy (any imperfection there scores far below 0); the median is robust to them.
 
 use morl_env::ObsKind;
 use serde::{Deserialize, Serialize};
@@ -278,6 +294,6 @@ mod tests {
         let cfg = TrainConfig::from_json(r#"{"gamma": 0.9, "n_step": 3}"#).unwrap();
         assert_eq!(cfg.gamma, 0.9);
         assert_eq!(cfg.n_step, 3);
-        assert_eq!(cfg.batch_size, 32);
+        assert_eq!(cfg.batch_size, TrainConfig::default().batch_size);
     }
 }

@@ -12,7 +12,12 @@
 //!   `r, z = σ(W_i{r,z} x + b_i{r,z} + W_h{r,z} h + b_h{r,z})`, `n = tanh(W_in x + b_in + r ⊙ (W_hn h + b_hn))`,
 //!   `h' = (1 − z) ⊙ n + z ⊙ h`, gate order `r, z, n` as in PyTorch;
 //! - the backward direction runs over each sequence reversed *within its own length*, and the
-//!   final states are read at `len − 1`, so padding never changes an encoding.
+//!   final states are read at `len − 1`, so padding never changes an encoding;
+//! - for training, [`SpecEncoder::forward_tape`] runs without autodiff and records the gates,
+//!   and [`SpecEncoder::backward`] is a hand-written backward pass through time (checked
+//!   against Burn's autodiff in the tests): the autodiff graph of the recurrence (~18 nodes per
+//!   step) cost ~13 ms per update, the hand-written pass ~4.5 ms;
+//! - `σ` and `tanh` are computed from `exp` (Flex's native `sigmoid`/`tanh` are 2–3× slower).
 
 use burn::config::Config;
 use burn::module::{Module, Param};
@@ -498,16 +503,15 @@ fn backward_direction(inp: BackwardInputs, device: &Device) -> DirectionGrads {
         let da_z = dh.clone() * step(&da_z_f, ti);
         let da_r = da_n.clone() * step(&da_r_f, ti);
         let dghn = da_n.clone() * step(&inp.r, ti);
-        let dgh = Tensor::cat(vec![da_r, da_z, dghn], 1); // [B, 3H]
+        let dgh = Tensor::cat(vec![da_r.clone(), da_z.clone(), dghn], 1); // [B, 3H]
+        dans.push(Tensor::cat(vec![da_r, da_z, da_n], 1)); // ∂gi, [B, 3H]
         dh = dh * step(&inp.z, ti) + dgh.clone().matmul(w_hh_t.clone());
         dghs.push(dgh);
-        dans.push(da_n);
     }
     dghs.reverse();
     dans.reverse();
     let dgh = Tensor::cat(dghs, 0); // [T·B, 3H]
-    let dan = Tensor::cat(dans, 0); // [T·B, H]
-    let dgi = Tensor::cat(vec![dgh.clone().slice([0..t * b, 0..2 * h]), dan], 1);
+    let dgi = Tensor::cat(dans, 0); // [T·B, 3H]
     let b_hh = dgh.clone().sum_dim(0);
     let b_ih = dgi.clone().sum_dim(0);
     let w_hh = h_prev.reshape([t * b, h]).transpose().matmul(dgh);

@@ -20,7 +20,7 @@ use crate::cmd_zero_shot::{World, ZeroShotConfig, quick_train};
 use crate::plot::{self, GridPanel, PointGroup};
 use crate::runfs::RunDir;
 use crate::runner::{self, Bars, EvalPlan};
-use crate::settings::{self, CommonArgs, ExperimentConfig, RunRecord};
+use crate::settings::{self, CommonArgs, ExperimentConfig};
 use crate::{CmdResult, Failure, backend, common, diag, tsne};
 
 /// The paper's three zero-shot policy specs (its policy figure).
@@ -202,20 +202,7 @@ fn study_setup(a: &StudyArgs, name: &str) -> Result<(AgentStudyConfig, RunDir, D
     if !a.specs.is_empty() {
         c.specs = a.specs.clone();
     }
-    let (device, backend_name) = backend::device().map_err(Failure::other)?;
-    let threads = runner::threads(a.common.threads);
-    let out = common::out_dir(&a.common.out, name);
-    let dir = RunDir::create(
-        &out,
-        &RunRecord {
-            experiment: name,
-            version: env!("CARGO_PKG_VERSION"),
-            backend: backend_name,
-            threads,
-            quick: a.common.quick,
-            config: &c,
-        },
-    )?;
+    let (dir, device, _) = settings::start_run(&a.common, name, &c)?;
     Ok((c, dir, device))
 }
 

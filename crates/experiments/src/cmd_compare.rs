@@ -15,31 +15,9 @@ use spec_lang::Spec;
 use crate::agentfile::{self, AgentMeta};
 use crate::cmd_zero_shot::{World, ZeroShotConfig, print_summary, quick_train};
 use crate::runfs::RunDir;
-use crate::runner::{self, Bars, EvalPlan, Row};
-use crate::settings::{self, CommonArgs, ExperimentConfig, RunRecord};
-use crate::{CmdResult, Failure, backend, common};
-
-fn setup<C: ExperimentConfig>(
-    common_args: &CommonArgs,
-    name: &str,
-    c: &C,
-) -> Result<(RunDir, burn::tensor::Device, usize), Failure> {
-    let (device, backend_name) = backend::device().map_err(Failure::other)?;
-    let threads = runner::threads(common_args.threads);
-    let out = common::out_dir(&common_args.out, name);
-    let dir = RunDir::create(
-        &out,
-        &RunRecord {
-            experiment: name,
-            version: env!("CARGO_PKG_VERSION"),
-            backend: backend_name,
-            threads,
-            quick: common_args.quick,
-            config: c,
-        },
-    )?;
-    Ok((dir, device, threads))
-}
+use crate::runner::{self, Bars, EvalPlan, Job, Row};
+use crate::settings::{self, CommonArgs, ExperimentConfig};
+use crate::{CmdResult, Failure, common};
 
 fn finish(
     dir: &RunDir,
@@ -186,7 +164,7 @@ pub fn run_warm_start(a: WarmStartArgs) -> CmdResult {
     }
     c.validate()
         .map_err(|e| Failure::input(format!("error: invalid warm-start configuration: {e}")))?;
-    let (dir, device, threads) = setup(&a.common, "warm-start", &c)?;
+    let (dir, device, threads) = settings::start_run(&a.common, "warm-start", &c)?;
     let start = Instant::now();
     let bars = Bars::new();
     // The starting agent.
@@ -235,7 +213,7 @@ pub fn run_warm_start(a: WarmStartArgs) -> CmdResult {
     let device_ref = &device;
     let bars_ref = &bars;
     let warm_cfg_ref = &warm_cfg;
-    let mut jobs: Vec<Box<dyn FnOnce() -> Result<Vec<Row>, Failure> + Send + '_>> = Vec::new();
+    let mut jobs: Vec<Job<'_, Vec<Row>>> = Vec::new();
     for (i, spec) in specs.iter().enumerate() {
         jobs.push(Box::new(move || {
             let plan = EvalPlan {
@@ -439,7 +417,7 @@ fn score_both(
 /// Runs `linear`.
 pub fn run_linear(a: LinearArgs) -> CmdResult {
     let c: LinearConfig = settings::resolve(&a.common)?;
-    let (dir, device, threads) = setup(&a.common, "linear", &c)?;
+    let (dir, device, threads) = settings::start_run(&a.common, "linear", &c)?;
     let start = Instant::now();
     let bars = Bars::new();
     let run = &c.run;
@@ -521,8 +499,7 @@ pub fn run_linear(a: LinearArgs) -> CmdResult {
         pb.finish();
         Ok(rows)
     };
-    let jobs: Vec<Box<dyn FnOnce() -> Result<Vec<Row>, Failure> + Send + '_>> =
-        vec![Box::new(logic_job), Box::new(linear_job)];
+    let jobs: Vec<Job<'_, Vec<Row>>> = vec![Box::new(logic_job), Box::new(linear_job)];
     let rows: Vec<Row> = runner::run_jobs(threads, jobs)?
         .into_iter()
         .flatten()

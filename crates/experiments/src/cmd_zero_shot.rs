@@ -18,9 +18,9 @@ use crate::agentfile::AgentMeta;
 use crate::common::{self, EnvArgs};
 use crate::plot::{self, LinePanel};
 use crate::runfs::RunDir;
-use crate::runner::{self, AgentSummary, Bars, EvalPlan, Measure, Row};
-use crate::settings::{self, CommonArgs, ExperimentConfig, RunRecord};
-use crate::{CmdResult, Failure, backend};
+use crate::runner::{self, AgentSummary, Bars, EvalPlan, Job, Measure, Row};
+use crate::settings::{self, CommonArgs, ExperimentConfig};
+use crate::{CmdResult, Failure};
 
 /// Configuration of one zero-shot run (also one panel of `grid`).
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -267,7 +267,7 @@ pub fn run_config(
     };
     let world_ref = &world;
     let plan_ref = &plan;
-    let mut jobs: Vec<Box<dyn FnOnce() -> Result<Vec<Row>, Failure> + Send + '_>> = Vec::new();
+    let mut jobs: Vec<Job<'_, Vec<Row>>> = Vec::new();
     for (label, seed, t) in &agent_cfgs {
         let file = if *seed == c.seed {
             ck_dir.join(format!("{label}.ckpt"))
@@ -372,20 +372,7 @@ pub fn run(a: ZeroShotArgs) -> CmdResult {
     }
     c.validate()
         .map_err(|e| Failure::input(format!("error: invalid zero-shot configuration: {e}")))?;
-    let (device, backend_name) = backend::device().map_err(Failure::other)?;
-    let threads = runner::threads(a.common.threads);
-    let out = common::out_dir(&a.common.out, "zero-shot");
-    let dir = RunDir::create(
-        &out,
-        &RunRecord {
-            experiment: "zero-shot",
-            version: env!("CARGO_PKG_VERSION"),
-            backend: backend_name,
-            threads,
-            quick: a.common.quick,
-            config: &c,
-        },
-    )?;
+    let (dir, device, threads) = settings::start_run(&a.common, "zero-shot", &c)?;
     let start = Instant::now();
     let bars = Bars::new();
     let res = run_config(&c, dir.root(), &device, threads, &bars, "")?;
@@ -511,20 +498,7 @@ pub fn run_grid(a: GridArgs) -> CmdResult {
     }
     c.validate()
         .map_err(|e| Failure::input(format!("error: invalid grid configuration: {e}")))?;
-    let (device, backend_name) = backend::device().map_err(Failure::other)?;
-    let threads = runner::threads(a.common.threads);
-    let out = common::out_dir(&a.common.out, "grid");
-    let dir = RunDir::create(
-        &out,
-        &RunRecord {
-            experiment: "grid",
-            version: env!("CARGO_PKG_VERSION"),
-            backend: backend_name,
-            threads,
-            quick: a.common.quick,
-            config: &c,
-        },
-    )?;
+    let (dir, device, threads) = settings::start_run(&a.common, "grid", &c)?;
     let start = Instant::now();
     let bars = Bars::new();
     let mut all_rows = Vec::new();

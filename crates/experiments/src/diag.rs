@@ -98,7 +98,7 @@ mod tests {
     #[test]
     fn long_input_is_windowed() {
         let mut src = "o1 & ".repeat(20_000);
-        src.push_str("$");
+        src.push('$');
         let err = spec_lang::parse(&src).unwrap_err();
         let text = render(&src, &err);
         assert!(text.len() < 2_000, "{}", text.len());

@@ -149,13 +149,13 @@ impl Bars {
     }
 }
 
+/// An independent unit of work for [`run_jobs`].
+pub type Job<'a, R> = Box<dyn FnOnce() -> Result<R, Failure> + Send + 'a>;
+
 /// Runs independent jobs on `threads` worker threads; results come back in job order.
-pub fn run_jobs<'a, R: Send>(
-    threads: usize,
-    jobs: Vec<Box<dyn FnOnce() -> Result<R, Failure> + Send + 'a>>,
-) -> Result<Vec<R>, Failure> {
+pub fn run_jobs<'a, R: Send>(threads: usize, jobs: Vec<Job<'a, R>>) -> Result<Vec<R>, Failure> {
     let n = jobs.len();
-    let queue: Mutex<Vec<(usize, Box<dyn FnOnce() -> Result<R, Failure> + Send + 'a>)>> =
+    let queue: Mutex<Vec<(usize, Job<'a, R>)>> =
         Mutex::new(jobs.into_iter().enumerate().rev().collect());
     let results: Mutex<Vec<Option<Result<R, Failure>>>> =
         Mutex::new((0..n).map(|_| None).collect());
@@ -277,7 +277,7 @@ pub fn logic_run(
             .map_err(Failure::other)?;
         pb.set_position(trainer.step() as u64);
         let step = trainer.step();
-        if step % plan.every.max(1) == 0 || step == steps {
+        if step.is_multiple_of(plan.every.max(1)) || step == steps {
             records.extend(eval_logic(plan, trainer, vocab, device)?);
             let mean = mean(
                 records
@@ -353,6 +353,7 @@ pub fn baseline_run(
     Ok(records)
 }
 
+#[allow(clippy::too_many_arguments)]
 /// Baselines for `specs`, trained in fixed chunks of `chunk` specs (the chunking, not the thread
 /// count, fixes the random streams), each chunk one job.
 pub fn baseline_jobs<'a>(
@@ -364,7 +365,7 @@ pub fn baseline_jobs<'a>(
     steps: usize,
     device: &'a Device,
     bars: &'a Bars,
-) -> Vec<Box<dyn FnOnce() -> Result<Vec<EvalRecord>, Failure> + Send + 'a>> {
+) -> Vec<Job<'a, Vec<EvalRecord>>> {
     specs
         .chunks(chunk.max(1))
         .enumerate()
@@ -650,11 +651,11 @@ mod tests {
 
     #[test]
     fn jobs_keep_their_order_and_stop_on_failure() {
-        let jobs: Vec<Box<dyn FnOnce() -> Result<usize, Failure> + Send>> = (0..6usize)
+        let jobs: Vec<Job<'static, usize>> = (0..6usize)
             .map(|i| Box::new(move || Ok(i * 10)) as Box<_>)
             .collect();
         assert_eq!(run_jobs(3, jobs).unwrap(), vec![0, 10, 20, 30, 40, 50]);
-        let jobs: Vec<Box<dyn FnOnce() -> Result<usize, Failure> + Send>> = vec![
+        let jobs: Vec<Job<'static, usize>> = vec![
             Box::new(|| Ok(1usize)),
             Box::new(|| Err(Failure::other("boom"))),
         ];

@@ -119,6 +119,30 @@ pub struct RunRecord<'a, C: Serialize> {
     pub config: &'a C,
 }
 
+/// Opens a run: the compute device, the worker-thread count, and the run folder with its
+/// `config.json` (the experiment, the resolved configuration and how it was run).
+pub fn start_run<C: Serialize>(
+    args: &CommonArgs,
+    name: &str,
+    config: &C,
+) -> Result<(crate::runfs::RunDir, burn::tensor::Device, usize), Failure> {
+    let (device, backend_name) = crate::backend::device().map_err(Failure::other)?;
+    let threads = crate::runner::threads(args.threads);
+    let out = crate::common::out_dir(&args.out, name);
+    let dir = crate::runfs::RunDir::create(
+        &out,
+        &RunRecord {
+            experiment: name,
+            version: env!("CARGO_PKG_VERSION"),
+            backend: backend_name,
+            threads,
+            quick: args.quick,
+            config,
+        },
+    )?;
+    Ok((dir, device, threads))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
