@@ -14,6 +14,11 @@
 //! | same, batch 32 × 32 specs (4× slower per update) | .47 / .51 | – | – |
 //! | batch 128, lr 2e-3 → 2e-4, no curriculum | .44 / .48 | .80 / .91 | .87 / .97 |
 //! | batch 128, lr 2e-3 → 2e-4, curriculum (paper's) | .47 / .56 | .81 / .92 | .88 / .96 |
+//! | same, batch 256 × 8 | .51 / .61 | .78 / .94 | .87 / .97 |
+//! | same as batch 128 with γ .8 (seed 0) | .59 / .77 | .83 / .93 | .90 / .97 |
+//! | same, seed 1 | .46 / .52 | .82 / .93 | .87 / .95 |
+//! | same, seed 1, lr_end 2e-5 | .47 / .47 | – | .88 / .96 |
+//! | **default**: γ .8 and 16 specs per batch (seed 1; ≈ 1.9× the time per update) | .78 / .89 | – | **.90 / .98** |
 //!
 //! The γ ceiling (greedy policy of the exact discounted optimal Q, `tune --ceiling`) is .996 mean at
 //! γ .9, .987 at γ .8 and ≈ 1 at .95–.98, so γ is chosen for learnability, not for the ceiling. The
@@ -117,7 +122,7 @@ impl Default for TrainConfig {
         Self {
             seed: 0,
             total_steps: 100_000,
-            gamma: 0.9,
+            gamma: 0.8,
             lr: 2e-3,
             lr_end: Some(2e-4),
             eps_start: 1.0,
@@ -129,7 +134,7 @@ impl Default for TrainConfig {
             update_every: 5,
             updates_per_round: 1,
             batch_size: 128,
-            specs_per_batch: 8,
+            specs_per_batch: 16,
             n_step: 3,
             double_dqn: true,
             huber_delta: 1.0,

@@ -67,17 +67,21 @@ fn logic_agent_generalises_to_unseen_specs_on_5x5() {
     let set = spec_lang::spec_set(2, 5_000, 3);
     let test: Vec<_> = set.test.iter().take(50).cloned().collect();
     // A smaller encoder and Q-network than the paper's (the 2-objective language and 25 cells need
-    // less), one update per step and γ 0.8 (15-step episodes): ≈ 0.81 at 12k steps when measured.
+    // less), one update per step and γ 0.8 (15-step episodes).
     let cfg = TrainConfig {
         gamma: 0.8,
         update_every: 1,
         batch_size: 64,
+        specs_per_batch: 8,
         enc_layers: 1,
         enc_hidden: 32,
         q_hidden: 64,
         eps_decay_steps: 4_000,
-        curriculum: CurriculumConfig { period: 400, ..Default::default() },
-        ..cfg5(5, 16_000)
+        curriculum: CurriculumConfig {
+            period: 400,
+            ..Default::default()
+        },
+        ..cfg5(5, 20_000)
     };
     let mut t = LogicTrainer::new(&env, &set.train, &vocab, &cfg, &dev).unwrap();
     t.run(cfg.total_steps, &mut |_| {}).unwrap();

@@ -91,6 +91,8 @@ pub fn quick_train() -> TrainConfig {
         eps_decay_steps: 300,
         target_sync: 20,
         eval_every: 200,
+        batch_size: 32,
+        specs_per_batch: 4,
         ..TrainConfig::default()
     };
     t.curriculum.period = 40;
