@@ -48,6 +48,8 @@ pub struct ZeroShotConfig {
     pub baselines: usize,
     /// Baselines per batched network (fixes the random streams; each chunk is one job).
     pub baseline_chunk: usize,
+    /// Batch size of the single-spec baselines (the paper's vanilla DQN: 32).
+    pub baseline_batch_size: usize,
     /// Sampled episodes per spec per evaluation (the paper's sampled score).
     pub episodes: usize,
     /// Train the curriculum agent.
@@ -74,6 +76,7 @@ impl Default for ZeroShotConfig {
             train_specs: 0,
             baselines: 100,
             baseline_chunk: 25,
+            baseline_batch_size: 32,
             episodes: 10,
             curriculum: true,
             no_curriculum: true,
@@ -138,6 +141,9 @@ fn check_common(c: &ZeroShotConfig) -> Result<(), String> {
     }
     if c.steps == 0 || c.eval_every == 0 {
         return Err("steps and eval_every must be >= 1".into());
+    }
+    if c.baseline_batch_size == 0 {
+        return Err("baseline_batch_size must be >= 1".into());
     }
     if c.test_specs == 0 {
         return Err("test_specs must be >= 1".into());
@@ -255,6 +261,7 @@ pub fn run_config(
             let mut t = c.train.clone();
             t.seed = seed;
             t.total_steps = c.steps;
+            t.batch_size = c.baseline_batch_size;
             baseline_cfgs.push((seed, t));
         }
     }
