@@ -16,7 +16,7 @@ use spec_lang::Spec;
 
 use crate::agentfile::{self, AgentMeta, LoadedAgent};
 use crate::cmd_env::marks;
-use crate::cmd_zero_shot::{World, ZeroShotConfig, quick_train};
+use crate::cmd_zero_shot::{World, ZeroShotConfig};
 use crate::plot::{self, GridPanel, PointGroup};
 use crate::runfs::RunDir;
 use crate::runner::{self, Bars, EvalPlan};
@@ -88,17 +88,7 @@ impl ExperimentConfig for AgentStudyConfig {
 
     fn quick() -> Self {
         AgentStudyConfig {
-            train_run: ZeroShotConfig {
-                steps: 300,
-                eval_every: 300,
-                test_specs: 2,
-                train_specs: 200,
-                baselines: 0,
-                no_curriculum: false,
-                train: quick_train(),
-                size: 12,
-                ..ZeroShotConfig::default()
-            },
+            train_run: ZeroShotConfig::quick_pretrain(12),
             tsne_per_bucket: 12,
             tsne_epochs: 100,
             interpolation_steps: 3,

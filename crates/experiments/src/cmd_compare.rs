@@ -99,17 +99,7 @@ impl ExperimentConfig for WarmStartConfig {
 
     fn quick() -> Self {
         WarmStartConfig {
-            pretrain: ZeroShotConfig {
-                steps: 300,
-                eval_every: 300,
-                test_specs: 2,
-                train_specs: 200,
-                baselines: 0,
-                no_curriculum: false,
-                size: 5,
-                train: quick_train(),
-                ..ZeroShotConfig::default()
-            },
+            pretrain: ZeroShotConfig::quick_pretrain(5),
             specs: 2,
             steps: 300,
             eval_every: 150,

@@ -86,6 +86,24 @@ impl Default for ZeroShotConfig {
     }
 }
 
+impl ZeroShotConfig {
+    /// `--quick` settings that train one curriculum agent (no baselines) on a `size` grid: the
+    /// pretraining step of `policies`, `encodings` and `warm-start`.
+    pub fn quick_pretrain(size: usize) -> Self {
+        ZeroShotConfig {
+            steps: 300,
+            eval_every: 300,
+            test_specs: 2,
+            train_specs: 200,
+            baselines: 0,
+            no_curriculum: false,
+            size,
+            train: quick_train(),
+            ..ZeroShotConfig::default()
+        }
+    }
+}
+
 /// Training settings shrunk for `--quick`.
 pub fn quick_train() -> TrainConfig {
     let mut t = TrainConfig {
