@@ -5,7 +5,8 @@
 //!
 //! Format (little endian): the magic `MORLCKPT`, a `u32` version, then sections, each a `u64` length and
 //! its bytes: the JSON header ([`CheckpointHeader`]), the online model record, the target model record,
-//! the optimiser record, the replay buffer (empty when not saved).
+//! the optimiser record, the replay buffer (empty when not saved), and (from version 2) the cached
+//! encodings ([`CachedEncodings`]; version-1 blobs read with none).
 
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -14,7 +15,7 @@ use crate::replay::Replay;
 use crate::{Error, Result};
 
 const MAGIC: &[u8; 8] = b"MORLCKPT";
-const VERSION: u32 = 1;
+const VERSION: u32 = 2;
 
 /// The exact position of a ChaCha8 stream (seed, stream id, word position).
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -103,6 +104,90 @@ pub struct Checkpoint {
     pub optimizer: Vec<u8>,
     /// The replay buffer, if saved.
     pub replay: Option<Replay>,
+    /// Encodings the trainer had cached (logic agent; empty for the others).
+    pub encodings: CachedEncodings,
+}
+
+/// Encodings a logic-agent run keeps between steps, saved as they are so that a resumed run is bit
+/// for bit the uninterrupted one.
+///
+/// Recomputing them after a resume would not do: a target encoding computed in a different batch
+/// of specs can differ in its last bits (matmul kernels block rows by batch size), and the running
+/// episode's encoding was computed by the model of an earlier update.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct CachedEncodings {
+    /// Target-network encodings by token sequence, sorted by tokens.
+    pub target: Vec<(Vec<u32>, Vec<f32>)>,
+    /// The running episode's encoding by the acting network, if it has been computed.
+    pub episode: Option<Vec<f32>>,
+}
+
+fn put_u32s(out: &mut Vec<u8>, values: impl ExactSizeIterator<Item = u32>) {
+    out.extend_from_slice(&(values.len() as u64).to_le_bytes());
+    for v in values {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+}
+
+fn take_u32s(bytes: &mut &[u8]) -> Result<Vec<u32>> {
+    let n = take_len(bytes)?;
+    if bytes.len() / 4 < n {
+        return Err(Error::Checkpoint("truncated encoding cache".into()));
+    }
+    let (a, b) = bytes.split_at(4 * n);
+    *bytes = b;
+    Ok(a.chunks_exact(4)
+        .map(|c| u32::from_le_bytes(c.try_into().expect("4 bytes")))
+        .collect())
+}
+
+fn take_len(bytes: &mut &[u8]) -> Result<usize> {
+    if bytes.len() < 8 {
+        return Err(Error::Checkpoint("truncated encoding cache".into()));
+    }
+    let n = u64::from_le_bytes(bytes[..8].try_into().expect("8 bytes"));
+    *bytes = &bytes[8..];
+    usize::try_from(n).map_err(|_| Error::Checkpoint("encoding cache too large".into()))
+}
+
+impl CachedEncodings {
+    /// Binary form: entry count, then per entry its tokens and its values (`f32` bits), then the
+    /// episode encoding (an empty list when there is none). Lists are a `u64` count and `u32`s.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut out = Vec::new();
+        out.extend_from_slice(&(self.target.len() as u64).to_le_bytes());
+        for (tokens, row) in &self.target {
+            put_u32s(&mut out, tokens.iter().copied());
+            put_u32s(&mut out, row.iter().map(|x| x.to_bits()));
+        }
+        let episode = self.episode.as_deref().unwrap_or(&[]);
+        put_u32s(&mut out, episode.iter().map(|x| x.to_bits()));
+        out
+    }
+
+    /// Reads [`Self::to_bytes`]; an empty slice is "nothing cached".
+    pub fn from_bytes(mut bytes: &[u8]) -> Result<Self> {
+        if bytes.is_empty() {
+            return Ok(Self::default());
+        }
+        let floats = |v: Vec<u32>| v.into_iter().map(f32::from_bits).collect::<Vec<f32>>();
+        let n = take_len(&mut bytes)?;
+        let mut target = Vec::with_capacity(n.min(1 << 16));
+        for _ in 0..n {
+            let tokens = take_u32s(&mut bytes)?;
+            target.push((tokens, floats(take_u32s(&mut bytes)?)));
+        }
+        let episode = floats(take_u32s(&mut bytes)?);
+        if !bytes.is_empty() {
+            return Err(Error::Checkpoint(
+                "trailing bytes after the encoding cache".into(),
+            ));
+        }
+        Ok(Self {
+            target,
+            episode: (!episode.is_empty()).then_some(episode),
+        })
+    }
 }
 
 fn put(out: &mut Vec<u8>, bytes: &[u8]) {
@@ -143,6 +228,7 @@ impl Checkpoint {
         put(&mut out, &self.target);
         put(&mut out, &self.optimizer);
         put(&mut out, &replay);
+        put(&mut out, &self.encodings.to_bytes());
         Ok(out)
     }
 
@@ -152,7 +238,7 @@ impl Checkpoint {
             return Err(Error::Checkpoint("not a checkpoint (bad magic)".into()));
         }
         let version = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes"));
-        if version != VERSION {
+        if version != VERSION && version != 1 {
             return Err(Error::Checkpoint(format!(
                 "unsupported checkpoint version {version}"
             )));
@@ -169,12 +255,18 @@ impl Checkpoint {
         } else {
             Some(Replay::from_bytes(replay_bytes)?)
         };
+        let encodings = if version == 1 {
+            CachedEncodings::default()
+        } else {
+            CachedEncodings::from_bytes(take(&mut rest)?)?
+        };
         Ok(Checkpoint {
             header,
             model,
             target,
             optimizer,
             replay,
+            encodings,
         })
     }
 
@@ -230,6 +322,13 @@ mod tests {
             target: vec![],
             optimizer: vec![9; 100],
             replay: Some(replay),
+            encodings: CachedEncodings {
+                target: vec![
+                    (vec![3, 1, 4], vec![0.5, -1.25e-7]),
+                    (vec![], vec![f32::MAX]),
+                ],
+                episode: Some(vec![1.0, f32::MIN_POSITIVE, -0.0]),
+            },
         };
         let bytes = ck.to_bytes().unwrap();
         let back = Checkpoint::from_bytes(&bytes).unwrap();
@@ -240,5 +339,38 @@ mod tests {
         );
         assert!(Checkpoint::from_bytes(b"nonsense").is_err());
         assert!(Checkpoint::from_bytes(&bytes[..bytes.len() - 3]).is_err());
+        let no_cache = Checkpoint {
+            encodings: CachedEncodings::default(),
+            ..ck
+        };
+        let back = Checkpoint::from_bytes(&no_cache.to_bytes().unwrap()).unwrap();
+        assert_eq!(back, no_cache);
+    }
+
+    #[test]
+    fn version_one_blobs_read_with_no_cached_encodings() {
+        let mut v1 = Vec::new();
+        v1.extend_from_slice(MAGIC);
+        v1.extend_from_slice(&1u32.to_le_bytes());
+        let header = CheckpointHeader {
+            kind: "dqn".into(),
+            config_json: crate::config::TrainConfig::default().to_json(),
+            step: 1,
+            episodes: 0,
+            updates: 0,
+            rng: RngState::capture(&ChaCha8Rng::seed_from_u64(2)),
+            episode: None,
+            last_loss: None,
+            last_score: None,
+        };
+        put(&mut v1, &serde_json::to_vec(&header).unwrap());
+        for section in [&[7u8][..], &[], &[], &[]] {
+            put(&mut v1, section);
+        }
+        let ck = Checkpoint::from_bytes(&v1).unwrap();
+        assert_eq!(ck.header, header);
+        assert_eq!(ck.model, vec![7]);
+        assert_eq!(ck.encodings, CachedEncodings::default());
+        assert!(ck.replay.is_none());
     }
 }

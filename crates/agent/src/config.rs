@@ -99,7 +99,8 @@ pub struct TrainConfig {
     pub double_dqn: bool,
     /// δ of the Huber loss.
     pub huber_delta: f64,
-    /// Gradient norm clip (0 disables clipping).
+    /// Maximum L2 norm of each parameter tensor's gradient (Burn's per-parameter clip, not
+    /// PyTorch's global `clip_grad_norm_` over all parameters); 0 disables clipping.
     pub grad_clip: f64,
     /// The length curriculum over specifications (logic agent only).
     pub curriculum: CurriculumConfig,

@@ -3,13 +3,14 @@
 //! Model (backend-agnostic Burn modules): [`encoder`] (3-layer bidirectional GRU over spec tokens),
 //! [`qnet`] (the UVFA Q-network), [`model`] (the three conditionings), [`update`] (one DQN learning step).
 //! Training: [`config`], [`replay`], [`schedule`], [`curriculum`], [`train`], [`baseline`], [`eval`],
-//! [`checkpoint`].
+//! [`checkpoint`], [`adam`] (a fused Adam for CPU backends).
 
 pub mod encoder;
 pub mod model;
 pub mod qnet;
 pub mod update;
 
+pub mod adam;
 pub mod baseline;
 pub mod checkpoint;
 pub mod config;

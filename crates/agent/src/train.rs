@@ -22,11 +22,12 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 use spec_lang::{CompiledSpec, Spec, Vocab};
 
-use crate::checkpoint::{Checkpoint, CheckpointHeader, EpisodeState, RngState};
+use crate::checkpoint::{CachedEncodings, Checkpoint, CheckpointHeader, EpisodeState, RngState};
 use crate::config::TrainConfig;
 use crate::curriculum::Curriculum;
 use crate::encoder::{SpecEncoderConfig, token_batch};
 use crate::model::{LogicQ, LogicQConfig, PlainQ, PlainQConfig, WeightQ, WeightQConfig};
+use crate::qnet::to_host;
 use crate::replay::{NStepBatch, Replay};
 use crate::update::{LogicLearner, PairBatch, PlainLearner, UpdateConfig, WeightLearner};
 use crate::{Error, Result};
@@ -149,6 +150,79 @@ impl Actor {
         }
     }
 
+    /// Progress at this point of a run with `updates` updates done.
+    fn progress(
+        &self,
+        cfg: &TrainConfig,
+        updates: usize,
+        loss: Option<f32>,
+        curriculum_len: usize,
+    ) -> Progress {
+        Progress {
+            step: self.step,
+            episodes: self.episodes,
+            epsilon: cfg.epsilon(self.step),
+            loss,
+            curriculum_len,
+            updates,
+            episode_score: self.last_score,
+        }
+    }
+
+    /// Whether a round of updates is due after the step just taken (every `update_every` steps,
+    /// once `learning_starts` steps are done and the buffer holds a batch).
+    fn update_due(&self, cfg: &TrainConfig, replay: &Replay) -> bool {
+        self.step >= cfg.learning_starts
+            && self.step.is_multiple_of(cfg.update_every)
+            && replay.len() >= cfg.batch_size
+    }
+
+    /// The checkpoint header of the run at this point.
+    fn header(
+        &self,
+        kind: &str,
+        cfg: &TrainConfig,
+        updates: usize,
+        last_loss: Option<f32>,
+    ) -> CheckpointHeader {
+        CheckpointHeader {
+            kind: kind.into(),
+            config_json: cfg.to_json(),
+            step: self.step,
+            episodes: self.episodes,
+            updates,
+            rng: RngState::capture(&self.rng),
+            episode: self.episode.clone(),
+            last_loss,
+            last_score: self.last_score,
+        }
+    }
+
+    /// Restores the acting side (random stream, counters, running episode) and, if saved, the
+    /// replay buffer; returns the update count and last loss of the header.
+    fn restore_from(
+        &mut self,
+        ck: &Checkpoint,
+        n_specs: usize,
+        replay: &mut Replay,
+    ) -> Result<(usize, Option<f32>)> {
+        let h = &ck.header;
+        if let Some(ep) = &h.episode
+            && ep.spec >= n_specs
+        {
+            return Err(Error::Checkpoint("episode spec index out of range".into()));
+        }
+        self.rng = h.rng.restore()?;
+        self.step = h.step;
+        self.episodes = h.episodes;
+        self.last_score = h.last_score;
+        self.restore(h.episode.clone());
+        if let Some(r) = &ck.replay {
+            *replay = r.clone();
+        }
+        Ok((h.updates, h.last_loss))
+    }
+
     /// ε-greedy: draws one uniform number every step (and an action when exploring), so that the
     /// stream does not depend on the network.
     pub(crate) fn explore(&mut self, eps: f64) -> Option<usize> {
@@ -232,6 +306,59 @@ pub fn load_module<M: Module>(m: M, bytes: &[u8]) -> Result<M> {
     let record =
         ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes.to_vec())).map_err(record_err)?;
     m.try_load_record(record).map_err(record_err)
+}
+
+/// The checkpoint of a trainer (fields `actor`, `cfg`, `updates`, `last_loss`, `learner`,
+/// `replay`) of `kind`, with the replay buffer if asked and the given cached encodings.
+macro_rules! checkpoint_of {
+    ($t:ident, $kind:literal, $with_replay:expr, $encodings:expr) => {
+        Ok(Checkpoint {
+            header: $t.actor.header($kind, &$t.cfg, $t.updates, $t.last_loss),
+            model: module_bytes($t.learner.model())?,
+            target: module_bytes($t.learner.target_model())?,
+            optimizer: $t.learner.optimizer_bytes().map_err(record_err)?,
+            replay: $with_replay.then(|| $t.replay.clone()),
+            encodings: $encodings,
+        })
+    };
+}
+
+/// Replaces `$t.learner` by a `$learner` that holds the checkpoint's online and target models
+/// and optimiser state.
+macro_rules! restore_learner {
+    ($t:ident, $learner:ident, $ck:expr, $cfg:expr, $device:expr) => {{
+        let (online, target) = checkpoint_models($t.learner.model(), $ck)?;
+        $t.learner = $learner::from_model(online, &update_config($cfg), $device);
+        $t.learner.set_target(target);
+        if !$ck.optimizer.is_empty() {
+            $t.learner
+                .load_optimizer_bytes(&$ck.optimizer)
+                .map_err(record_err)?;
+        }
+    }};
+}
+
+/// The configuration of a checkpoint written by a trainer of `kind`.
+fn checkpoint_config(ck: &Checkpoint, kind: &str) -> Result<TrainConfig> {
+    if ck.header.kind != kind {
+        return Err(Error::Checkpoint(format!(
+            "a `{}` checkpoint, not a {kind} one",
+            ck.header.kind
+        )));
+    }
+    ck.config()
+}
+
+/// The online and target models of a checkpoint, loaded into copies of `fresh` (an empty target
+/// record means the target is the online model).
+fn checkpoint_models<M: Module + Clone>(fresh: M, ck: &Checkpoint) -> Result<(M, M)> {
+    let online = load_module(fresh.clone(), &ck.model)?;
+    let target = if ck.target.is_empty() {
+        online.clone()
+    } else {
+        load_module(fresh, &ck.target)?
+    };
+    Ok((online, target))
 }
 
 /// Seed of the network initialisation (distinct from the trainer's stream, fixed by `cfg.seed`).
@@ -371,15 +498,12 @@ impl LogicTrainer {
 
     /// Progress at this point.
     pub fn progress(&self) -> Progress {
-        Progress {
-            step: self.actor.step,
-            episodes: self.actor.episodes,
-            epsilon: self.cfg.epsilon(self.actor.step),
-            loss: self.last_loss,
-            curriculum_len: self.curriculum.max_len(self.actor.step),
-            updates: self.updates,
-            episode_score: self.actor.last_score,
-        }
+        self.actor.progress(
+            &self.cfg,
+            self.updates,
+            self.last_loss,
+            self.curriculum.max_len(self.actor.step),
+        )
     }
 
     /// Trains for `steps` environment steps, calling `hook` after each.
@@ -413,10 +537,7 @@ impl LogicTrainer {
 
             // 4. Learning: every `update_every` steps, `updates_per_round` DQN updates.
             let step = self.actor.step;
-            if step >= cfg.learning_starts
-                && step.is_multiple_of(cfg.update_every)
-                && self.replay.len() >= cfg.batch_size
-            {
+            if self.actor.update_due(&cfg, &self.replay) {
                 for _ in 0..cfg.updates_per_round {
                     self.update(step)?;
                 }
@@ -468,23 +589,15 @@ impl LogicTrainer {
     /// A checkpoint of everything needed to continue this run identically (`with_replay = false`
     /// leaves out the replay buffer: smaller, but a resumed run then refills it).
     pub fn checkpoint(&self, with_replay: bool) -> Result<Checkpoint> {
-        Ok(Checkpoint {
-            header: CheckpointHeader {
-                kind: "logic".into(),
-                config_json: self.cfg.to_json(),
-                step: self.actor.step,
-                episodes: self.actor.episodes,
-                updates: self.updates,
-                rng: RngState::capture(&self.actor.rng),
-                episode: self.actor.episode.clone(),
-                last_loss: self.last_loss,
-                last_score: self.actor.last_score,
-            },
-            model: module_bytes(self.learner.model())?,
-            target: module_bytes(self.learner.target_model())?,
-            optimizer: self.learner.optimizer_bytes().map_err(record_err)?,
-            replay: with_replay.then(|| self.replay.clone()),
-        })
+        checkpoint_of!(
+            self,
+            "logic",
+            with_replay,
+            CachedEncodings {
+                target: self.learner.target_cache(),
+                episode: self.encoding.clone().map(to_host),
+            }
+        )
     }
 
     /// Resumes a run from a checkpoint written by [`LogicTrainer::checkpoint`] (same environment and
@@ -496,52 +609,26 @@ impl LogicTrainer {
         ck: &Checkpoint,
         device: &Device,
     ) -> Result<Self> {
-        if ck.header.kind != "logic" {
-            return Err(Error::Checkpoint(format!(
-                "a `{}` checkpoint, not a logic one",
-                ck.header.kind
-            )));
-        }
-        let cfg = ck.config()?;
+        let cfg = checkpoint_config(ck, "logic")?;
         let mut t = Self::new(env, train_specs, vocab, &cfg, device)?;
-        let fresh = t.learner.model();
-        let online = load_module(fresh.clone(), &ck.model)?;
-        let target = if ck.target.is_empty() {
-            online.clone()
-        } else {
-            load_module(fresh, &ck.target)?
-        };
-        t.learner = LogicLearner::from_model(online, &update_config(&cfg), device);
-        t.learner.set_target(target);
-        if !ck.optimizer.is_empty() {
-            t.learner
-                .load_optimizer_bytes(&ck.optimizer)
-                .map_err(record_err)?;
+        restore_learner!(t, LogicLearner, ck, &cfg, device);
+        (t.updates, t.last_loss) = t.actor.restore_from(ck, t.specs.len(), &mut t.replay)?;
+        t.learner
+            .restore_target_cache(&ck.encodings.target)
+            .map_err(Error::Checkpoint)?;
+        if let Some(e) = &ck.encodings.episode {
+            let width = t.learner.model().encoder.output_dim();
+            if e.len() != width || t.actor.episode.is_none() {
+                return Err(Error::Checkpoint(
+                    "the saved episode encoding does not fit the model or the episode".into(),
+                ));
+            }
+            t.encoding = Some(Tensor::from_data(
+                TensorData::new(e.clone(), [1, width]),
+                device,
+            ));
         }
-        t.restore_counters(ck)?;
         Ok(t)
-    }
-
-    fn restore_counters(&mut self, ck: &Checkpoint) -> Result<()> {
-        let h = &ck.header;
-        if let Some(ep) = &h.episode
-            && ep.spec >= self.specs.len()
-        {
-            return Err(Error::Checkpoint("episode spec index out of range".into()));
-        }
-        self.actor.rng = h.rng.restore()?;
-        self.actor.step = h.step;
-        self.actor.episodes = h.episodes;
-        self.actor.last_score = h.last_score;
-        self.actor.restore(h.episode.clone());
-        self.updates = h.updates;
-        self.last_loss = h.last_loss;
-        if let Some(r) = &ck.replay {
-            self.replay = r.clone();
-        }
-        self.acting = None;
-        self.encoding = None;
-        Ok(())
     }
 }
 
@@ -611,15 +698,23 @@ impl LinearTrainer {
 
     /// Progress at this point.
     pub fn progress(&self) -> Progress {
-        Progress {
-            step: self.actor.step,
-            episodes: self.actor.episodes,
-            epsilon: self.cfg.epsilon(self.actor.step),
-            loss: self.last_loss,
-            curriculum_len: 0,
-            updates: self.updates,
-            episode_score: self.actor.last_score,
-        }
+        self.actor
+            .progress(&self.cfg, self.updates, self.last_loss, 0)
+    }
+
+    /// A checkpoint of everything needed to continue this run identically (see
+    /// [`LogicTrainer::checkpoint`]).
+    pub fn checkpoint(&self, with_replay: bool) -> Result<Checkpoint> {
+        checkpoint_of!(self, "linear", with_replay, CachedEncodings::default())
+    }
+
+    /// Resumes a run from a checkpoint written by [`LinearTrainer::checkpoint`] (same environment).
+    pub fn resume(env: &NavEnv, ck: &Checkpoint, device: &Device) -> Result<Self> {
+        let cfg = checkpoint_config(ck, "linear")?;
+        let mut t = Self::new(env, &cfg, device)?;
+        restore_learner!(t, WeightLearner, ck, &cfg, device);
+        (t.updates, t.last_loss) = t.actor.restore_from(ck, 1, &mut t.replay)?;
+        Ok(t)
     }
 
     /// Trains for `steps` environment steps, calling `hook` after each.
@@ -656,10 +751,7 @@ impl LinearTrainer {
                 w.iter().zip(r).map(|(a, b)| a * b).sum()
             });
             let step = self.actor.step;
-            if step >= cfg.learning_starts
-                && step.is_multiple_of(cfg.update_every)
-                && self.replay.len() >= cfg.batch_size
-            {
+            if self.actor.update_due(&cfg, &self.replay) {
                 for _ in 0..cfg.updates_per_round {
                     let positions = self.replay.sample(cfg.batch_size, &mut self.actor.rng);
                     let batch = self.replay.nstep(&positions, cfg.n_step, cfg.gamma);
@@ -744,15 +836,24 @@ impl DqnTrainer {
 
     /// Progress at this point.
     pub fn progress(&self) -> Progress {
-        Progress {
-            step: self.actor.step,
-            episodes: self.actor.episodes,
-            epsilon: self.cfg.epsilon(self.actor.step),
-            loss: self.last_loss,
-            curriculum_len: 0,
-            updates: self.updates,
-            episode_score: self.actor.last_score,
-        }
+        self.actor
+            .progress(&self.cfg, self.updates, self.last_loss, 0)
+    }
+
+    /// A checkpoint of everything needed to continue this run identically (see
+    /// [`LogicTrainer::checkpoint`]).
+    pub fn checkpoint(&self, with_replay: bool) -> Result<Checkpoint> {
+        checkpoint_of!(self, "dqn", with_replay, CachedEncodings::default())
+    }
+
+    /// Resumes a run from a checkpoint written by [`DqnTrainer::checkpoint`] (same environment and
+    /// specification).
+    pub fn resume(env: &NavEnv, spec: &Spec, ck: &Checkpoint, device: &Device) -> Result<Self> {
+        let cfg = checkpoint_config(ck, "dqn")?;
+        let mut t = Self::new(env, spec, &cfg, device)?;
+        restore_learner!(t, PlainLearner, ck, &cfg, device);
+        (t.updates, t.last_loss) = t.actor.restore_from(ck, 1, &mut t.replay)?;
+        Ok(t)
     }
 
     /// Trains for `steps` environment steps, calling `hook` after each.
@@ -778,10 +879,7 @@ impl DqnTrainer {
             let spec = &self.spec;
             self.actor.act(action, &mut self.replay, |r| spec.eval(r));
             let step = self.actor.step;
-            if step >= cfg.learning_starts
-                && step.is_multiple_of(cfg.update_every)
-                && self.replay.len() >= cfg.batch_size
-            {
+            if self.actor.update_due(&cfg, &self.replay) {
                 for _ in 0..cfg.updates_per_round {
                     let positions = self.replay.sample(cfg.batch_size, &mut self.actor.rng);
                     let batch = self.replay.nstep(&positions, cfg.n_step, cfg.gamma);

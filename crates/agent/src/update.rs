@@ -9,7 +9,7 @@
 use burn::config::Config;
 use burn::module::Module;
 use burn::nn::loss::{HuberLossConfig, Reduction};
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::store::RecordError;
 use burn::tensor::{Bytes, Device, Int, Tensor, TensorData};
 
@@ -121,14 +121,11 @@ fn float2(values: &[f32], shape: [usize; 2], device: &Device) -> Tensor<2> {
     Tensor::from_data(TensorData::new(values.to_vec(), shape), device)
 }
 
-fn adam(cfg: &UpdateConfig) -> ModuleOptimizer {
+fn adam(cfg: &UpdateConfig, device: &Device) -> ModuleOptimizer {
     let clip = (cfg.grad_clip > 0.0).then_some(burn::grad_clipping::GradientClippingConfig::Norm(
         cfg.grad_clip,
     ));
-    AdamConfig::new()
-        .with_epsilon(cfg.adam_epsilon)
-        .with_grad_clipping(clip)
-        .init()
+    crate::adam::fused_or_burn_adam(cfg.adam_epsilon, clip, device)
 }
 
 /// `bootstrap` repeated to `rows` values (it is either `[rows]` or `[rows / m]`).
@@ -182,7 +179,7 @@ impl Core {
     fn new(cfg: &UpdateConfig, device: &Device) -> Self {
         let device = device.clone().inner();
         Self {
-            optim: adam(cfg),
+            optim: adam(cfg, &device),
             cfg: cfg.clone(),
             lr: cfg.lr,
             ad: device.clone().autodiff(),
@@ -227,7 +224,7 @@ impl Core {
     fn load_optimizer_bytes(&mut self, bytes: &[u8]) -> Result<(), RecordError> {
         let record =
             burn::optim::OptimizerRecord::from_bytes(Bytes::from_bytes_vec(bytes.to_vec()))?;
-        self.optim = adam(&self.cfg).load_record(record);
+        self.optim = adam(&self.cfg, &self.device).load_record(record);
         Ok(())
     }
 }
@@ -358,6 +355,35 @@ impl LogicLearner {
     pub fn set_target(&mut self, target: LogicQ) {
         self.target = target.valid().to_device(&self.core.device);
         self.target_cache.clear();
+    }
+
+    /// The cached target encodings, sorted by token sequence (for a checkpoint).
+    pub fn target_cache(&self) -> Vec<(Vec<u32>, Vec<f32>)> {
+        let mut entries: Vec<(Vec<u32>, Vec<f32>)> = self
+            .target_cache
+            .iter()
+            .map(|(tokens, row)| (tokens.clone(), to_host(row.clone())))
+            .collect();
+        entries.sort_by(|a, b| a.0.cmp(&b.0));
+        entries
+    }
+
+    /// Restores target encodings saved by [`Self::target_cache`] (after [`Self::set_target`],
+    /// which clears the cache). Every row must have the encoder's output size.
+    pub fn restore_target_cache(&mut self, entries: &[(Vec<u32>, Vec<f32>)]) -> Result<(), String> {
+        let width = self.target.encoder.output_dim();
+        self.target_cache.clear();
+        for (tokens, row) in entries {
+            if row.len() != width {
+                return Err(format!(
+                    "a cached target encoding has {} values, the encoder gives {width}",
+                    row.len()
+                ));
+            }
+            self.target_cache
+                .insert(tokens.clone(), float2(row, [1, width], &self.core.device));
+        }
+        Ok(())
     }
 
     /// One learning step on `batch` relabelled with the `M = spec_tokens.len()` specs; returns

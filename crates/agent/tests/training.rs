@@ -27,9 +27,9 @@ fn small_cfg(seed: u64) -> TrainConfig {
         eps_decay_steps: 500,
         target_sync: 20,
         n_step: 3,
-        // Bit-exact resume is checked at 8 specs per batch; at 16 the resumed run drifts by ~1e-4
-        // (the learner's target-encoding cache is not part of a checkpoint).
-        specs_per_batch: 8,
+        // The default 16 specs per batch: the target-encoding cache and the running episode's
+        // encoding travel in the checkpoint, so the resumed run is bit for bit the same.
+        specs_per_batch: 16,
         curriculum: CurriculumConfig {
             period: 100,
             ..Default::default()
@@ -121,6 +121,48 @@ fn linear_and_dqn_trainers_are_reproducible() {
     };
     let (a, b) = (run_dqn(), run_dqn());
     assert!(a == b, "dqn not reproducible");
+}
+
+#[test]
+fn linear_and_dqn_checkpoints_resume_identically() {
+    let cfg = small_cfg(8);
+    let dev = Device::flex();
+    let w = || Tensor::<2>::from_data(TensorData::new(vec![0.6f32, 0.4], [1, 2]), &dev);
+
+    let mut full = LinearTrainer::new(&env(), &cfg, &dev).unwrap();
+    full.run(613, &mut |_| {}).unwrap();
+    let mut first = LinearTrainer::new(&env(), &cfg, &dev).unwrap();
+    first.run(313, &mut |_| {}).unwrap();
+    let ck = Checkpoint::from_bytes(&first.checkpoint(true).unwrap().to_bytes().unwrap()).unwrap();
+    assert_eq!(ck.header.kind, "linear");
+    drop(first);
+    let mut resumed = LinearTrainer::resume(&env(), &ck, &dev).unwrap();
+    resumed.run(300, &mut |_| {}).unwrap();
+    assert_eq!(resumed.progress(), full.progress());
+    assert!(resumed.progress().updates > 0);
+    assert!(
+        resumed.model().q_values_pairs(states(&dev), w())
+            == full.model().q_values_pairs(states(&dev), w()),
+        "resumed linear run differs"
+    );
+
+    let spec = spec_lang::parse("o1 >= .5 | !o2").unwrap();
+    let mut full = DqnTrainer::new(&env(), &spec, &cfg, &dev).unwrap();
+    full.run(613, &mut |_| {}).unwrap();
+    let mut first = DqnTrainer::new(&env(), &spec, &cfg, &dev).unwrap();
+    first.run(313, &mut |_| {}).unwrap();
+    let ck = Checkpoint::from_bytes(&first.checkpoint(true).unwrap().to_bytes().unwrap()).unwrap();
+    drop(first);
+    // A checkpoint of one kind is refused by the other trainers.
+    assert!(LinearTrainer::resume(&env(), &ck, &dev).is_err());
+    assert!(LogicTrainer::resume(&env(), &specs(), &Vocab::new(2), &ck, &dev).is_err());
+    let mut resumed = DqnTrainer::resume(&env(), &spec, &ck, &dev).unwrap();
+    resumed.run(300, &mut |_| {}).unwrap();
+    assert_eq!(resumed.progress(), full.progress());
+    assert!(
+        resumed.model().q_values(states(&dev)) == full.model().q_values(states(&dev)),
+        "resumed dqn run differs"
+    );
 }
 
 #[test]

@@ -417,77 +417,79 @@ pub fn run_linear(a: LinearArgs) -> CmdResult {
     t.seed = run.seed;
     t.total_steps = run.steps;
     let (w, combos_ref, t_ref, device_ref, bars_ref) = (&world, &combos, &t, &device, &bars);
-    let dir_ref = &dir;
+    let meta = |kind: &str| AgentMeta {
+        kind: kind.into(),
+        label: kind.into(),
+        map: w.env.map().rows(),
+        objectives: run.objectives,
+        vocab: w.vocab.clone(),
+        step: 0,
+    };
+    let (logic_ck, linear_ck) = (
+        dir.path("checkpoints/logic.ckpt"),
+        dir.path("checkpoints/linear.ckpt"),
+    );
+    let (logic_ck, linear_ck) = (&logic_ck, &linear_ck);
+    let score = |r: &Row| r.rec.normalised;
     let logic_job = move || -> Result<Vec<Row>, Failure> {
         let pb = bars_ref.bar(run.steps as u64, "logic");
         let mut tr = LogicTrainer::new(&w.env, &w.train, &w.vocab, t_ref, device_ref)
             .map_err(Failure::other)?;
-        let mut rows = Vec::new();
-        loop {
-            let ev =
-                LogicEval::new(tr.model(), &w.env, &w.vocab, device_ref).map_err(Failure::other)?;
-            let specs: Vec<Spec> = combos_ref.iter().map(|c| c.0.clone()).collect();
-            let pol = ev.policies(&specs).map_err(Failure::other)?;
-            rows.extend(score_both(
-                &w.env,
-                &w.oracle,
-                combos_ref,
-                &pol,
-                "logic",
-                run.seed,
-                tr.step(),
-                run.episodes,
-            )?);
-            if tr.step() >= run.steps {
-                break;
-            }
-            let chunk = run.eval_every.min(run.steps - tr.step());
-            tr.run(chunk, &mut |p| pb.set_position(p.step as u64))
-                .map_err(Failure::other)?;
-        }
-        pb.finish();
-        let meta = AgentMeta {
-            kind: "logic".into(),
-            label: "logic".into(),
-            map: w.env.map().rows(),
-            objectives: run.objectives,
-            vocab: w.vocab.clone(),
-            step: tr.step(),
-        };
-        agentfile::save(
-            &dir_ref.path("checkpoints/logic.ckpt"),
-            &meta,
-            &tr.checkpoint(false).map_err(Failure::other)?,
-        )?;
-        Ok(rows)
+        let specs: Vec<Spec> = combos_ref.iter().map(|c| c.0.clone()).collect();
+        runner::train_run(
+            &mut tr,
+            run.eval_every,
+            run.steps,
+            &pb,
+            Some((logic_ck.as_path(), meta("logic"))),
+            &[],
+            &mut |tr: &LogicTrainer| {
+                let ev = LogicEval::new(tr.model(), &w.env, &w.vocab, device_ref)
+                    .map_err(Failure::other)?;
+                let pol = ev.policies(&specs).map_err(Failure::other)?;
+                let (oracle, episodes) = (&w.oracle, run.episodes);
+                score_both(
+                    &w.env,
+                    oracle,
+                    combos_ref,
+                    &pol,
+                    "logic",
+                    run.seed,
+                    tr.step(),
+                    episodes,
+                )
+            },
+            score,
+        )
     };
     let linear_job = move || -> Result<Vec<Row>, Failure> {
         let pb = bars_ref.bar(run.steps as u64, "linear");
         let mut tr = LinearTrainer::new(&w.env, t_ref, device_ref).map_err(Failure::other)?;
-        let mut rows = Vec::new();
         let weights: Vec<Vec<f32>> = combos_ref.iter().map(|c| c.1.clone()).collect();
-        loop {
-            let pol = eval::weight_policies(&tr.model(), &w.env, &weights, device_ref)
-                .map_err(Failure::other)?;
-            rows.extend(score_both(
-                &w.env,
-                &w.oracle,
-                combos_ref,
-                &pol,
-                "linear",
-                run.seed,
-                tr.step(),
-                run.episodes,
-            )?);
-            if tr.step() >= run.steps {
-                break;
-            }
-            let chunk = run.eval_every.min(run.steps - tr.step());
-            tr.run(chunk, &mut |p| pb.set_position(p.step as u64))
-                .map_err(Failure::other)?;
-        }
-        pb.finish();
-        Ok(rows)
+        runner::train_run(
+            &mut tr,
+            run.eval_every,
+            run.steps,
+            &pb,
+            Some((linear_ck.as_path(), meta("linear"))),
+            &[],
+            &mut |tr: &LinearTrainer| {
+                let pol = eval::weight_policies(&tr.model(), &w.env, &weights, device_ref)
+                    .map_err(Failure::other)?;
+                let (oracle, episodes) = (&w.oracle, run.episodes);
+                score_both(
+                    &w.env,
+                    oracle,
+                    combos_ref,
+                    &pol,
+                    "linear",
+                    run.seed,
+                    tr.step(),
+                    episodes,
+                )
+            },
+            score,
+        )
     };
     let jobs: Vec<Job<'_, Vec<Row>>> = vec![Box::new(logic_job), Box::new(linear_job)];
     let rows: Vec<Row> = runner::run_jobs(threads, jobs)?

@@ -8,9 +8,10 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 use agent::baseline::BaselineTrainer;
+use agent::checkpoint::Checkpoint;
 use agent::config::TrainConfig;
 use agent::eval::{EvalRecord, LogicEval};
-use agent::train::LogicTrainer;
+use agent::train::{LinearTrainer, LogicTrainer, Progress};
 use burn::tensor::Device;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use morl_env::{NavEnv, Oracle};
@@ -241,9 +242,106 @@ fn next_chunk(step: usize, total: usize, every: usize) -> usize {
     next.min(total) - step
 }
 
-/// Trains a logic agent for `steps`, evaluating on `plan.test`; returns the evaluations and the
-/// trainer. `save` names an agent file to write at the end (and `save_at` extra steps at which
-/// to write `<stem>-<step>.ckpt` too).
+/// A trainer that [`train_run`] drives: the logic and the linear agent.
+pub trait ChunkTrainer {
+    /// Environment steps done.
+    fn step(&self) -> usize;
+    /// Trains for `steps` more environment steps.
+    fn train(&mut self, steps: usize, hook: &mut dyn FnMut(&Progress)) -> agent::Result<()>;
+    /// A checkpoint without the replay buffer (what an agent file holds).
+    fn snapshot(&self) -> agent::Result<Checkpoint>;
+}
+
+impl ChunkTrainer for LogicTrainer {
+    fn step(&self) -> usize {
+        LogicTrainer::step(self)
+    }
+    fn train(&mut self, steps: usize, hook: &mut dyn FnMut(&Progress)) -> agent::Result<()> {
+        self.run(steps, hook)
+    }
+    fn snapshot(&self) -> agent::Result<Checkpoint> {
+        self.checkpoint(false)
+    }
+}
+
+impl ChunkTrainer for LinearTrainer {
+    fn step(&self) -> usize {
+        LinearTrainer::step(self)
+    }
+    fn train(&mut self, steps: usize, hook: &mut dyn FnMut(&Progress)) -> agent::Result<()> {
+        self.run(steps, hook)
+    }
+    fn snapshot(&self) -> agent::Result<Checkpoint> {
+        self.checkpoint(false)
+    }
+}
+
+/// Trains `trainer` up to `steps` environment steps, calling `evaluate` at the start, every
+/// `every` steps and at the end; returns everything it returned. The bar shows the mean `score`
+/// of the latest evaluation. `save` names an agent file to write at the end (and `save_at` extra
+/// steps at which to write `<stem>-<step>.ckpt` too).
+#[allow(clippy::too_many_arguments)]
+pub fn train_run<T: ChunkTrainer, R>(
+    trainer: &mut T,
+    every: usize,
+    steps: usize,
+    pb: &ProgressBar,
+    save: Option<(&Path, AgentMeta)>,
+    save_at: &[usize],
+    evaluate: &mut dyn FnMut(&T) -> Result<Vec<R>, Failure>,
+    score: fn(&R) -> f64,
+) -> Result<Vec<R>, Failure> {
+    let mut records = evaluate(trainer)?;
+    let write = |trainer: &T, path: &Path, meta: &AgentMeta| -> Result<(), Failure> {
+        let m = AgentMeta {
+            step: trainer.step(),
+            ..meta.clone()
+        };
+        agentfile::save(path, &m, &trainer.snapshot().map_err(Failure::other)?)
+    };
+    while trainer.step() < steps {
+        let chunk = next_chunk(trainer.step(), steps, every);
+        let chunk = match save_at.iter().find(|&&s| s > trainer.step()) {
+            Some(&s) => chunk.min(s - trainer.step()),
+            None => chunk,
+        };
+        trainer
+            .train(chunk, &mut |p| {
+                if p.step % 250 == 0 {
+                    pb.set_position(p.step as u64);
+                    if let Some(l) = p.loss {
+                        let len = if p.curriculum_len > 0 {
+                            format!(" L {}", p.curriculum_len)
+                        } else {
+                            String::new()
+                        };
+                        pb.set_message(format!("loss {l:.4} eps {:.2}{len}", p.epsilon));
+                    }
+                }
+            })
+            .map_err(Failure::other)?;
+        pb.set_position(trainer.step() as u64);
+        let step = trainer.step();
+        if step.is_multiple_of(every.max(1)) || step == steps {
+            let latest = evaluate(trainer)?;
+            let mean = mean(latest.iter().map(score));
+            pb.set_message(format!("normalised {mean:.3}"));
+            records.extend(latest);
+        }
+        if let Some((path, meta)) = &save
+            && save_at.contains(&step)
+        {
+            write(trainer, &with_step(path, step), meta)?;
+        }
+    }
+    if let Some((path, meta)) = &save {
+        write(trainer, path, meta)?;
+    }
+    pb.finish();
+    Ok(records)
+}
+
+/// [`train_run`] for a logic agent evaluated on `plan.test`.
 #[allow(clippy::too_many_arguments)]
 pub fn logic_run(
     trainer: &mut LogicTrainer,
@@ -255,63 +353,16 @@ pub fn logic_run(
     save: Option<(&Path, AgentMeta)>,
     save_at: &[usize],
 ) -> Result<Vec<EvalRecord>, Failure> {
-    let mut records = eval_logic(plan, trainer, vocab, device)?;
-    while trainer.step() < steps {
-        let chunk = next_chunk(trainer.step(), steps, plan.every);
-        let chunk = match save_at.iter().find(|&&s| s > trainer.step()) {
-            Some(&s) => chunk.min(s - trainer.step()),
-            None => chunk,
-        };
-        trainer
-            .run(chunk, &mut |p| {
-                if p.step % 250 == 0 {
-                    pb.set_position(p.step as u64);
-                    if let Some(l) = p.loss {
-                        pb.set_message(format!(
-                            "loss {l:.4} eps {:.2} L {}",
-                            p.epsilon, p.curriculum_len
-                        ));
-                    }
-                }
-            })
-            .map_err(Failure::other)?;
-        pb.set_position(trainer.step() as u64);
-        let step = trainer.step();
-        if step.is_multiple_of(plan.every.max(1)) || step == steps {
-            records.extend(eval_logic(plan, trainer, vocab, device)?);
-            let mean = mean(
-                records
-                    .iter()
-                    .rev()
-                    .take(plan.test.len())
-                    .map(|r| r.normalised),
-            );
-            pb.set_message(format!("normalised {mean:.3}"));
-        }
-        if let Some((path, meta)) = &save
-            && save_at.contains(&step)
-        {
-            let p = with_step(path, step);
-            let m = AgentMeta {
-                step,
-                ..meta.clone()
-            };
-            agentfile::save(&p, &m, &trainer.checkpoint(false).map_err(Failure::other)?)?;
-        }
-    }
-    if let Some((path, meta)) = save {
-        let m = AgentMeta {
-            step: trainer.step(),
-            ..meta
-        };
-        agentfile::save(
-            path,
-            &m,
-            &trainer.checkpoint(false).map_err(Failure::other)?,
-        )?;
-    }
-    pb.finish();
-    Ok(records)
+    train_run(
+        trainer,
+        plan.every,
+        steps,
+        pb,
+        save,
+        save_at,
+        &mut |t| eval_logic(plan, t, vocab, device),
+        |r| r.normalised,
+    )
 }
 
 /// `dir/name.ckpt` → `dir/name-<step>.ckpt`.

@@ -277,6 +277,14 @@ fn every_experiment_runs_at_quick_scale() {
     ] {
         assert!(metrics.contains(agent), "{agent}");
     }
+    // Both agents are saved; the linear one is refused where a logic agent is needed.
+    let lin_ckpt = p("lin").join("checkpoints/linear.ckpt");
+    assert!(p("lin").join("checkpoints/logic.ckpt").is_file());
+    assert!(lin_ckpt.is_file());
+    let bad = run(&["query", "--agent", lin_ckpt.to_str().unwrap(), "o1"]);
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert_eq!(bad.status.code(), Some(2), "{err}");
+    assert!(err.contains("not a logic agent"), "{err}");
 
     ok(&["grid", "--quick", "--out", &s("grid")]);
     assert_run_folder(&p("grid"));
