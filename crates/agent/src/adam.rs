@@ -4,9 +4,17 @@
 //! (`mul_scalar`) run as allocating scalar loops, and for the baselines' batched networks (25 ×
 //! 52 k parameters) they took over half of all training time (measured with `perf`). [`FusedAdam`]
 //! implements Burn's [`Optimizer`] trait with the same arithmetic, in the same order and in `f32`,
-//! in one loop per parameter: its steps are bit for bit those of `AdamConfig` (tested), and its state
+//! in one loop per parameter: its steps are those of `AdamConfig` bit for bit (tested; but see
+//! below on subnormals), and its state
 //! is Burn's own [`AdamState`], so optimiser records (and checkpoints) are unchanged. Gradient
 //! clipping stays Burn's ([`ModuleOptimizer::with_grad_clipping`]).
+//!
+//! One deliberate difference: moments that decay below `f32::MIN_POSITIVE` are set to zero. Rows
+//! of a one-hot input layer get no gradient while their state is not in a batch, so their moments
+//! decay geometrically (×0.9, ×0.999 per step) into subnormal floats, and x86 computes on subnormals
+//! some hundred times slower: in long runs most of the optimiser's time went there. A flushed moment
+//! differs from Burn's by less than 1.2e-38, so the update it gives differs by less than
+//! `lr · 1.2e-38 / ε` (≈ 1e-33 here). Everywhere else the steps are bit for bit Burn's.
 //!
 //! The price of the host pass is one copy of the parameter, gradient and moments each way; on GPU
 //! backends that is a device round trip, so there Burn's `Adam` is the better choice
@@ -30,6 +38,12 @@ pub struct FusedAdam {
 
 use crate::qnet::to_host as host;
 
+/// `x`, or 0 where `x` is subnormal (see the module docs); branch-free, so the loops stay vectorised.
+#[inline(always)]
+fn flush(x: f32) -> f32 {
+    if x.abs() < f32::MIN_POSITIVE { 0.0 } else { x }
+}
+
 impl Optimizer for FusedAdam {
     type State<const D: usize> = AdamState<D>;
 
@@ -52,15 +66,17 @@ impl Optimizer for FusedAdam {
                 let mut m = host(s.momentum.moment_1);
                 let mut v = host(s.momentum.moment_2);
                 for ((mi, vi), &gi) in m.iter_mut().zip(v.iter_mut()).zip(&g) {
-                    *mi = *mi * b1 + gi * f1;
-                    *vi = *vi * b2 + (gi * gi) * f2;
+                    *mi = flush(*mi * b1 + gi * f1);
+                    *vi = flush(*vi * b2 + (gi * gi) * f2);
                 }
                 (s.momentum.time + 1, m, v)
             }
             None => (
                 1,
-                g.iter().map(|&gi| gi * f1).collect::<Vec<f32>>(),
-                g.iter().map(|&gi| (gi * gi) * f2).collect::<Vec<f32>>(),
+                g.iter().map(|&gi| flush(gi * f1)).collect::<Vec<f32>>(),
+                g.iter()
+                    .map(|&gi| flush((gi * gi) * f2))
+                    .collect::<Vec<f32>>(),
             ),
         };
         let t = time as i32;
@@ -132,6 +148,35 @@ mod tests {
             w.extend(host(b.val().inner()));
         }
         w
+    }
+
+    #[test]
+    fn decayed_moments_flush_to_zero_instead_of_going_subnormal() {
+        assert_eq!(flush(f32::MIN_POSITIVE / 2.0), 0.0);
+        assert_eq!(flush(-f32::MIN_POSITIVE / 3.0), 0.0);
+        assert_eq!(flush(f32::MIN_POSITIVE), f32::MIN_POSITIVE);
+        assert_eq!(flush(-1.5), -1.5);
+        // One gradient, then none: the first moment decays ×0.9 per step and would pass through
+        // the subnormal range after ~830 steps; it must go straight to zero.
+        let dev = Device::flex();
+        let opt = FusedAdam {
+            beta_1: 0.9,
+            beta_2: 0.999,
+            epsilon: 1e-8,
+        };
+        let t = |x: f32| Tensor::<1>::from_data(TensorData::new(vec![x, 1.0], [2]), &dev);
+        let (mut p, mut state) = opt.step(1e-3, t(0.5), t(1.0), None);
+        for _ in 0..1000 {
+            (p, state) = opt.step(1e-3, p, t(0.0), state);
+            let m = host(state.clone().unwrap().momentum.moment_1);
+            assert!(
+                m.iter().all(|&x| x == 0.0 || x.abs() >= f32::MIN_POSITIVE),
+                "{m:?}"
+            );
+        }
+        let m = host(state.unwrap().momentum.moment_1);
+        assert_eq!(m[0], 0.0, "decayed to zero");
+        assert!(host(p).iter().all(|x| x.is_finite()));
     }
 
     #[test]
