@@ -431,6 +431,19 @@ pub fn run_linear(a: LinearArgs) -> CmdResult {
     );
     let (logic_ck, linear_ck) = (&logic_ck, &linear_ck);
     let score = |r: &Row| r.rec.normalised;
+    // Both agents' policies are scored the same way (by the specs and by the weights).
+    let score_at = |pol: &[Vec<usize>], agent: &str, step: usize| {
+        score_both(
+            &w.env,
+            &w.oracle,
+            combos_ref,
+            pol,
+            agent,
+            run.seed,
+            step,
+            run.episodes,
+        )
+    };
     let logic_job = move || -> Result<Vec<Row>, Failure> {
         let pb = bars_ref.bar(run.steps as u64, "logic");
         let mut tr = LogicTrainer::new(&w.env, &w.train, &w.vocab, t_ref, device_ref)
@@ -447,17 +460,7 @@ pub fn run_linear(a: LinearArgs) -> CmdResult {
                 let ev = LogicEval::new(tr.model(), &w.env, &w.vocab, device_ref)
                     .map_err(Failure::other)?;
                 let pol = ev.policies(&specs).map_err(Failure::other)?;
-                let (oracle, episodes) = (&w.oracle, run.episodes);
-                score_both(
-                    &w.env,
-                    oracle,
-                    combos_ref,
-                    &pol,
-                    "logic",
-                    run.seed,
-                    tr.step(),
-                    episodes,
-                )
+                score_at(&pol, "logic", tr.step())
             },
             score,
         )
@@ -476,17 +479,7 @@ pub fn run_linear(a: LinearArgs) -> CmdResult {
             &mut |tr: &LinearTrainer| {
                 let pol = eval::weight_policies(&tr.model(), &w.env, &weights, device_ref)
                     .map_err(Failure::other)?;
-                let (oracle, episodes) = (&w.oracle, run.episodes);
-                score_both(
-                    &w.env,
-                    oracle,
-                    combos_ref,
-                    &pol,
-                    "linear",
-                    run.seed,
-                    tr.step(),
-                    episodes,
-                )
+                score_at(&pol, "linear", tr.step())
             },
             score,
         )
