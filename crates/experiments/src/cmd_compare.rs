@@ -33,7 +33,13 @@ fn finish(
     let wall = start.elapsed().as_secs_f64();
     dir.write_json(
         "summary.json",
-        &json!({ "experiment": name, "wall_seconds": wall, "agents": summary, "details": extra }),
+        &json!({
+            "experiment": name,
+            "title": title,
+            "wall_seconds": wall,
+            "agents": summary,
+            "details": extra,
+        }),
     )?;
     print_summary(&format!("{title} (wall time {wall:.0} s)"), &summary);
     for f in files {

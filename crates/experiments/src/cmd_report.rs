@@ -1,10 +1,12 @@
 //! `report`: reads a run folder and writes `report.md` with its configuration, a table of final
-//! scores (recomputed from `metrics.csv`) and its figures.
+//! scores (recomputed from `metrics.csv`) and its figures; `--replot` first redraws the score
+//! curves from `metrics.csv`.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::Args;
 
+use crate::cmd_zero_shot::{self, GridConfig, ZeroShotConfig};
 use crate::runner;
 use crate::{CmdResult, Failure, runfs};
 
@@ -13,10 +15,19 @@ use crate::{CmdResult, Failure, runfs};
 pub struct ReportArgs {
     /// The run folder (holding `config.json`, `metrics.csv`, figures).
     pub dir: PathBuf,
+    /// First redraw the run's score curves from its `metrics.csv` with this version's plotting
+    /// (`zero-shot`, `grid`, `warm-start` and `linear` runs), replacing the figures it holds.
+    #[arg(long)]
+    pub replot: bool,
 }
 
 /// Runs `report`.
 pub fn run(a: ReportArgs) -> CmdResult {
+    if a.replot {
+        for f in replot(&a.dir)? {
+            println!("wrote {}", f.display());
+        }
+    }
     let text = render(&a.dir)?;
     let path = a.dir.join("report.md");
     runfs::write_atomic(&path, text.as_bytes())?;
@@ -24,21 +35,79 @@ pub fn run(a: ReportArgs) -> CmdResult {
     Ok(())
 }
 
+fn read_json(path: &Path) -> Result<serde_json::Value, Failure> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| Failure::input(format!("error: cannot read {}: {e}", path.display())))?;
+    serde_json::from_str(&text)
+        .map_err(|e| Failure::input(format!("error: {}: {e}", path.display())))
+}
+
+fn not_a_run(dir: &Path) -> Failure {
+    Failure::input(format!("error: {} is not a run folder", dir.display()))
+}
+
+/// Redraws a run's score-curve figures from its `metrics.csv` and `config.json` (and, for
+/// `warm-start` and `linear`, the title kept in `summary.json`). Returns the files written.
+pub fn replot(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
+    if !dir.is_dir() {
+        return Err(not_a_run(dir));
+    }
+    let config_path = dir.join("config.json");
+    let config = read_json(&config_path)?;
+    let experiment = config
+        .get("experiment")
+        .and_then(|v| v.as_str())
+        .unwrap_or("")
+        .to_string();
+    let inner = config.get("config").cloned().unwrap_or_default();
+    let bad_config = |e: serde_json::Error| {
+        Failure::input(format!(
+            "error: {}: `config` is not a {experiment} configuration: {e}",
+            config_path.display()
+        ))
+    };
+    if !matches!(
+        experiment.as_str(),
+        "zero-shot" | "grid" | "warm-start" | "linear"
+    ) {
+        return Err(Failure::input(format!(
+            "error: {}: --replot redraws zero-shot, grid, warm-start and linear runs, not `{experiment}` \
+             (its figures are not drawn from metrics.csv)",
+            config_path.display()
+        )));
+    }
+    let rows = runner::read_metrics(&dir.join("metrics.csv"))?;
+    match experiment.as_str() {
+        "zero-shot" => {
+            let c: ZeroShotConfig = serde_json::from_value(inner).map_err(bad_config)?;
+            runner::curve_figures(dir, "zero-shot", &cmd_zero_shot::title(&c), &rows)
+        }
+        "grid" => {
+            let c: GridConfig = serde_json::from_value(inner).map_err(bad_config)?;
+            cmd_zero_shot::grid_figures(dir, &rows, &c)
+        }
+        _ => {
+            let title = read_json(&dir.join("summary.json"))?
+                .get("title")
+                .and_then(|t| t.as_str())
+                .map(str::to_string)
+                .ok_or_else(|| {
+                    Failure::input(format!(
+                        "error: {} has no `title` (the run predates `--replot`; rerun it to redraw its figures)",
+                        dir.join("summary.json").display()
+                    ))
+                })?;
+            runner::curve_figures(dir, &experiment, &title, &rows)
+        }
+    }
+}
+
 /// The report's Markdown for a run folder.
 pub fn render(dir: &std::path::Path) -> Result<String, Failure> {
     if !dir.is_dir() {
-        return Err(Failure::input(format!(
-            "error: {} is not a run folder",
-            dir.display()
-        )));
+        return Err(not_a_run(dir));
     }
-    let config_path = dir.join("config.json");
-    let config: serde_json::Value = std::fs::read_to_string(&config_path)
-        .map_err(|e| Failure::input(format!("error: cannot read {}: {e}", config_path.display())))
-        .and_then(|t| {
-            serde_json::from_str(&t)
-                .map_err(|e| Failure::input(format!("error: {}: {e}", config_path.display())))
-        })?;
+    let config = read_json(&dir.join("config.json"))?;
     let experiment = config
         .get("experiment")
         .and_then(|v| v.as_str())

@@ -17,7 +17,6 @@ use spec_lang::{Spec, Vocab};
 use crate::agentfile::AgentMeta;
 use crate::common::{self, EnvArgs};
 use crate::plot::{self, LinePanel};
-use crate::runfs::RunDir;
 use crate::runner::{self, AgentSummary, Bars, EvalPlan, Job, Measure, Row};
 use crate::settings::{self, CommonArgs, ExperimentConfig};
 use crate::{CmdResult, Failure};
@@ -385,6 +384,16 @@ struct ZeroShotSummary<'a> {
     agents: &'a [AgentSummary],
 }
 
+/// The title of `zero-shot`'s figures.
+pub fn title(c: &ZeroShotConfig) -> String {
+    format!(
+        "Zero-shot: {n}x{n}, {k} objectives, {t} unseen test specs",
+        n = c.size,
+        k = c.objectives,
+        t = c.test_specs
+    )
+}
+
 /// Runs `zero-shot`.
 pub fn run(a: ZeroShotArgs) -> CmdResult {
     let mut c: ZeroShotConfig = settings::resolve(&a.common)?;
@@ -404,12 +413,7 @@ pub fn run(a: ZeroShotArgs) -> CmdResult {
     let bars = Bars::new();
     let res = run_config(&c, dir.root(), &device, threads, &bars, "")?;
     runner::write_metrics(&dir.path("metrics.csv"), &res.rows)?;
-    let title = format!(
-        "Zero-shot: {n}x{n}, {k} objectives, {t} unseen test specs",
-        n = c.size,
-        k = c.objectives,
-        t = c.test_specs
-    );
+    let title = title(&c);
     let files = runner::curve_figures(dir.root(), "zero-shot", &title, &res.rows)?;
     let wall = start.elapsed().as_secs_f64();
     dir.write_json(
@@ -529,7 +533,6 @@ pub fn run_grid(a: GridArgs) -> CmdResult {
     let start = Instant::now();
     let bars = Bars::new();
     let mut all_rows = Vec::new();
-    let mut panels = Vec::new();
     let mut summaries = Vec::new();
     for &k in &c.objectives {
         for &n in &c.sizes {
@@ -541,13 +544,6 @@ pub fn run_grid(a: GridArgs) -> CmdResult {
             let sub = dir.root().join(format!("{n}x{n}-{k}obj"));
             let res = run_config(&pc, &sub, &device, threads, &bars, &format!("{n}x{n}/{k} "))?;
             let title = format!("{n}x{n}, {k} objectives");
-            panels.push(LinePanel {
-                title: title.clone(),
-                x_label: "environment steps".into(),
-                y_label: "mean sampled score".into(),
-                series: runner::curves(&res.rows, Measure::Sampled),
-                refs: runner::refs(&res.rows, Measure::Sampled),
-            });
             print_summary(&title, &res.summary);
             summaries.push(GridPanelSummary {
                 size: n,
@@ -561,19 +557,12 @@ pub fn run_grid(a: GridArgs) -> CmdResult {
             runner::write_metrics(&dir.path("metrics.csv"), &all_rows)?;
         }
     }
-    let cols = c.sizes.len();
-    let mut files = plot::line_panels(
-        &dir.path("grid-sampled"),
-        "Agents vs baselines: sizes (columns) x objectives (rows)",
-        &panels,
-        cols,
-    )?;
+    let files = grid_figures(dir.root(), &all_rows, &c)?;
     let wall = start.elapsed().as_secs_f64();
     dir.write_json(
         "summary.json",
         &serde_json::json!({ "experiment": "grid", "wall_seconds": wall, "panels": summaries }),
     )?;
-    files.extend(grid_normalised(&dir, &all_rows, &c)?);
     for f in files {
         println!("wrote {}", f.display());
     }
@@ -584,33 +573,52 @@ pub fn run_grid(a: GridArgs) -> CmdResult {
     Ok(())
 }
 
-fn grid_normalised(dir: &RunDir, rows: &[Row], c: &GridConfig) -> Result<Vec<PathBuf>, Failure> {
-    let mut panels = Vec::new();
-    for &k in &c.objectives {
-        for &n in &c.sizes {
-            let prefix = format!("{n}x{n}/{k}obj/");
-            let sub: Vec<Row> = rows
-                .iter()
-                .filter_map(|r| {
-                    r.agent.strip_prefix(&prefix).map(|a| Row {
-                        agent: a.to_string(),
-                        ..r.clone()
+/// Draws `grid-sampled` and `grid-normalised`: one panel per size (columns) and objective count
+/// (rows), from the grid's rows (agents named `<n>x<n>/<k>obj/<agent>`).
+pub fn grid_figures(dir: &Path, rows: &[Row], c: &GridConfig) -> Result<Vec<PathBuf>, Failure> {
+    let mut files = Vec::new();
+    for (stem, title, y_label, m) in [
+        (
+            "grid-sampled",
+            "Agents vs baselines: sizes (columns) x objectives (rows)",
+            "mean sampled score",
+            Measure::Sampled,
+        ),
+        (
+            "grid-normalised",
+            "Normalised score: sizes (columns) x objectives (rows)",
+            "normalised score",
+            Measure::Normalised,
+        ),
+    ] {
+        let mut panels = Vec::new();
+        for &k in &c.objectives {
+            for &n in &c.sizes {
+                let prefix = format!("{n}x{n}/{k}obj/");
+                let sub: Vec<Row> = rows
+                    .iter()
+                    .filter_map(|r| {
+                        r.agent.strip_prefix(&prefix).map(|a| Row {
+                            agent: a.to_string(),
+                            ..r.clone()
+                        })
                     })
-                })
-                .collect();
-            panels.push(LinePanel {
-                title: format!("{n}x{n}, {k} objectives"),
-                x_label: "environment steps".into(),
-                y_label: "normalised score".into(),
-                series: runner::curves(&sub, Measure::Normalised),
-                refs: runner::refs(&sub, Measure::Normalised),
-            });
+                    .collect();
+                panels.push(LinePanel {
+                    title: format!("{n}x{n}, {k} objectives"),
+                    x_label: "environment steps".into(),
+                    y_label: y_label.into(),
+                    series: runner::curves(&sub, m),
+                    refs: runner::refs(&sub, m),
+                });
+            }
         }
+        files.extend(plot::line_panels(
+            &dir.join(stem),
+            title,
+            &panels,
+            c.sizes.len(),
+        )?);
     }
-    Ok(plot::line_panels(
-        &dir.path("grid-normalised"),
-        "Normalised score: sizes (columns) x objectives (rows)",
-        &panels,
-        c.sizes.len(),
-    )?)
+    Ok(files)
 }

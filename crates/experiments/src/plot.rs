@@ -412,6 +412,7 @@ fn draw_line_panels<DB: DrawingBackend>(
         let mut chart = ChartBuilder::on(area)
             .caption(&panel.title, (FAMILY, 16))
             .margin(10)
+            .margin_right(28)
             .x_label_area_size(36)
             .y_label_area_size(52)
             .build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))
@@ -420,6 +421,8 @@ fn draw_line_panels<DB: DrawingBackend>(
             .configure_mesh()
             .x_desc(&panel.x_label)
             .y_desc(&panel.y_label)
+            .x_label_formatter(&|v| tick(*v))
+            .y_label_formatter(&|v| tick(*v))
             .label_style((FAMILY, 12))
             .light_line_style(RGBColor(235, 235, 235))
             .draw()
@@ -480,6 +483,24 @@ fn draw_line_panels<DB: DrawingBackend>(
             .map_err(e)?;
     }
     Ok(())
+}
+
+/// A short axis label: `25k`, `1.5M`, `0.25`, `30` (no trailing `.0`).
+fn tick(v: f64) -> String {
+    let trim = |x: f64| {
+        let s = format!("{x:.2}");
+        let s = s.trim_end_matches('0').trim_end_matches('.');
+        if s == "-0" {
+            "0".to_string()
+        } else {
+            s.to_string()
+        }
+    };
+    match v.abs() {
+        a if a >= 1e6 => format!("{}M", trim(v / 1e6)),
+        a if a >= 1e3 => format!("{}k", trim(v / 1e3)),
+        _ => trim(v),
+    }
 }
 
 fn dash_segments(x0: f64, x1: f64, n: usize) -> Vec<(f64, f64)> {
@@ -577,6 +598,25 @@ mod tests {
         std::fs::read(p)
             .map(|b| b.starts_with(&[0x89, b'P', b'N', b'G']))
             .unwrap_or(false)
+    }
+
+    #[test]
+    fn ticks_are_short() {
+        let cases = [
+            (0.0, "0"),
+            (-0.001, "0"),
+            (0.25, "0.25"),
+            (30.0, "30"),
+            (35.5, "35.5"),
+            (-2.0, "-2"),
+            (10_000.0, "10k"),
+            (12_500.0, "12.5k"),
+            (100_000.0, "100k"),
+            (1_500_000.0, "1.5M"),
+        ];
+        for (v, want) in cases {
+            assert_eq!(tick(v), want, "tick({v})");
+        }
     }
 
     #[test]

@@ -332,6 +332,37 @@ fn every_experiment_runs_at_quick_scale() {
     let report = std::fs::read_to_string(p("zs").join("report.md")).unwrap();
     assert!(report.contains("zero-shot-normalised.png") && report.contains("| curriculum |"));
 
+    // `--replot` redraws the curves of every kind of run from its metrics.csv.
+    for (run_dir, stems) in [
+        (
+            "zs",
+            &[
+                "zero-shot-sampled",
+                "zero-shot-exact",
+                "zero-shot-normalised",
+            ][..],
+        ),
+        ("ws", &["warm-start-normalised"][..]),
+        ("lin", &["linear-normalised"][..]),
+        ("grid", &["grid-sampled", "grid-normalised"][..]),
+    ] {
+        for stem in stems {
+            for ext in ["png", "svg"] {
+                std::fs::remove_file(p(run_dir).join(format!("{stem}.{ext}"))).unwrap();
+            }
+        }
+        ok(&["report", "--replot", &s(run_dir)]);
+        for stem in stems {
+            assert_figure(&p(run_dir), stem);
+        }
+    }
+    // A run whose figures do not come from metrics.csv is refused by name, nothing written.
+    let bad = run(&["report", "--replot", &s("pol")]);
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert_eq!(bad.status.code(), Some(2), "{err}");
+    assert!(err.contains("not `policies`"), "{err}");
+    assert!(!p("pol").join("report.md").exists());
+
     let b = json(&["bench", "--quick", "--json"]);
     assert!(b["train_updates_per_s"].as_f64().unwrap() > 0.0);
 
