@@ -482,6 +482,9 @@ impl Measure {
 }
 
 /// One curve per agent: at each step the mean over specs (and seeds), with an interquartile band.
+///
+/// An agent evaluated on fewer specs than another (baselines on the first N test specs) is
+/// labelled `agent (k of n specs)`: its raw scores average another set of specs.
 pub fn curves(rows: &[Row], measure: Measure) -> Vec<Series> {
     let mut agents: Vec<&str> = Vec::new();
     for r in rows {
@@ -489,9 +492,27 @@ pub fn curves(rows: &[Row], measure: Measure) -> Vec<Series> {
             agents.push(&r.agent);
         }
     }
+    let spec_count = |a: &str| {
+        rows.iter()
+            .filter(|r| r.agent == a)
+            .map(|r| r.rec.spec.as_str())
+            .collect::<std::collections::BTreeSet<_>>()
+            .len()
+    };
+    let counts: Vec<usize> = agents.iter().map(|a| spec_count(a)).collect();
+    let most = counts.iter().copied().max().unwrap_or(0);
     agents
         .iter()
-        .map(|a| {
+        .zip(&counts)
+        .map(|(a, &k)| {
+            let label = if k < most {
+                format!("{a} ({k} of {most} specs)")
+            } else {
+                a.to_string()
+            };
+            (a, label)
+        })
+        .map(|(a, label)| {
             let mut steps: Vec<usize> = rows
                 .iter()
                 .filter(|r| r.agent == *a)
@@ -513,10 +534,7 @@ pub fn curves(rows: &[Row], measure: Measure) -> Vec<Series> {
                     (s as f64, m, quantile(&v, 0.25), quantile(&v, 0.75))
                 })
                 .collect();
-            Series {
-                label: a.to_string(),
-                points,
-            }
+            Series { label, points }
         })
         .collect()
 }
@@ -698,6 +716,41 @@ mod tests {
         let p = dir.path().join("metrics.csv");
         write_metrics(&p, &rows).unwrap();
         assert_eq!(read_metrics(&p).unwrap(), rows);
+    }
+
+    #[test]
+    fn curves_average_per_step_and_name_a_smaller_spec_set() {
+        let row = |agent: &str, step: usize, spec: &str, sampled: f64| Row {
+            agent: agent.into(),
+            seed: 0,
+            rec: EvalRecord {
+                step,
+                spec: spec.into(),
+                sampled,
+                exact: sampled,
+                normalised: sampled / 10.0,
+                optimum: 10.0,
+                random: 0.0,
+            },
+        };
+        let rows = vec![
+            row("logic", 0, "o1", 2.0),
+            row("logic", 0, "o2", 4.0),
+            row("logic", 5, "o1", 6.0),
+            row("logic", 5, "o2", 8.0),
+            row("baseline", 5, "o1", 9.0),
+        ];
+        let c = curves(&rows, Measure::Sampled);
+        assert_eq!(c.len(), 2);
+        assert_eq!(c[0].label, "logic");
+        assert_eq!(c[1].label, "baseline (1 of 2 specs)");
+        assert_eq!(c[0].points.len(), 2);
+        assert_eq!(c[0].points[0].0, 0.0);
+        assert_eq!(c[0].points[0].1, 3.0);
+        assert_eq!(c[0].points[1].1, 7.0);
+        assert_eq!(c[1].points, vec![(5.0, 9.0, 9.0, 9.0)]);
+        let n = curves(&rows, Measure::Normalised);
+        assert!((n[0].points[1].1 - 0.7).abs() < 1e-12);
     }
 
     #[test]
