@@ -1,6 +1,6 @@
 //! `warm-start` (the paper's middle plot) and `linear` (its right plot).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use agent::config::TrainConfig;
@@ -14,6 +14,7 @@ use spec_lang::Spec;
 
 use crate::agentfile::{self, AgentMeta};
 use crate::cmd_zero_shot::{World, ZeroShotConfig, print_summary, quick_train};
+use crate::plot::{self, BarChart};
 use crate::runfs::RunDir;
 use crate::runner::{self, Bars, EvalPlan, Job, Row};
 use crate::settings::{self, CommonArgs, ExperimentConfig};
@@ -28,7 +29,7 @@ fn finish(
     extra: serde_json::Value,
 ) -> CmdResult {
     runner::write_metrics(&dir.path("metrics.csv"), rows)?;
-    let files = runner::curve_figures(dir.root(), name, title, rows)?;
+    let files = figures(name, dir.root(), title, rows)?;
     let summary = runner::summarise(rows);
     let wall = start.elapsed().as_secs_f64();
     dir.write_json(
@@ -47,6 +48,67 @@ fn finish(
     }
     println!("run folder: {}", dir.root().display());
     Ok(())
+}
+
+/// The figures of a `warm-start` or `linear` run, drawn from its rows: the score curves
+/// (`<name>-sampled`, `-exact`, `-normalised`) and, for `linear`, `linear-final`, the paper's
+/// bars of each agent's final normalised score per combination under both scalarisations.
+pub fn figures(name: &str, dir: &Path, title: &str, rows: &[Row]) -> Result<Vec<PathBuf>, Failure> {
+    let mut files = runner::curve_figures(dir, name, title, rows)?;
+    if name == "linear" {
+        files.extend(plot::bars(
+            &dir.join("linear-final"),
+            &final_bars(rows, title),
+        )?);
+    }
+    Ok(files)
+}
+
+/// Bars of the mean (over seeds) normalised score at each agent's last step, per spec.
+fn final_bars(rows: &[Row], title: &str) -> BarChart {
+    let mut agents: Vec<&str> = Vec::new();
+    let mut specs: Vec<&str> = Vec::new();
+    for r in rows {
+        if !agents.contains(&r.agent.as_str()) {
+            agents.push(&r.agent);
+        }
+        if !specs.contains(&r.rec.spec.as_str()) {
+            specs.push(&r.rec.spec);
+        }
+    }
+    let series = agents
+        .iter()
+        .map(|&a| {
+            let last = rows
+                .iter()
+                .filter(|r| r.agent == a)
+                .map(|r| r.rec.step)
+                .max()
+                .unwrap_or(0);
+            let vals = specs
+                .iter()
+                .map(|&s| {
+                    let v: Vec<f64> = rows
+                        .iter()
+                        .filter(|r| r.agent == a && r.rec.step == last && r.rec.spec == s)
+                        .map(|r| r.rec.normalised)
+                        .collect();
+                    if v.is_empty() {
+                        f64::NAN
+                    } else {
+                        v.iter().sum::<f64>() / v.len() as f64
+                    }
+                })
+                .collect();
+            (a.to_string(), vals)
+        })
+        .collect();
+    BarChart {
+        title: format!("{title}: final scores"),
+        y_label: "normalised score (1 = optimal, 0 = random)".into(),
+        categories: specs.iter().map(|s| s.to_string()).collect(),
+        series,
+    }
 }
 
 // ------------------------------------------------------------------------------------------------

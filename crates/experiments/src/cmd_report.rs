@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 
 use clap::Args;
 
+use crate::cmd_compare;
 use crate::cmd_zero_shot::{self, GridConfig, ZeroShotConfig};
 use crate::runner;
 use crate::{CmdResult, Failure, runfs};
@@ -97,7 +98,7 @@ pub fn replot(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
                         dir.join("summary.json").display()
                     ))
                 })?;
-            runner::curve_figures(dir, &experiment, &title, &rows)
+            cmd_compare::figures(&experiment, dir, &title, &rows)
         }
     }
 }

@@ -357,13 +357,19 @@ pub fn run_config(
 /// Prints the final-step summary as a table.
 pub fn print_summary(title: &str, summary: &[AgentSummary]) {
     println!("{title}");
+    let w = summary
+        .iter()
+        .map(|s| s.agent.chars().count())
+        .max()
+        .unwrap_or(0)
+        .max(16);
     println!(
-        "  {:<16} {:>8} {:>5} {:>10} {:>10} {:>10} {:>10} {:>10}",
+        "  {:<w$} {:>8} {:>5} {:>10} {:>10} {:>10} {:>10} {:>10}",
         "agent", "step", "n", "norm.mean", "norm.med", "exact", "optimum", "random"
     );
     for s in summary {
         println!(
-            "  {:<16} {:>8} {:>5} {:>10.3} {:>10.3} {:>10.2} {:>10.2} {:>10.2}",
+            "  {:<w$} {:>8} {:>5} {:>10.3} {:>10.3} {:>10.2} {:>10.2} {:>10.2}",
             s.agent,
             s.step,
             s.n,

@@ -11,6 +11,7 @@ use std::sync::Once;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use crate::runfs;
 
@@ -516,6 +517,104 @@ fn min_max(it: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
         None => Some((v, v)),
         Some((a, b)) => Some((a.min(v), b.max(v))),
     })
+}
+
+/// A grouped bar chart: one group of bars per category, one bar per series in each group, each
+/// bar labelled with its value.
+#[derive(Clone, Debug)]
+pub struct BarChart {
+    /// The figure's title.
+    pub title: String,
+    /// Y-axis label.
+    pub y_label: String,
+    /// The categories along the x-axis.
+    pub categories: Vec<String>,
+    /// Legend label and one value per category (NaN: no bar).
+    pub series: Vec<(String, Vec<f64>)>,
+}
+
+/// Draws a grouped bar chart into `<stem>.png` and `<stem>.svg`.
+pub fn bars(stem: &Path, chart: &BarChart) -> Result<Vec<PathBuf>, PlotError> {
+    let width = (160 * chart.categories.len() as u32).clamp(600, 1600);
+    both(stem, (width, 560), chart)
+}
+
+impl Figure for BarChart {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+        let n = self.categories.len().max(1);
+        let m = self.series.len().max(1);
+        let values = self.series.iter().flat_map(|s| s.1.iter().copied());
+        let (lo, hi) = min_max(values.filter(|v| v.is_finite())).unwrap_or((0.0, 1.0));
+        // Bars start at 0; the headroom above 1 holds the legend.
+        let (y0, y1) = (lo.min(0.0), hi.max(1.0) * 1.3);
+        let mut chart = ChartBuilder::on(root)
+            .caption(&self.title, (FAMILY, 20))
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(52)
+            .build_cartesian_2d(-0.5..(n as f64 - 0.5), y0..y1)
+            .map_err(e)?;
+        let categories = &self.categories;
+        let name = |v: &f64| {
+            let i = v.round();
+            if (v - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < categories.len() {
+                categories[i as usize].clone()
+            } else {
+                String::new()
+            }
+        };
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(n)
+            .x_label_formatter(&name)
+            .y_label_formatter(&|v| tick(*v))
+            .y_desc(&self.y_label)
+            .label_style((FAMILY, 12))
+            .light_line_style(RGBColor(240, 240, 240))
+            .draw()
+            .map_err(e)?;
+        let width = 0.8 / m as f64;
+        let value_style =
+            TextStyle::from((FAMILY, 10).into_font()).pos(Pos::new(HPos::Center, VPos::Bottom));
+        for (j, (label, vals)) in self.series.iter().enumerate() {
+            let color = PALETTE[j % PALETTE.len()];
+            let bars: Vec<(f64, f64)> = vals
+                .iter()
+                .enumerate()
+                .filter(|(_, v)| v.is_finite())
+                .map(|(i, &v)| (i as f64 - 0.4 + j as f64 * width, v))
+                .collect();
+            chart
+                .draw_series(bars.iter().map(|&(x, v)| {
+                    Rectangle::new([(x + 0.01, 0.0), (x + width - 0.01, v)], color.filled())
+                }))
+                .map_err(e)?
+                .label(label.clone())
+                .legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 5), (x + 12, y + 5)], color.filled())
+                });
+            chart
+                .draw_series(bars.iter().map(|&(x, v)| {
+                    Text::new(
+                        format!("{v:.2}"),
+                        (x + width / 2.0, v.max(0.0)),
+                        value_style.clone(),
+                    )
+                }))
+                .map_err(e)?;
+        }
+        chart
+            .configure_series_labels()
+            .label_font((FAMILY, 12))
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(180, 180, 180))
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(e)?;
+        Ok(())
+    }
 }
 
 /// A labelled group of 2-D points for a scatter plot.

@@ -268,6 +268,7 @@ fn every_experiment_runs_at_quick_scale() {
     ok(&["linear", "--quick", "--out", &s("lin")]);
     assert_run_folder(&p("lin"));
     assert_figure(&p("lin"), "linear-normalised");
+    assert_figure(&p("lin"), "linear-final");
     let metrics = std::fs::read_to_string(p("lin").join("metrics.csv")).unwrap();
     for agent in [
         "logic (scored by logic)",
@@ -343,7 +344,7 @@ fn every_experiment_runs_at_quick_scale() {
             ][..],
         ),
         ("ws", &["warm-start-normalised"][..]),
-        ("lin", &["linear-normalised"][..]),
+        ("lin", &["linear-normalised", "linear-final"][..]),
         ("grid", &["grid-sampled", "grid-normalised"][..]),
     ] {
         for stem in stems {
