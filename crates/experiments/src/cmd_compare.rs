@@ -66,39 +66,19 @@ pub fn figures(name: &str, dir: &Path, title: &str, rows: &[Row]) -> Result<Vec<
 
 /// Bars of the mean (over seeds) normalised score at each agent's last step, per spec.
 fn final_bars(rows: &[Row], title: &str) -> BarChart {
-    let mut agents: Vec<&str> = Vec::new();
     let mut specs: Vec<&str> = Vec::new();
     for r in rows {
-        if !agents.contains(&r.agent.as_str()) {
-            agents.push(&r.agent);
-        }
         if !specs.contains(&r.rec.spec.as_str()) {
             specs.push(&r.rec.spec);
         }
     }
-    let series = agents
-        .iter()
-        .map(|&a| {
-            let last = rows
-                .iter()
-                .filter(|r| r.agent == a)
-                .map(|r| r.rec.step)
-                .max()
-                .unwrap_or(0);
+    let series = runner::agents(rows)
+        .into_iter()
+        .map(|a| {
+            let (_, at) = runner::final_records(rows, a);
             let vals = specs
                 .iter()
-                .map(|&s| {
-                    let v: Vec<f64> = rows
-                        .iter()
-                        .filter(|r| r.agent == a && r.rec.step == last && r.rec.spec == s)
-                        .map(|r| r.rec.normalised)
-                        .collect();
-                    if v.is_empty() {
-                        f64::NAN
-                    } else {
-                        v.iter().sum::<f64>() / v.len() as f64
-                    }
-                })
+                .map(|&s| runner::mean(at.iter().filter(|r| r.spec == s).map(|r| r.normalised)))
                 .collect();
             (a.to_string(), vals)
         })

@@ -486,12 +486,7 @@ impl Measure {
 /// An agent evaluated on fewer specs than another (baselines on the first N test specs) is
 /// labelled `agent (k of n specs)`: its raw scores average another set of specs.
 pub fn curves(rows: &[Row], measure: Measure) -> Vec<Series> {
-    let mut agents: Vec<&str> = Vec::new();
-    for r in rows {
-        if !agents.contains(&r.agent.as_str()) {
-            agents.push(&r.agent);
-        }
-    }
+    let agents = agents(rows);
     let spec_count = |a: &str| {
         rows.iter()
             .filter(|r| r.agent == a)
@@ -628,30 +623,14 @@ pub struct AgentSummary {
 
 /// The final-step summary of every agent in `rows`.
 pub fn summarise(rows: &[Row]) -> Vec<AgentSummary> {
-    let mut agents: Vec<String> = Vec::new();
-    for r in rows {
-        if !agents.contains(&r.agent) {
-            agents.push(r.agent.clone());
-        }
-    }
-    agents
+    agents(rows)
         .into_iter()
         .map(|a| {
-            let last = rows
-                .iter()
-                .filter(|r| r.agent == a)
-                .map(|r| r.rec.step)
-                .max()
-                .unwrap_or(0);
-            let at: Vec<&EvalRecord> = rows
-                .iter()
-                .filter(|r| r.agent == a && r.rec.step == last)
-                .map(|r| &r.rec)
-                .collect();
+            let (last, at) = final_records(rows, a);
             let mut norm: Vec<f64> = at.iter().map(|r| r.normalised).collect();
             norm.sort_by(f64::total_cmp);
             AgentSummary {
-                agent: a,
+                agent: a.to_string(),
                 step: last,
                 n: at.len(),
                 mean_normalised: mean(norm.iter().copied()),
@@ -663,6 +642,33 @@ pub fn summarise(rows: &[Row]) -> Vec<AgentSummary> {
             }
         })
         .collect()
+}
+
+/// The agents of some rows, in order of first appearance.
+pub fn agents(rows: &[Row]) -> Vec<&str> {
+    let mut agents: Vec<&str> = Vec::new();
+    for r in rows {
+        if !agents.contains(&r.agent.as_str()) {
+            agents.push(&r.agent);
+        }
+    }
+    agents
+}
+
+/// An agent's last evaluated step and its evaluations there (every spec and seed).
+pub fn final_records<'a>(rows: &'a [Row], agent: &str) -> (usize, Vec<&'a EvalRecord>) {
+    let last = rows
+        .iter()
+        .filter(|r| r.agent == agent)
+        .map(|r| r.rec.step)
+        .max()
+        .unwrap_or(0);
+    let at = rows
+        .iter()
+        .filter(|r| r.agent == agent && r.rec.step == last)
+        .map(|r| &r.rec)
+        .collect();
+    (last, at)
 }
 
 /// Tags evaluations with an agent name and seed.
