@@ -104,22 +104,50 @@ pub struct Step {
     pub truncated: bool,
 }
 
-/// A multi-objective environment in the spirit of Gymnasium / MO-Gymnasium, with discrete
-/// states (cells) and actions.
+/// A multi-objective environment in the spirit of Gymnasium / MO-Gymnasium: discrete actions,
+/// observations as `f32` vectors written into the caller's buffers, reward VECTORS whose entries
+/// must lie in `[0, 1]` (the spec language's semantics assume it; the training loop refuses
+/// anything else with an error naming the environment, the objective and the value).
+///
+/// An episode starts with [`MoEnv::reset`] and ends when [`MoEnv::step`] reports `terminated`
+/// (a terminal state: nothing is bootstrapped after it) or `truncated` (the time limit of
+/// [`MoEnv::horizon`] steps: the value of the next state still counts).
 pub trait MoEnv {
-    /// Starts a new episode and returns its start cell. `Some(seed)` reseeds the environment's
-    /// random stream first; `None` continues the current stream.
-    fn reset(&mut self, seed: Option<u64>) -> usize;
-    /// Takes an action and returns the next cell, the reward vector and the end flags.
-    fn step(&mut self, action: usize) -> Step;
+    /// A short name for messages and run folders (`nav-12x12`, `four-room`).
+    fn name(&self) -> String;
+    /// The length of an observation vector.
+    fn obs_dim(&self) -> usize;
+    /// The number of actions (`0..n_actions`).
+    fn n_actions(&self) -> usize;
     /// The number of objectives (length of the reward vector).
     fn n_objectives(&self) -> usize;
-    /// The number of actions.
-    fn n_actions(&self) -> usize;
-    /// The length of an observation vector.
-    fn obs_size(&self) -> usize;
-    /// The current cell.
-    fn cell(&self) -> usize;
+    /// The time limit: an episode is truncated after this many steps.
+    fn horizon(&self) -> usize;
+    /// Starts a new episode and writes its first observation into `obs[..obs_dim()]`.
+    /// `Some(seed)` reseeds the environment's random stream first; `None` continues it.
+    fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]);
+    /// Takes `action`, writes the reward vector into `reward[..n_objectives()]` and the next
+    /// observation into `obs[..obs_dim()]`, and returns `(terminated, truncated)`.
+    fn step(&mut self, action: usize, reward: &mut [f32], obs: &mut [f32]) -> (bool, bool);
+}
+
+/// Checks that a reward vector lies in `[0, 1]^k`.
+///
+/// # Errors
+/// [`Error::RewardRange`] naming `env`, the 1-based objective and the value.
+pub fn check_reward(env: &str, reward: &[f32]) -> Result<()> {
+    match reward
+        .iter()
+        .enumerate()
+        .find(|(_, r)| !(0.0..=1.0).contains(*r))
+    {
+        Some((i, &value)) => Err(Error::RewardRange {
+            env: env.to_string(),
+            objective: i + 1,
+            value,
+        }),
+        None => Ok(()),
+    }
 }
 
 /// A grid-world navigation environment (see the crate docs for the rules).
@@ -423,23 +451,29 @@ impl NavEnv {
 }
 
 impl MoEnv for NavEnv {
-    fn reset(&mut self, seed: Option<u64>) -> usize {
-        NavEnv::reset(self, seed)
+    fn name(&self) -> String {
+        format!("nav-{0}x{0}", self.size())
     }
-    fn step(&mut self, action: usize) -> Step {
-        NavEnv::step(self, action)
-    }
-    fn n_objectives(&self) -> usize {
-        NavEnv::n_objectives(self)
+    fn obs_dim(&self) -> usize {
+        self.obs_size()
     }
     fn n_actions(&self) -> usize {
-        NavEnv::n_actions(self)
+        N_ACTIONS
     }
-    fn obs_size(&self) -> usize {
-        NavEnv::obs_size(self)
+    fn n_objectives(&self) -> usize {
+        self.n_objectives
     }
-    fn cell(&self) -> usize {
-        NavEnv::cell(self)
+    fn horizon(&self) -> usize {
+        self.horizon
+    }
+    fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) {
+        NavEnv::reset(self, seed);
+        self.observe(obs);
+    }
+    fn step(&mut self, action: usize, reward: &mut [f32], obs: &mut [f32]) -> (bool, bool) {
+        let (_, terminated, truncated) = self.step_into(action, reward);
+        self.observe(obs);
+        (terminated, truncated)
     }
 }
 
@@ -573,13 +607,20 @@ mod tests {
                 assert_eq!(a.reset(None), b.reset(None));
             }
         }
-        // Trait objects work.
+        // Trait objects work, and observe the cell the inherent methods report.
+        let mut obs = vec![0.0; 144];
+        let mut reward = [0.0; 3];
         let env: &mut dyn MoEnv = &mut a;
-        let s = env.reset(Some(1));
-        assert_eq!(env.cell(), s);
+        env.reset(Some(1), &mut obs);
         assert_eq!(env.n_objectives(), 3);
         assert_eq!(env.n_actions(), 4);
-        assert_eq!(env.obs_size(), 144);
+        assert_eq!(env.obs_dim(), 144);
+        assert_eq!(env.horizon(), 36);
+        assert_eq!(env.name(), "nav-12x12");
+        let (term, trunc) = env.step(RIGHT, &mut reward, &mut obs);
+        assert!(!term && !trunc);
+        assert_eq!(obs[a.cell()], 1.0);
+        assert_eq!(reward.as_slice(), a.reward(a.cell()));
     }
 
     #[test]
@@ -625,6 +666,23 @@ mod tests {
             // Never the chosen move, unless that stays in place anyway.
             assert!(s.cell != chosen || chosen == from);
         }
+    }
+
+    #[test]
+    fn rewards_outside_the_unit_interval_are_named() {
+        assert!(check_reward("nav-5x5", &[0.0, 1.0, 0.5]).is_ok());
+        let e = check_reward("mine", &[0.5, 1.5]).unwrap_err();
+        assert_eq!(
+            e,
+            Error::RewardRange {
+                env: "mine".into(),
+                objective: 2,
+                value: 1.5
+            }
+        );
+        let text = e.to_string();
+        assert!(text.contains("mine") && text.contains("objective 2") && text.contains("1.5"));
+        assert!(check_reward("mine", &[f32::NAN]).is_err());
     }
 
     #[test]

@@ -130,6 +130,27 @@ pub enum Error {
         /// The action.
         action: usize,
     },
+    /// An environment returned a reward outside `[0, 1]` (or NaN).
+    #[error(
+        "environment `{env}` returned {value} for objective {objective}; rewards must lie in [0, 1] (normalise them, e.g. min-max from the reward range)"
+    )]
+    RewardRange {
+        /// The environment's name ([`crate::MoEnv::name`]).
+        env: String,
+        /// The 1-based objective.
+        objective: usize,
+        /// The value returned.
+        value: f32,
+    },
+    /// A tabular model that contradicts itself (a state out of range, probabilities that do not
+    /// sum to one, a reward vector of the wrong length).
+    #[error("tabular model of `{env}`: {problem}")]
+    Model {
+        /// The environment's name.
+        env: String,
+        /// What is wrong, and where.
+        problem: String,
+    },
 }
 
 impl Error {

@@ -64,13 +64,16 @@
 
 pub mod env;
 pub mod error;
+pub mod four_room;
 pub mod map;
 pub mod oracle;
+pub mod resource_gathering;
 pub mod rewards;
+pub mod tabular;
 pub mod vec_env;
 
 pub use env::{
-    DEFAULT_SLIP, DOWN, LEFT, MoEnv, N_ACTIONS, NavEnv, ObsKind, RIGHT, Step, UP, action_arrow,
+    DEFAULT_SLIP, DOWN, LEFT, MoEnv, N_ACTIONS, check_reward, NavEnv, ObsKind, RIGHT, Step, UP, action_arrow,
     action_name,
 };
 pub use error::{Error, Result};
@@ -83,4 +86,5 @@ pub use rewards::{
     CellRewards, MAX_OBJECTIVES, OBJECTIVE_NAMES, PAPER_OBJECTIVE_COUNTS, RewardTable,
     objective_name, reward_table,
 };
+pub use tabular::{Outcome, TabularModel};
 pub use vec_env::{VecNavEnv, VecStep, sub_seed};

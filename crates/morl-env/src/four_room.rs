@@ -1,0 +1,1 @@
+//! MO-Gymnasium's `four-room-v0`, ported exactly, with its exact model.

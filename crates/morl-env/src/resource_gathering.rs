@@ -1,0 +1,1 @@
+//! MO-Gymnasium's `resource-gathering-v0`, ported exactly, with its exact model.
