@@ -3,10 +3,12 @@
 //!
 //! No file I/O here: the `experiments` binary writes the blob atomically (temporary file + rename).
 //!
-//! Format (little endian): the magic `MORLCKPT`, a `u32` version, then sections, each a `u64` length and
-//! its bytes: the JSON header ([`CheckpointHeader`]), the online model record, the target model record,
-//! the optimiser record, the replay buffer (empty when not saved), and (from version 2) the cached
-//! encodings ([`CachedEncodings`]; version-1 blobs read with none).
+//! Format (little endian): the magic `MORLCKPT`, a `u32` version (3), then sections, each a `u64`
+//! length and its bytes: the JSON header ([`CheckpointHeader`]), the online model record, the
+//! target model record, the optimiser record, the replay buffers (empty when not saved: else a
+//! `u64` count and each buffer as a section), and the cached encodings ([`CachedEncodings`]).
+//! Versions 1 and 2 (one navigation environment, cells in the replay buffer) are refused with a
+//! message naming their version.
 
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -15,7 +17,7 @@ use crate::replay::Replay;
 use crate::{Error, Result};
 
 const MAGIC: &[u8; 8] = b"MORLCKPT";
-const VERSION: u32 = 2;
+const VERSION: u32 = 3;
 
 /// The exact position of a ChaCha8 stream (seed, stream id, word position).
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -60,7 +62,8 @@ pub struct EpisodeState {
     pub seed: u64,
     /// Actions taken so far in the episode.
     pub actions: Vec<usize>,
-    /// Index of the episode's specification in the training set (0 for single-spec trainers).
+    /// Index of the episode's specification in the training set (0 for a single-spec trainer,
+    /// the network's index for batched baselines).
     pub spec: usize,
     /// Weight vector of the episode (linear agent only).
     pub weights: Vec<f32>,
@@ -68,27 +71,36 @@ pub struct EpisodeState {
     pub score: f64,
 }
 
+/// What a checkpoint keeps of each actor (environment copy) of a run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActorState {
+    /// Episodes finished.
+    pub episodes: usize,
+    /// Last finished episode's score.
+    pub last_score: Option<f64>,
+    /// The running episode, if any.
+    pub episode: Option<EpisodeState>,
+}
+
 /// Everything but the large records.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct CheckpointHeader {
-    /// Which trainer wrote it: `"logic"`, `"linear"` or `"dqn"`.
+    /// Which conditioning wrote it: `"logic"`, `"linear"`, `"dqn"` or `"baselines"`.
     pub kind: String,
     /// The run's [`crate::config::TrainConfig`] as JSON.
     pub config_json: String,
-    /// Environment steps done.
+    /// Environment steps done (per actor).
     pub step: usize,
-    /// Episodes finished.
-    pub episodes: usize,
     /// Gradient updates done.
     pub updates: usize,
     /// The trainer's random stream.
     pub rng: RngState,
-    /// The running episode, if any.
-    pub episode: Option<EpisodeState>,
+    /// Each actor's counters and running episode.
+    pub actors: Vec<ActorState>,
     /// Last training loss.
     pub last_loss: Option<f32>,
-    /// Last finished episode's score.
-    pub last_score: Option<f64>,
 }
 
 /// A training checkpoint.
@@ -102,8 +114,8 @@ pub struct Checkpoint {
     pub target: Vec<u8>,
     /// Optimiser record bytes (may be empty: a fresh optimiser).
     pub optimizer: Vec<u8>,
-    /// The replay buffer, if saved.
-    pub replay: Option<Replay>,
+    /// The replay buffers (one per actor), if saved.
+    pub replays: Option<Vec<Replay>>,
     /// Encodings the trainer had cached (logic agent; empty for the others).
     pub encodings: CachedEncodings,
 }
@@ -214,10 +226,13 @@ impl Checkpoint {
     pub fn to_bytes(&self) -> Result<Vec<u8>> {
         let header =
             serde_json::to_vec(&self.header).map_err(|e| Error::Checkpoint(e.to_string()))?;
-        let replay = match &self.replay {
-            Some(r) => r.to_bytes(),
-            None => Vec::new(),
-        };
+        let mut replay = Vec::new();
+        if let Some(rs) = &self.replays {
+            replay.extend_from_slice(&(rs.len() as u64).to_le_bytes());
+            for r in rs {
+                put(&mut replay, &r.to_bytes());
+            }
+        }
         let mut out = Vec::with_capacity(
             64 + header.len() + self.model.len() * 2 + self.optimizer.len() + replay.len(),
         );
@@ -238,9 +253,9 @@ impl Checkpoint {
             return Err(Error::Checkpoint("not a checkpoint (bad magic)".into()));
         }
         let version = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes"));
-        if version != VERSION && version != 1 {
+        if version != VERSION {
             return Err(Error::Checkpoint(format!(
-                "unsupported checkpoint version {version}"
+                "checkpoint format v{version}; this build reads v{VERSION} only (retrain, or use the build that wrote it)"
             )));
         }
         let mut rest = &bytes[12..];
@@ -249,23 +264,30 @@ impl Checkpoint {
         let model = take(&mut rest)?.to_vec();
         let target = take(&mut rest)?.to_vec();
         let optimizer = take(&mut rest)?.to_vec();
-        let replay_bytes = take(&mut rest)?;
-        let replay = if replay_bytes.is_empty() {
+        let mut replay_bytes = take(&mut rest)?;
+        let replays = if replay_bytes.is_empty() {
             None
         } else {
-            Some(Replay::from_bytes(replay_bytes)?)
+            let n = take_len(&mut replay_bytes)?;
+            let mut rs = Vec::with_capacity(n.min(1024));
+            for _ in 0..n {
+                rs.push(Replay::from_bytes(take(&mut replay_bytes)?)?);
+            }
+            if !replay_bytes.is_empty() {
+                return Err(Error::Checkpoint("trailing bytes after the replay buffers".into()));
+            }
+            Some(rs)
         };
-        let encodings = if version == 1 {
-            CachedEncodings::default()
-        } else {
-            CachedEncodings::from_bytes(take(&mut rest)?)?
-        };
+        let encodings = CachedEncodings::from_bytes(take(&mut rest)?)?;
+        if !rest.is_empty() {
+            return Err(Error::Checkpoint("trailing bytes after the last section".into()));
+        }
         Ok(Checkpoint {
             header,
             model,
             target,
             optimizer,
-            replay,
+            replays,
             encodings,
         })
     }
@@ -296,32 +318,42 @@ mod tests {
 
     #[test]
     fn blob_round_trips_and_rejects_garbage() {
-        let mut replay = Replay::new(8, 3);
+        let mut replay = Replay::new(8, 2, 3);
         for t in 0..11 {
-            replay.push(t, t % 4, t + 1, &[0.1, 0.2, t as f32], false, t % 5 == 4);
+            let (s, n) = ([t as f32, 1.0], [(t + 1) as f32, 1.0]);
+            replay.push(&s, t % 4, &n, &[0.1, 0.2, t as f32], false, t % 5 == 4);
         }
         let ck = Checkpoint {
             header: CheckpointHeader {
                 kind: "logic".into(),
                 config_json: crate::config::TrainConfig::default().to_json(),
                 step: 123,
-                episodes: 4,
                 updates: 20,
                 rng: RngState::capture(&ChaCha8Rng::seed_from_u64(1)),
-                episode: Some(EpisodeState {
-                    seed: 9,
-                    actions: vec![1, 2, 3],
-                    spec: 5,
-                    weights: vec![],
-                    score: 1.5,
-                }),
+                actors: vec![
+                    ActorState {
+                        episodes: 4,
+                        last_score: None,
+                        episode: Some(EpisodeState {
+                            seed: 9,
+                            actions: vec![1, 2, 3],
+                            spec: 5,
+                            weights: vec![],
+                            score: 1.5,
+                        }),
+                    },
+                    ActorState {
+                        episodes: 3,
+                        last_score: Some(2.0),
+                        episode: None,
+                    },
+                ],
                 last_loss: Some(0.25),
-                last_score: None,
             },
             model: vec![1, 2, 3],
             target: vec![],
             optimizer: vec![9; 100],
-            replay: Some(replay),
+            replays: Some(vec![replay.clone(), replay]),
             encodings: CachedEncodings {
                 target: vec![
                     (vec![3, 1, 4], vec![0.5, -1.25e-7]),
@@ -348,29 +380,32 @@ mod tests {
     }
 
     #[test]
-    fn version_one_blobs_read_with_no_cached_encodings() {
-        let mut v1 = Vec::new();
-        v1.extend_from_slice(MAGIC);
-        v1.extend_from_slice(&1u32.to_le_bytes());
-        let header = CheckpointHeader {
-            kind: "dqn".into(),
-            config_json: crate::config::TrainConfig::default().to_json(),
-            step: 1,
-            episodes: 0,
-            updates: 0,
-            rng: RngState::capture(&ChaCha8Rng::seed_from_u64(2)),
-            episode: None,
-            last_loss: None,
-            last_score: None,
+    fn older_formats_and_trailing_bytes_are_refused_by_name() {
+        let mut v2 = Vec::new();
+        v2.extend_from_slice(MAGIC);
+        v2.extend_from_slice(&2u32.to_le_bytes());
+        put(&mut v2, b"{}");
+        let e = Checkpoint::from_bytes(&v2).unwrap_err().to_string();
+        assert!(e.contains("format v2") && e.contains("v3"), "{e}");
+        let ck = Checkpoint {
+            header: CheckpointHeader {
+                kind: "dqn".into(),
+                config_json: crate::config::TrainConfig::default().to_json(),
+                step: 1,
+                updates: 0,
+                rng: RngState::capture(&ChaCha8Rng::seed_from_u64(2)),
+                actors: vec![],
+                last_loss: None,
+            },
+            model: vec![7],
+            target: vec![],
+            optimizer: vec![],
+            replays: None,
+            encodings: CachedEncodings::default(),
         };
-        put(&mut v1, &serde_json::to_vec(&header).unwrap());
-        for section in [&[7u8][..], &[], &[], &[]] {
-            put(&mut v1, section);
-        }
-        let ck = Checkpoint::from_bytes(&v1).unwrap();
-        assert_eq!(ck.header, header);
-        assert_eq!(ck.model, vec![7]);
-        assert_eq!(ck.encodings, CachedEncodings::default());
-        assert!(ck.replay.is_none());
+        let mut bytes = ck.to_bytes().unwrap();
+        assert_eq!(Checkpoint::from_bytes(&bytes).unwrap(), ck);
+        bytes.push(0);
+        assert!(Checkpoint::from_bytes(&bytes).is_err());
     }
 }

@@ -28,6 +28,8 @@
 use morl_env::ObsKind;
 use serde::{Deserialize, Serialize};
 
+use crate::encoder::SpecEncoderConfig;
+use crate::model::LogicQConfig;
 use crate::{Error, Result};
 
 /// The length curriculum over specifications (paper, "Learning Curriculum").
@@ -230,6 +232,22 @@ impl TrainConfig {
         match self.lr_end {
             Some(end) => crate::schedule::linear(self.lr, end, self.total_steps, step),
             None => self.lr,
+        }
+    }
+
+    /// The logic agent's model of this configuration for a vocabulary of `vocab_size` tokens,
+    /// observations of `state_dim` values and `n_actions` actions.
+    pub fn logic_model(&self, vocab_size: usize, state_dim: usize, n_actions: usize) -> LogicQConfig {
+        LogicQConfig {
+            encoder: SpecEncoderConfig {
+                vocab_size,
+                hidden: self.enc_hidden,
+                layers: self.enc_layers,
+            },
+            state_dim,
+            n_actions,
+            hidden: self.q_hidden,
+            layers: self.q_layers,
         }
     }
 

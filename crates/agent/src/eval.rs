@@ -10,8 +10,29 @@ use serde::{Deserialize, Serialize};
 use spec_lang::{Spec, Vocab};
 
 use crate::model::{BatchedQ, LogicQ, PlainQ, WeightQ};
-use crate::train::{env_with_obs, observation_table};
+use crate::qnet::argmax_rows;
+use crate::train::BaselineTrainer;
 use crate::{Error, Result};
+
+/// The environment with another observation kind (same map, objectives, slip and horizon).
+pub fn env_with_obs(env: &NavEnv, obs: ObsKind) -> Result<NavEnv> {
+    if env.obs_kind() == obs {
+        return Ok(env.clone());
+    }
+    Ok(NavEnv::new(env.map().clone(), env.n_objectives(), obs)?
+        .with_slip(env.slip())?
+        .with_horizon(env.horizon())?)
+}
+
+/// Observation of every cell, row-major `[n_cells × obs_size]`.
+pub fn observation_table(env: &NavEnv) -> Vec<f32> {
+    let s = env.obs_size();
+    let mut obs = vec![0.0f32; env.n_cells() * s];
+    for (c, row) in obs.chunks_exact_mut(s).enumerate() {
+        env.observe_cell(c, row);
+    }
+    obs
+}
 
 /// Specifications per encoder/Q-network pass (bounds the memory of one pass).
 const CHUNK: usize = 64;
@@ -127,21 +148,6 @@ fn env_for_state_dim(env: &NavEnv, state_dim: usize) -> Result<NavEnv> {
     )))
 }
 
-/// Argmax per row of a row-major `[rows × a]` table (lowest index among ties).
-fn argmax_rows(q: &[f32], a: usize) -> Vec<usize> {
-    q.chunks_exact(a)
-        .map(|row| {
-            let mut best = 0;
-            for (j, &x) in row.iter().enumerate() {
-                if x > row[best] {
-                    best = j;
-                }
-            }
-            best
-        })
-        .collect()
-}
-
 /// Evaluator of a logic-conditioned model in one environment.
 pub struct LogicEval {
     model: LogicQ,
@@ -247,16 +253,6 @@ impl LogicEval {
             .collect()
     }
 
-    /// Greedy policy under an arbitrary encoding vector.
-    pub fn policy_from_encoding(&self, enc: &[f32]) -> Vec<usize> {
-        let enc =
-            Tensor::<2>::from_data(TensorData::new(enc.to_vec(), [1, enc.len()]), &self.device);
-        argmax_rows(
-            &self.model.q_values_pairs(self.states.clone(), enc),
-            self.n_actions,
-        )
-    }
-
     /// Evaluates many specifications: greedy policies, oracle scores, `episodes` sampled episodes each.
     pub fn evaluate(
         &self,
@@ -302,6 +298,26 @@ pub fn batched_policies(
     let states = Tensor::<3>::from_data(TensorData::new(all, [n, cells, s]), device);
     let flat = model.greedy(states);
     Ok(flat.chunks_exact(cells).map(<[usize]>::to_vec).collect())
+}
+
+/// Evaluates every baseline of a batched trainer on its own specification with the oracle.
+pub fn evaluate_baselines(
+    trainer: &BaselineTrainer<NavEnv>,
+    oracle: &Oracle,
+    episodes: usize,
+    seed: u64,
+) -> Result<Vec<EvalRecord>> {
+    let env = trainer.env();
+    let policies = batched_policies(&trainer.model(), env, trainer.device())?;
+    score_policies(
+        env,
+        oracle,
+        trainer.conditioning().specs(),
+        &policies,
+        trainer.step(),
+        episodes,
+        seed,
+    )
 }
 
 /// Greedy policies of a weight-conditioned (linear) model for many weight vectors.
@@ -371,14 +387,6 @@ mod tests {
         assert!((s.median - 0.7).abs() < 1e-12);
         assert_eq!(s.min, 0.0);
         assert_eq!(summarise(&[]).n, 0);
-    }
-
-    #[test]
-    fn argmax_lowest_among_ties() {
-        assert_eq!(
-            argmax_rows(&[0.0, 1.0, 1.0, 0.5, 2.0, 2.0, 0.0, 0.0], 4),
-            vec![1, 0]
-        );
     }
 
     #[test]

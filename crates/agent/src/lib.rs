@@ -2,8 +2,9 @@
 //!
 //! Model (backend-agnostic Burn modules): [`encoder`] (3-layer bidirectional GRU over spec tokens),
 //! [`qnet`] (the UVFA Q-network), [`model`] (the three conditionings), [`update`] (one DQN learning step).
-//! Training: [`config`], [`replay`], [`schedule`], [`curriculum`], [`train`], [`baseline`], [`eval`],
-//! [`checkpoint`], [`adam`] (a fused Adam for CPU backends).
+//! Training: [`config`], [`replay`] (over [`obs_table`]), [`schedule`], [`curriculum`], [`train`]
+//! (the one loop, over any `morl_env::MoEnv` and any conditioning), [`eval`], [`checkpoint`],
+//! [`adam`] (a fused Adam for CPU backends).
 
 pub mod encoder;
 pub mod model;
@@ -11,12 +12,12 @@ pub mod qnet;
 pub mod update;
 
 pub mod adam;
-pub mod baseline;
 pub mod checkpoint;
 pub mod config;
 pub mod curriculum;
 pub mod error;
 pub mod eval;
+pub mod obs_table;
 pub mod replay;
 pub mod schedule;
 pub mod train;

@@ -1,7 +1,8 @@
 //! Replay buffer of multi-objective transitions with n-step relabelling.
 //!
-//! Each transition stores `(s, a, s', terminated, truncated, r)` where `s`, `s'` are cell indices and
-//! `r` is the reward VECTOR, so that any specification (or weight vector) can relabel any transition.
+//! Each transition stores `(s, a, s', terminated, truncated, r)` where `s`, `s'` are observations
+//! (interned in an [`ObsTable`], so a tabular world stores each distinct one once) and `r` is the
+//! reward VECTOR, so that any specification (or weight vector) can relabel any transition.
 //! n-step returns are computed per (transition, specification) at sampling time: a window starts at
 //! the sampled transition and follows the next stored ones of the same episode for up to `n` steps. It
 //! stops at the end of an episode: after a termination nothing is bootstrapped; after a truncation
@@ -9,17 +10,20 @@
 //! must be pushed in the order they happen, one environment per buffer.
 
 use rand::RngExt;
-use serde::{Deserialize, Serialize};
 use spec_lang::CompiledSpec;
 
+use crate::obs_table::ObsTable;
+
 /// Ring buffer of transitions (struct of arrays).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Replay {
     capacity: usize,
     n_obj: usize,
-    cells: Vec<u32>,
+    /// The distinct observations; `obs` and `next_obs` hold their ids.
+    table: ObsTable,
+    obs: Vec<u32>,
     actions: Vec<u8>,
-    next_cells: Vec<u32>,
+    next_obs: Vec<u32>,
     terminated: Vec<bool>,
     /// Episode ended after this transition (terminated or truncated).
     ended: Vec<bool>,
@@ -31,12 +35,13 @@ pub struct Replay {
 /// A sampled batch with its n-step windows, ready to be relabelled by any specifications.
 #[derive(Clone, Debug, PartialEq)]
 pub struct NStepBatch {
-    /// First state (cell) of each tuple `[B]`.
-    pub cells: Vec<usize>,
+    /// Observation of the first state of each tuple, row-major `[B × obs_dim]`.
+    pub states: Vec<f32>,
     /// Action taken in it `[B]`.
     pub actions: Vec<usize>,
-    /// State (cell) the target bootstraps from `[B]` (the next state of the window's last step).
-    pub next_cells: Vec<usize>,
+    /// Observation of the state the target bootstraps from (the next state of the window's last
+    /// step), row-major `[B × obs_dim]`.
+    pub next_states: Vec<f32>,
     /// `γ^k · (1 − terminated)` per tuple `[B]`, `k` its window length.
     pub bootstrap: Vec<f32>,
     /// Window length `k` per tuple (1 ≤ k ≤ n).
@@ -54,12 +59,12 @@ pub struct NStepBatch {
 impl NStepBatch {
     /// Number of tuples.
     pub fn len(&self) -> usize {
-        self.cells.len()
+        self.actions.len()
     }
 
     /// Whether the batch is empty.
     pub fn is_empty(&self) -> bool {
-        self.cells.is_empty()
+        self.actions.is_empty()
     }
 
     /// Number of window steps (reward vectors) over all tuples.
@@ -104,15 +109,17 @@ impl NStepBatch {
 }
 
 impl Replay {
-    /// An empty buffer of `capacity` transitions with `n_obj` objectives.
-    pub fn new(capacity: usize, n_obj: usize) -> Self {
+    /// An empty buffer of `capacity` transitions with observations of `obs_dim` values and
+    /// `n_obj` objectives.
+    pub fn new(capacity: usize, obs_dim: usize, n_obj: usize) -> Self {
         let capacity = capacity.max(1);
         Self {
             capacity,
             n_obj,
-            cells: Vec::with_capacity(capacity.min(1 << 20)),
+            table: ObsTable::new(obs_dim),
+            obs: Vec::with_capacity(capacity.min(1 << 20)),
             actions: Vec::new(),
-            next_cells: Vec::new(),
+            next_obs: Vec::new(),
             terminated: Vec::new(),
             ended: Vec::new(),
             rewards: Vec::new(),
@@ -141,17 +148,30 @@ impl Replay {
         self.n_obj
     }
 
-    /// Stores one transition (overwriting the oldest when full). `reward` has `n_obj` values (extra
-    /// values are ignored, missing ones read as 0).
+    /// The observation size.
+    pub fn obs_dim(&self) -> usize {
+        self.table.dim()
+    }
+
+    /// Number of distinct observations held.
+    pub fn distinct_observations(&self) -> usize {
+        self.table.len()
+    }
+
+    /// Stores one transition (overwriting the oldest when full). `obs` and `next_obs` have
+    /// `obs_dim` values and `reward` `n_obj` values (extra values are ignored, missing rewards
+    /// read as 0).
     pub fn push(
         &mut self,
-        cell: usize,
+        obs: &[f32],
         action: usize,
-        next_cell: usize,
+        next_obs: &[f32],
         reward: &[f32],
         terminated: bool,
         truncated: bool,
     ) {
+        let cell = self.table.intern(obs);
+        let next_cell = self.table.intern(next_obs);
         let ended = terminated || truncated;
         let mut r = [0.0f32; 16];
         let k = self.n_obj;
@@ -167,36 +187,46 @@ impl Replay {
                 .collect();
             &rv
         };
-        if self.cells.len() < self.capacity {
-            self.cells.push(cell as u32);
+        if self.obs.len() < self.capacity {
+            self.obs.push(cell);
             self.actions.push(action as u8);
-            self.next_cells.push(next_cell as u32);
+            self.next_obs.push(next_cell);
             self.terminated.push(terminated);
             self.ended.push(ended);
             self.rewards.extend_from_slice(row);
         } else {
             let h = self.head;
-            self.cells[h] = cell as u32;
+            self.obs[h] = cell;
             self.actions[h] = action as u8;
-            self.next_cells[h] = next_cell as u32;
+            self.next_obs[h] = next_cell;
             self.terminated[h] = terminated;
             self.ended[h] = ended;
             self.rewards[h * k..(h + 1) * k].copy_from_slice(row);
         }
         self.head = (self.head + 1) % self.capacity;
         self.len = (self.len + 1).min(self.capacity);
+        // Observations that no stored transition uses any more are dropped once they could
+        // outnumber the live ones (never, in a tabular world).
+        if self.table.len() > 2 * self.capacity + 64 {
+            self.table
+                .compact(self.obs.iter_mut().chain(self.next_obs.iter_mut()));
+        }
     }
 
-    /// The buffer as bytes (little endian; used inside checkpoints).
+    /// The buffer as bytes (little endian; used inside checkpoints): five `u64` (capacity,
+    /// objectives, length, head, stored), the observation table, then the transitions.
     pub fn to_bytes(&self) -> Vec<u8> {
-        let stored = self.cells.len();
-        let mut out = Vec::with_capacity(40 + stored * (11 + 4 * self.n_obj));
+        let stored = self.obs.len();
+        let mut out = Vec::with_capacity(
+            56 + 4 * self.table.len() * self.table.dim() + stored * (11 + 4 * self.n_obj),
+        );
         for x in [self.capacity, self.n_obj, self.len, self.head, stored] {
             out.extend_from_slice(&(x as u64).to_le_bytes());
         }
+        self.table.to_bytes(&mut out);
         for i in 0..stored {
-            out.extend_from_slice(&self.cells[i].to_le_bytes());
-            out.extend_from_slice(&self.next_cells[i].to_le_bytes());
+            out.extend_from_slice(&self.obs[i].to_le_bytes());
+            out.extend_from_slice(&self.next_obs[i].to_le_bytes());
             out.push(self.actions[i]);
             out.push(self.terminated[i] as u8 | ((self.ended[i] as u8) << 1));
         }
@@ -218,17 +248,24 @@ impl Replay {
         if capacity == 0 || stored > capacity || len != stored || head >= capacity || n_obj > 1024 {
             return Err(bad());
         }
-        let body = &bytes[40..];
+        let (table, body) = ObsTable::from_bytes(&bytes[40..]).ok_or_else(bad)?;
         if body.len() != stored * 10 + stored * n_obj * 4 {
             return Err(bad());
         }
-        let mut rb = Replay::new(capacity, n_obj);
+        let n_rows = table.len() as u32;
+        let mut rb = Replay::new(capacity, table.dim(), n_obj);
+        rb.table = table;
         for i in 0..stored {
             let t = &body[i * 10..i * 10 + 10];
-            rb.cells
-                .push(u32::from_le_bytes(t[0..4].try_into().map_err(|_| bad())?));
-            rb.next_cells
-                .push(u32::from_le_bytes(t[4..8].try_into().map_err(|_| bad())?));
+            let (a, b) = (
+                u32::from_le_bytes(t[0..4].try_into().map_err(|_| bad())?),
+                u32::from_le_bytes(t[4..8].try_into().map_err(|_| bad())?),
+            );
+            if a >= n_rows || b >= n_rows {
+                return Err(bad());
+            }
+            rb.obs.push(a);
+            rb.next_obs.push(b);
             rb.actions.push(t[8]);
             rb.terminated.push(t[9] & 1 == 1);
             rb.ended.push(t[9] & 2 == 2);
@@ -269,10 +306,11 @@ impl Replay {
     pub fn nstep(&self, positions: &[usize], n: usize, gamma: f64) -> NStepBatch {
         let n = n.max(1);
         let b = positions.len();
+        let d = self.table.dim();
         let mut out = NStepBatch {
-            cells: Vec::with_capacity(b),
+            states: Vec::with_capacity(b * d),
             actions: Vec::with_capacity(b),
-            next_cells: Vec::with_capacity(b),
+            next_states: Vec::with_capacity(b * d),
             bootstrap: Vec::with_capacity(b),
             steps: Vec::with_capacity(b),
             step_rewards: Vec::with_capacity(b * n * self.n_obj),
@@ -297,9 +335,10 @@ impl Replay {
                     break;
                 }
             }
-            out.cells.push(self.cells[p] as usize);
+            out.states.extend_from_slice(self.table.get(self.obs[p]));
             out.actions.push(self.actions[p] as usize);
-            out.next_cells.push(self.next_cells[last] as usize);
+            out.next_states
+                .extend_from_slice(self.table.get(self.next_obs[last]));
             out.bootstrap.push(if self.terminated[last] {
                 0.0
             } else {
@@ -317,14 +356,14 @@ mod tests {
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
-    /// Pushes an episode of `len` steps with rewards `[t, 1]` and cells `base + t`.
+    /// Pushes an episode of `len` steps with rewards `[t, 1]` and observations `[base + t]`.
     fn episode(rb: &mut Replay, base: usize, len: usize, terminate: bool) {
         for t in 0..len {
             let end = t + 1 == len;
             rb.push(
-                base + t,
+                &[(base + t) as f32],
                 t % 4,
-                base + t + 1,
+                &[(base + t + 1) as f32],
                 &[t as f32, 1.0],
                 end && terminate,
                 end && !terminate,
@@ -334,24 +373,24 @@ mod tests {
 
     #[test]
     fn one_step_matches_stored_tuple() {
-        let mut rb = Replay::new(10, 2);
+        let mut rb = Replay::new(10, 1, 2);
         episode(&mut rb, 0, 5, false);
         let b = rb.nstep(&[2], 1, 0.9);
-        assert_eq!(b.cells, vec![2]);
+        assert_eq!(b.states, vec![2.0]);
         assert_eq!(b.actions, vec![2]);
-        assert_eq!(b.next_cells, vec![3]);
+        assert_eq!(b.next_states, vec![3.0]);
         assert!((b.bootstrap[0] - 0.9).abs() < 1e-6);
         assert_eq!(b.step_rewards, vec![2.0, 1.0]);
     }
 
     #[test]
     fn nstep_stops_at_truncation_and_bootstraps() {
-        let mut rb = Replay::new(100, 2);
+        let mut rb = Replay::new(100, 1, 2);
         episode(&mut rb, 0, 5, false); // truncated after 5 steps
         episode(&mut rb, 10, 5, true); // terminated after 5 steps
         let b = rb.nstep(&[3, 4, 0, 8, 9], 3, 0.5);
         assert_eq!(b.steps, vec![2, 1, 3, 2, 1]);
-        assert_eq!(b.next_cells, vec![5, 5, 3, 15, 15]);
+        assert_eq!(b.next_states, vec![5.0, 5.0, 3.0, 15.0, 15.0]);
         assert!((b.bootstrap[0] - 0.25).abs() < 1e-6); // truncated: bootstrap γ²
         assert!((b.bootstrap[2] - 0.125).abs() < 1e-6);
         assert_eq!(b.bootstrap[3], 0.0); // terminated: no bootstrap
@@ -367,25 +406,32 @@ mod tests {
 
     #[test]
     fn window_stops_at_newest_and_ring_wraps() {
-        let mut rb = Replay::new(4, 2);
+        let mut rb = Replay::new(4, 1, 2);
         for t in 0..6 {
-            rb.push(t, 0, t + 1, &[t as f32, 0.0], false, false);
+            rb.push(&[t as f32], 0, &[(t + 1) as f32], &[t as f32, 0.0], false, false);
         }
         assert_eq!(rb.len(), 4);
         // Stored: positions 0..4 hold t = 4, 5, 2, 3 (head = 2); the newest is t = 5 at position 1.
         let b = rb.nstep(&[1, 2], 3, 1.0);
         assert_eq!(b.steps, vec![1, 3]); // t=5 is the newest; t=2 → 2,3,4 wraps around
-        assert_eq!(b.cells, vec![5, 2]);
-        assert_eq!(b.next_cells, vec![6, 5]);
+        assert_eq!(b.states, vec![5.0, 2.0]);
+        assert_eq!(b.next_states, vec![6.0, 5.0]);
         let r = b.relabel_weights(&[vec![1.0, 0.0]]);
         assert_eq!(r, vec![5.0, 2.0 + 3.0 + 4.0]);
     }
 
     #[test]
     fn bytes_round_trip() {
-        let mut rb = Replay::new(4, 2);
+        let mut rb = Replay::new(4, 1, 2);
         for t in 0..6 {
-            rb.push(t, t % 4, t + 1, &[t as f32, 0.5], t == 3, t == 4);
+            rb.push(
+                &[t as f32, 1.0],
+                t % 4,
+                &[(t + 1) as f32, 1.0],
+                &[t as f32, 0.5],
+                t == 3,
+                t == 4,
+            );
         }
         let back = Replay::from_bytes(&rb.to_bytes()).unwrap();
         assert_eq!(back, rb);
@@ -393,15 +439,41 @@ mod tests {
     }
 
     #[test]
+    fn distinct_observations_are_stored_once_and_stay_bounded() {
+        // A tabular stream: 3 distinct observations however many transitions.
+        let mut rb = Replay::new(100, 2, 1);
+        for t in 0..1000 {
+            let (a, b) = ([(t % 3) as f32, 1.0], [((t + 1) % 3) as f32, 1.0]);
+            rb.push(&a, 0, &b, &[0.5], false, t % 10 == 9);
+        }
+        assert_eq!(rb.distinct_observations(), 3);
+        // A continuous stream: every observation new, the table stays bounded by the capacity.
+        let mut rb = Replay::new(50, 1, 1);
+        for t in 0..2000 {
+            rb.push(&[t as f32], 0, &[t as f32 + 0.5], &[0.5], false, false);
+            assert!(rb.distinct_observations() <= 2 * 50 + 64 + 2);
+        }
+        // What is left is exactly the newest 50 transitions.
+        let positions: Vec<usize> = (0..50).collect();
+        let b = rb.nstep(&positions, 1, 1.0);
+        let mut firsts = b.states.clone();
+        firsts.sort_by(f32::total_cmp);
+        assert_eq!(firsts, (1950..2000).map(|t| t as f32).collect::<Vec<_>>());
+        for (s, n) in b.states.iter().zip(&b.next_states) {
+            assert_eq!(*n, s + 0.5);
+        }
+    }
+
+    #[test]
     fn seeded_sampling_is_reproducible() {
-        let mut rb = Replay::new(50, 2);
+        let mut rb = Replay::new(50, 1, 2);
         episode(&mut rb, 0, 30, false);
         let a = rb.sample(32, &mut ChaCha8Rng::seed_from_u64(9));
         let b = rb.sample(32, &mut ChaCha8Rng::seed_from_u64(9));
         assert_eq!(a, b);
         assert!(a.iter().all(|&i| i < 30));
         assert!(
-            Replay::new(5, 2)
+            Replay::new(5, 1, 2)
                 .sample(3, &mut ChaCha8Rng::seed_from_u64(0))
                 .is_empty()
         );

@@ -1,54 +1,97 @@
-//! The training loops: the logic agent ([`LogicTrainer`]), the linear agent ([`LinearTrainer`]) and the
-//! single-spec DQN ([`DqnTrainer`]).
+//! The training loop: one DQN loop ([`Trainer`]) over any environment `E: MoEnv` and any
+//! [`Conditioning`] — a spec through the encoder ([`Logic`], the paper's agent), a weight vector
+//! ([`Linear`], the Dirichlet agent), one fixed spec ([`SingleSpec`], the DQN baseline) or `N`
+//! fixed specs in one batched network ([`Baselines`], many baselines trained in lockstep).
 //!
-//! Each is one explicit loop in the style of CleanRL's `dqn.py` ([`LogicTrainer::run`] reads top to
-//! bottom): act ε-greedily in the environment under the episode's conditioning, store the transition
-//! with its reward VECTOR, and every `update_every` steps sample a batch, relabel it with freshly
-//! sampled specifications (n-step returns from spec-lang's batched evaluator), take one DQN step
-//! (Huber, Adam, Double DQN, target network synced on a period). Bootstrapping goes through the time
-//! limit (truncation) and never through a termination.
+//! The loop reads top to bottom in [`Trainer::run`], in the style of CleanRL's `dqn.py`: start
+//! an episode under a condition, act ε-greedily, store the transition with its reward VECTOR, and
+//! every `update_every` steps sample a batch, relabel it with freshly drawn conditions (n-step
+//! returns from spec-lang's batched evaluator), take one DQN step (Huber, Adam, Double DQN, target
+//! network synced on a period). A termination ends bootstrapping; a truncation (the time limit)
+//! does not. [`Trainer::run_schedule`] adds the evaluation schedule (`eval_every`).
 //!
-//! One seeded ChaCha8 stream drives every draw of a trainer (ε, actions, environment seeds per
-//! episode, replay and specification sampling); the network initialisation is seeded from the same
-//! seed. The same seed therefore gives the same run, and a checkpoint (which stores the stream's
-//! position, the replay buffer and the running episode's seed and actions) resumes it exactly.
+//! One seeded ChaCha8 stream drives every draw of a trainer (conditions, environment seeds per
+//! episode, ε, actions, replay and relabelling samples), in a fixed order over the actors; the
+//! network initialisation has its own seed derived from the same seed ([`seed_of`]). The same seed
+//! gives the same run, and a checkpoint (the stream's position, the replay buffers, each running
+//! episode's seed and actions) resumes it exactly.
 
 use burn::module::Module;
 use burn::store::ModuleRecord;
 use burn::tensor::{Bytes, Device, Tensor, TensorData};
-use morl_env::NavEnv;
+use morl_env::MoEnv;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 use spec_lang::{CompiledSpec, Spec, Vocab};
 
-use crate::checkpoint::{CachedEncodings, Checkpoint, CheckpointHeader, EpisodeState, RngState};
+use crate::checkpoint::{
+    ActorState, CachedEncodings, Checkpoint, CheckpointHeader, EpisodeState, RngState,
+};
 use crate::config::TrainConfig;
 use crate::curriculum::Curriculum;
-use crate::encoder::{SpecEncoderConfig, token_batch};
-use crate::model::{LogicQ, LogicQConfig, PlainQ, PlainQConfig, WeightQ, WeightQConfig};
+use crate::encoder::token_batch;
+use crate::model::{
+    BatchedQ, BatchedQConfig, LogicQ, PlainQ, PlainQConfig, WeightQ, WeightQConfig,
+};
 use crate::qnet::to_host;
 use crate::replay::{NStepBatch, Replay};
-use crate::update::{LogicLearner, PairBatch, PlainLearner, UpdateConfig, WeightLearner};
+use crate::update::{
+    Learner, PairBatch, QModel, TargetEncodings, UpdateConfig, target_cache_entries,
+    target_cache_from_entries,
+};
 use crate::{Error, Result};
 
 /// What a trainer reports to its hook after every environment step.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Progress {
-    /// Environment steps done.
+    /// Environment steps done (per actor).
     pub step: usize,
-    /// Episodes finished.
+    /// Episodes finished (by the first actor).
     pub episodes: usize,
     /// ε used for the last action.
     pub epsilon: f64,
     /// Loss of the last gradient update (`None` before the first).
     pub loss: Option<f32>,
-    /// Curriculum maximum text length `L` at this step (0 for trainers without specifications).
+    /// Curriculum maximum text length `L` at this step (0 without a curriculum).
     pub curriculum_len: usize,
     /// Gradient updates done.
     pub updates: usize,
-    /// Undiscounted score of the last finished episode under its own conditioning.
+    /// Undiscounted score of the first actor's last finished episode under its own condition.
     pub episode_score: Option<f64>,
+    /// The learning rate of the last update.
+    pub learning_rate: f64,
+}
+
+/// A stop of [`Trainer::run_schedule`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Stop {
+    /// Environment steps done.
+    pub step: usize,
+    /// Whether this is an evaluation point (the start, every `eval_every` steps, the end) rather
+    /// than only one of the extra stops asked for.
+    pub evaluate: bool,
+}
+
+/// Named sub-streams of a run's seed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stream {
+    /// The network initialisation.
+    Init,
+    /// Baseline chunk `i` of an experiment.
+    BaselineChunk(usize),
+    /// The sampled episodes of evaluations.
+    Evaluation,
+}
+
+/// The seed of a named sub-stream of `seed` (every derived seed of the workspace comes from here).
+pub fn seed_of(seed: u64, stream: Stream) -> u64 {
+    match stream {
+        // Kept as it always was, so that a seed keeps its network initialisation.
+        Stream::Init => seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(1),
+        Stream::BaselineChunk(i) => morl_env::sub_seed(seed, 10_000 + i),
+        Stream::Evaluation => morl_env::sub_seed(seed, 20_000),
+    }
 }
 
 /// The DQN update settings of a configuration.
@@ -58,238 +101,6 @@ pub fn update_config(cfg: &TrainConfig) -> UpdateConfig {
         .with_double_dqn(cfg.double_dqn)
         .with_huber_delta(cfg.huber_delta as f32)
         .with_grad_clip(cfg.grad_clip as f32)
-}
-
-/// The environment with the observation kind of the configuration (same map, slip and horizon).
-pub fn env_with_obs(env: &NavEnv, obs: morl_env::ObsKind) -> Result<NavEnv> {
-    if env.obs_kind() == obs {
-        return Ok(env.clone());
-    }
-    Ok(NavEnv::new(env.map().clone(), env.n_objectives(), obs)?
-        .with_slip(env.slip())?
-        .with_horizon(env.horizon())?)
-}
-
-/// Observation of every cell, row-major `[n_cells × obs_size]`.
-pub fn observation_table(env: &NavEnv) -> Vec<f32> {
-    let s = env.obs_size();
-    let mut obs = vec![0.0f32; env.n_cells() * s];
-    for (c, row) in obs.chunks_exact_mut(s).enumerate() {
-        env.observe_cell(c, row);
-    }
-    obs
-}
-
-/// Observations of some cells, row-major `[cells.len() × obs_size]`.
-fn gather_obs(table: &[f32], s: usize, cells: &[usize]) -> Vec<f32> {
-    let mut out = Vec::with_capacity(cells.len() * s);
-    for &c in cells {
-        out.extend_from_slice(&table[c * s..(c + 1) * s]);
-    }
-    out
-}
-
-/// The acting side shared by every trainer: the environment, ε-greedy draws, the running episode.
-#[derive(Clone, Debug)]
-pub(crate) struct Actor {
-    pub(crate) env: NavEnv,
-    pub(crate) obs: Vec<f32>,
-    pub(crate) obs_size: usize,
-    pub(crate) rng: ChaCha8Rng,
-    /// The running episode (None between episodes).
-    pub(crate) episode: Option<EpisodeState>,
-    pub(crate) cell: usize,
-    reward: Vec<f32>,
-    pub(crate) step: usize,
-    pub(crate) episodes: usize,
-    pub(crate) last_score: Option<f64>,
-}
-
-impl Actor {
-    pub(crate) fn new(env: &NavEnv, cfg: &TrainConfig) -> Result<Self> {
-        let env = env_with_obs(env, cfg.obs)?;
-        let obs = observation_table(&env);
-        Ok(Self {
-            obs_size: env.obs_size(),
-            reward: vec![0.0; env.n_objectives()],
-            env,
-            obs,
-            // The trainer's stream; the network initialisation uses other seeds derived from cfg.seed.
-            rng: ChaCha8Rng::seed_from_u64(cfg.seed),
-            episode: None,
-            cell: 0,
-            step: 0,
-            episodes: 0,
-            last_score: None,
-        })
-    }
-
-    /// Starts an episode: the environment is reset with a seed from the trainer's stream.
-    pub(crate) fn begin(&mut self, spec: usize, weights: Vec<f32>) {
-        let seed = self.rng.random::<u64>();
-        self.cell = self.env.reset(Some(seed));
-        self.episode = Some(EpisodeState {
-            seed,
-            actions: Vec::new(),
-            spec,
-            weights,
-            score: 0.0,
-        });
-    }
-
-    /// Restores a running episode by replaying its actions from its seed.
-    pub(crate) fn restore(&mut self, ep: Option<EpisodeState>) {
-        self.episode = None;
-        if let Some(ep) = ep {
-            self.cell = self.env.reset(Some(ep.seed));
-            for &a in &ep.actions {
-                self.env.step_into(a, &mut self.reward);
-                self.cell = self.env.cell();
-            }
-            self.episode = Some(ep);
-        }
-    }
-
-    /// Progress at this point of a run with `updates` updates done.
-    fn progress(
-        &self,
-        cfg: &TrainConfig,
-        updates: usize,
-        loss: Option<f32>,
-        curriculum_len: usize,
-    ) -> Progress {
-        Progress {
-            step: self.step,
-            episodes: self.episodes,
-            epsilon: cfg.epsilon(self.step),
-            loss,
-            curriculum_len,
-            updates,
-            episode_score: self.last_score,
-        }
-    }
-
-    /// Whether a round of updates is due after the step just taken (every `update_every` steps,
-    /// once `learning_starts` steps are done and the buffer holds a batch).
-    fn update_due(&self, cfg: &TrainConfig, replay: &Replay) -> bool {
-        self.step >= cfg.learning_starts
-            && self.step.is_multiple_of(cfg.update_every)
-            && replay.len() >= cfg.batch_size
-    }
-
-    /// The checkpoint header of the run at this point.
-    fn header(
-        &self,
-        kind: &str,
-        cfg: &TrainConfig,
-        updates: usize,
-        last_loss: Option<f32>,
-    ) -> CheckpointHeader {
-        CheckpointHeader {
-            kind: kind.into(),
-            config_json: cfg.to_json(),
-            step: self.step,
-            episodes: self.episodes,
-            updates,
-            rng: RngState::capture(&self.rng),
-            episode: self.episode.clone(),
-            last_loss,
-            last_score: self.last_score,
-        }
-    }
-
-    /// Restores the acting side (random stream, counters, running episode) and, if saved, the
-    /// replay buffer; returns the update count and last loss of the header.
-    fn restore_from(
-        &mut self,
-        ck: &Checkpoint,
-        n_specs: usize,
-        replay: &mut Replay,
-    ) -> Result<(usize, Option<f32>)> {
-        let h = &ck.header;
-        if let Some(ep) = &h.episode
-            && ep.spec >= n_specs
-        {
-            return Err(Error::Checkpoint("episode spec index out of range".into()));
-        }
-        self.rng = h.rng.restore()?;
-        self.step = h.step;
-        self.episodes = h.episodes;
-        self.last_score = h.last_score;
-        self.restore(h.episode.clone());
-        if let Some(r) = &ck.replay {
-            *replay = r.clone();
-        }
-        Ok((h.updates, h.last_loss))
-    }
-
-    /// ε-greedy: draws one uniform number every step (and an action when exploring), so that the
-    /// stream does not depend on the network.
-    pub(crate) fn explore(&mut self, eps: f64) -> Option<usize> {
-        let u = self.rng.random::<f64>();
-        (u < eps).then(|| self.rng.random_range(0..self.env.n_actions()))
-    }
-
-    /// The observation of the current cell.
-    pub(crate) fn state(&self) -> &[f32] {
-        &self.obs[self.cell * self.obs_size..(self.cell + 1) * self.obs_size]
-    }
-
-    /// Steps the environment, stores the transition, scores the step with `score`. Returns whether the
-    /// episode ended.
-    pub(crate) fn act(
-        &mut self,
-        action: usize,
-        replay: &mut Replay,
-        score: impl Fn(&[f32]) -> f32,
-    ) -> bool {
-        let (next, terminated, truncated) = self.env.step_into(action, &mut self.reward);
-        replay.push(self.cell, action, next, &self.reward, terminated, truncated);
-        let r = score(&self.reward) as f64;
-        let ep = self.episode.as_mut().expect("an episode is running");
-        ep.score += r;
-        ep.actions.push(action);
-        self.cell = next;
-        self.step += 1;
-        if terminated || truncated {
-            self.episodes += 1;
-            self.last_score = Some(ep.score);
-            self.episode = None;
-            true
-        } else {
-            false
-        }
-    }
-}
-
-/// The inputs of one learning step shared by every learner: states and TD-target pieces.
-pub(crate) fn pair_batch(actor: &Actor, batch: &NStepBatch, rewards: Vec<f32>) -> PairBatch {
-    PairBatch {
-        states: gather_obs(&actor.obs, actor.obs_size, &batch.cells),
-        next_states: gather_obs(&actor.obs, actor.obs_size, &batch.next_cells),
-        actions: batch.actions.clone(),
-        rewards,
-        bootstrap: batch.bootstrap.clone(),
-    }
-}
-
-fn model_config(
-    cfg: &TrainConfig,
-    vocab_size: usize,
-    state_dim: usize,
-    n_actions: usize,
-) -> LogicQConfig {
-    LogicQConfig {
-        encoder: SpecEncoderConfig {
-            vocab_size,
-            hidden: cfg.enc_hidden,
-            layers: cfg.enc_layers,
-        },
-        state_dim,
-        n_actions,
-        hidden: cfg.q_hidden,
-        layers: cfg.q_layers,
-    }
 }
 
 fn record_err(e: burn::store::RecordError) -> Error {
@@ -308,333 +119,210 @@ pub fn load_module<M: Module>(m: M, bytes: &[u8]) -> Result<M> {
     m.try_load_record(record).map_err(record_err)
 }
 
-/// The checkpoint of a trainer (fields `actor`, `cfg`, `updates`, `last_loss`, `learner`,
-/// `replay`) of `kind`, with the replay buffer if asked and the given cached encodings.
-macro_rules! checkpoint_of {
-    ($t:ident, $kind:literal, $with_replay:expr, $encodings:expr) => {
-        Ok(Checkpoint {
-            header: $t.actor.header($kind, &$t.cfg, $t.updates, $t.last_loss),
-            model: module_bytes($t.learner.model())?,
-            target: module_bytes($t.learner.target_model())?,
-            optimizer: $t.learner.optimizer_bytes().map_err(record_err)?,
-            replay: $with_replay.then(|| $t.replay.clone()),
-            encodings: $encodings,
-        })
-    };
-}
+// ---------------------------------------------------------------------------------------------------
+// What conditions the network
 
-/// Replaces `$t.learner` by a `$learner` that holds the checkpoint's online and target models
-/// and optimiser state.
-macro_rules! restore_learner {
-    ($t:ident, $learner:ident, $ck:expr, $cfg:expr, $device:expr) => {{
-        let (online, target) = checkpoint_models($t.learner.model(), $ck)?;
-        $t.learner = $learner::from_model(online, &update_config($cfg), $device);
-        $t.learner.set_target(target);
-        if !$ck.optimizer.is_empty() {
-            $t.learner
-                .load_optimizer_bytes(&$ck.optimizer)
-                .map_err(record_err)?;
-        }
-    }};
-}
+/// The condition an episode runs under: an index into the conditioning's specifications, and a
+/// weight vector (the linear agent's; empty otherwise).
+pub type Condition = EpisodeState;
 
-/// The configuration of a checkpoint written by a trainer of `kind`.
-fn checkpoint_config(ck: &Checkpoint, kind: &str) -> Result<TrainConfig> {
-    if ck.header.kind != kind {
-        return Err(Error::Checkpoint(format!(
-            "a `{}` checkpoint, not a {kind} one",
-            ck.header.kind
-        )));
+/// What the Q-network is conditioned on — the one thing that differs between the logic agent, the
+/// linear agent and the single-spec baselines. Everything else is [`Trainer`]'s loop.
+pub trait Conditioning {
+    /// The Q-model trained.
+    type Model: QModel;
+    /// The checkpoint kind (`"logic"`, `"linear"`, `"dqn"`, `"baselines"`).
+    const KIND: &'static str;
+
+    /// Environments stepped in lockstep, one per actor (1, or `N` for [`Baselines`]).
+    fn n_actors(&self) -> usize {
+        1
     }
-    ck.config()
+    /// A fresh model on the autodiff device `ad`, its weights fixed by `seed`.
+    fn init(&self, cfg: &TrainConfig, obs_dim: usize, n_actions: usize, ad: &Device, seed: u64)
+    -> Self::Model;
+    /// Checks the conditioning against the environment (objective counts).
+    fn check(&self, n_objectives: usize) -> Result<()>;
+    /// The condition of a new episode of `actor` at `step` (`spec` and `weights` of the result;
+    /// the caller fills in the rest).
+    fn episode(&mut self, actor: usize, step: usize, rng: &mut ChaCha8Rng) -> (usize, Vec<f32>);
+    /// Whether a restored episode's condition is one this conditioning can have produced.
+    fn valid(&self, cond: &Condition) -> bool;
+    /// The scalar reward of a reward vector under an episode's condition.
+    fn reward(&self, cond: &Condition, r: &[f32]) -> f32;
+    /// Greedy actions of the actors (observations `[K × S]`) under their episodes' conditions.
+    fn greedy(
+        &mut self,
+        model: &Self::Model,
+        states: &[f32],
+        conds: &[&Condition],
+        device: &Device,
+    ) -> Vec<usize>;
+    /// The conditions and the n-step returns `[M·B]` of a learning step, one batch per actor.
+    fn relabel(
+        &mut self,
+        batches: &[NStepBatch],
+        step: usize,
+        rng: &mut ChaCha8Rng,
+    ) -> (Vec<f32>, <Self::Model as QModel>::Conds);
+    /// The curriculum's maximum spec length at `step` (0 without one).
+    fn curriculum_len(&self, _step: usize) -> usize {
+        0
+    }
+    /// The caches a checkpoint keeps so that a resume is exact.
+    fn save_caches(&self, _learner: &<Self::Model as QModel>::Cache) -> CachedEncodings {
+        CachedEncodings::default()
+    }
+    /// Restores [`Conditioning::save_caches`]; returns the learner's cache.
+    fn restore_caches(
+        &mut self,
+        _saved: &CachedEncodings,
+        _model: &Self::Model,
+        _device: &Device,
+    ) -> Result<<Self::Model as QModel>::Cache> {
+        Ok(Default::default())
+    }
 }
 
-/// The online and target models of a checkpoint, loaded into copies of `fresh` (an empty target
-/// record means the target is the online model).
-fn checkpoint_models<M: Module + Clone>(fresh: M, ck: &Checkpoint) -> Result<(M, M)> {
-    let online = load_module(fresh.clone(), &ck.model)?;
-    let target = if ck.target.is_empty() {
-        online.clone()
-    } else {
-        load_module(fresh, &ck.target)?
-    };
-    Ok((online, target))
+/// A state row for the acting forward pass.
+fn state_tensor(states: &[f32], rows: usize, device: &Device) -> Tensor<2> {
+    let s = states.len() / rows.max(1);
+    Tensor::from_data(TensorData::new(states.to_vec(), [rows, s]), device)
 }
 
-/// Seed of the network initialisation (distinct from the trainer's stream, fixed by `cfg.seed`).
-pub(crate) fn init_seed(cfg: &TrainConfig) -> u64 {
-    cfg.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(1)
+fn check_specs(specs: &[Spec], k: usize) -> Result<()> {
+    match specs
+        .iter()
+        .find(|s| CompiledSpec::new(s).max_objective() > k)
+    {
+        Some(s) => Err(Error::Input(format!(
+            "spec `{s}` uses an objective beyond the environment's {k}"
+        ))),
+        None => Ok(()),
+    }
 }
 
-// ---------------------------------------------------------------------------------------------------
-// The logic agent
-// ---------------------------------------------------------------------------------------------------
-
-/// Trains the logic-conditioned agent (spec encoder + UVFA Q-network) over a set of specifications.
-pub struct LogicTrainer {
-    cfg: TrainConfig,
-    device: Device,
-    actor: Actor,
+/// The logic agent: episodes and relabelling draw specifications from the training set through
+/// the length curriculum; the network sees them through the spec encoder.
+pub struct Logic {
     specs: Vec<Spec>,
     compiled: Vec<CompiledSpec>,
     tokens: Vec<Vec<u32>>,
+    vocab_size: usize,
     curriculum: Curriculum,
-    learner: LogicLearner,
-    replay: Replay,
-    updates: usize,
-    last_loss: Option<f32>,
-    /// Acting copy of the online model (refreshed after updates) and the episode's cached encoding.
-    acting: Option<LogicQ>,
+    specs_per_batch: usize,
+    /// The running episode's encoding, computed once per episode by the acting model.
     encoding: Option<Tensor<2>>,
 }
 
-impl LogicTrainer {
-    /// A fresh trainer over `train_specs` (tokenised with `vocab`) in `env`.
-    pub fn new(
-        env: &NavEnv,
-        train_specs: &[Spec],
-        vocab: &Vocab,
-        cfg: &TrainConfig,
-        device: &Device,
-    ) -> Result<Self> {
-        cfg.validate()?;
-        let actor = Actor::new(env, cfg)?;
-        let mcfg = model_config(cfg, vocab.len(), actor.obs_size, actor.env.n_actions());
-        let learner = LogicLearner::new(&mcfg, &update_config(cfg), device, init_seed(cfg));
-        Self::build(actor, train_specs, vocab, cfg, device, learner)
-    }
-
-    /// Warm start: fine-tunes `model` (e.g. from a logic-agent checkpoint) on one fixed specification
-    /// (curriculum off; every episode and every relabelling uses `spec`).
-    pub fn warm_start(
-        model: LogicQ,
-        env: &NavEnv,
-        spec: &Spec,
-        vocab: &Vocab,
-        cfg: &TrainConfig,
-        device: &Device,
-    ) -> Result<Self> {
-        let mut cfg = cfg.clone();
-        cfg.curriculum.enabled = false;
-        cfg.specs_per_batch = 1;
-        cfg.validate()?;
-        let actor = Actor::new(env, &cfg)?;
-        let learner = LogicLearner::from_model(model, &update_config(&cfg), device);
-        Self::build(
-            actor,
-            std::slice::from_ref(spec),
-            vocab,
-            &cfg,
-            device,
-            learner,
-        )
-    }
-
-    fn build(
-        actor: Actor,
-        specs: &[Spec],
-        vocab: &Vocab,
-        cfg: &TrainConfig,
-        device: &Device,
-        learner: LogicLearner,
-    ) -> Result<Self> {
+impl Logic {
+    /// The logic conditioning over `specs` (tokenised with `vocab`) with `cfg`'s curriculum.
+    pub fn new(specs: &[Spec], vocab: &Vocab, cfg: &TrainConfig) -> Result<Self> {
         if specs.is_empty() {
             return Err(Error::Input("no training specifications".into()));
-        }
-        let k = actor.env.n_objectives();
-        if let Some(s) = specs
-            .iter()
-            .find(|s| CompiledSpec::new(s).max_objective() > k)
-        {
-            return Err(Error::Input(format!(
-                "spec `{s}` uses an objective beyond {k}"
-            )));
         }
         let tokens = specs
             .iter()
             .map(|s| vocab.encode_spec(s))
             .collect::<std::result::Result<Vec<_>, _>>()?;
         Ok(Self {
-            cfg: cfg.clone(),
-            device: device.clone(),
-            specs: specs.to_vec(),
             compiled: specs.iter().map(CompiledSpec::new).collect(),
-            tokens,
             curriculum: Curriculum::new(specs, &cfg.curriculum),
-            replay: Replay::new(cfg.buffer_size, k),
-            actor,
-            learner,
-            updates: 0,
-            last_loss: None,
-            acting: None,
+            specs: specs.to_vec(),
+            tokens,
+            vocab_size: vocab.len(),
+            specs_per_batch: cfg.specs_per_batch,
             encoding: None,
         })
-    }
-
-    /// Environment steps done.
-    pub fn step(&self) -> usize {
-        self.actor.step
-    }
-
-    /// Gradient updates done.
-    pub fn updates(&self) -> usize {
-        self.updates
-    }
-
-    /// The configuration.
-    pub fn config(&self) -> &TrainConfig {
-        &self.cfg
     }
 
     /// The training specifications.
     pub fn specs(&self) -> &[Spec] {
         &self.specs
     }
-
-    /// The current online model.
-    pub fn model(&self) -> LogicQ {
-        self.learner.model()
-    }
-
-    /// Progress at this point.
-    pub fn progress(&self) -> Progress {
-        self.actor.progress(
-            &self.cfg,
-            self.updates,
-            self.last_loss,
-            self.curriculum.max_len(self.actor.step),
-        )
-    }
-
-    /// Trains for `steps` environment steps, calling `hook` after each.
-    pub fn run(&mut self, steps: usize, hook: &mut dyn FnMut(&Progress)) -> Result<()> {
-        let cfg = self.cfg.clone();
-        for _ in 0..steps {
-            let step = self.actor.step;
-            // 1. A new episode acts under one specification sampled from the curriculum-filtered set;
-            //    its encoding is computed once and cached for the whole episode.
-            if self.actor.episode.is_none() {
-                let spec = self
-                    .curriculum
-                    .sample(step, &mut self.actor.rng)
-                    .expect("non-empty set");
-                self.actor.begin(spec, Vec::new());
-                self.encoding = None;
-            }
-            let spec = self.actor.episode.as_ref().map_or(0, |e| e.spec);
-
-            // 2. ε-greedy action.
-            let eps = cfg.epsilon(step);
-            let action = match self.actor.explore(eps) {
-                Some(a) => a,
-                None => self.greedy_action(spec),
-            };
-
-            // 3. Environment step; the transition is stored with its reward vector.
-            let compiled = &self.compiled[spec];
-            self.actor
-                .act(action, &mut self.replay, |r| compiled.eval(r));
-
-            // 4. Learning: every `update_every` steps, `updates_per_round` DQN updates.
-            let step = self.actor.step;
-            if self.actor.update_due(&cfg, &self.replay) {
-                for _ in 0..cfg.updates_per_round {
-                    self.update(step)?;
-                }
-            }
-            hook(&self.progress());
-        }
-        Ok(())
-    }
-
-    /// Greedy action in the current cell under the episode's specification.
-    fn greedy_action(&mut self, spec: usize) -> usize {
-        let model = self.acting.get_or_insert_with(|| self.learner.model());
-        if self.encoding.is_none() {
-            let (tokens, lengths) =
-                token_batch(std::slice::from_ref(&self.tokens[spec]), &self.device);
-            self.encoding = Some(model.encode(tokens, &lengths));
-        }
-        let s = self.actor.obs_size;
-        let state = Tensor::<2>::from_data(
-            TensorData::new(self.actor.state().to_vec(), [1, s]),
-            &self.device,
-        );
-        model.greedy(state, self.encoding.clone().expect("encoded"))[0]
-    }
-
-    /// One DQN update: 32 transitions × 8 distinct specifications (256 rows, 8 sequences encoded).
-    fn update(&mut self, step: usize) -> Result<()> {
-        let cfg = &self.cfg;
-        let positions = self.replay.sample(cfg.batch_size, &mut self.actor.rng);
-        let batch = self.replay.nstep(&positions, cfg.n_step, cfg.gamma);
-        let chosen =
-            self.curriculum
-                .sample_distinct(step, cfg.specs_per_batch, &mut self.actor.rng);
-        let specs: Vec<CompiledSpec> = chosen.iter().map(|&i| self.compiled[i].clone()).collect();
-        let rewards = batch.relabel_specs(&specs);
-        let tokens: Vec<Vec<u32>> = chosen.iter().map(|&i| self.tokens[i].clone()).collect();
-        let pairs = pair_batch(&self.actor, &batch, rewards);
-        self.learner.set_lr(cfg.learning_rate(step));
-        self.last_loss = Some(self.learner.update(&pairs, &tokens));
-        self.updates += 1;
-        if self.updates.is_multiple_of(cfg.target_sync) {
-            self.learner.sync_target();
-        }
-        // The acting copy is refreshed lazily; the episode's encoding stays cached.
-        self.acting = None;
-        Ok(())
-    }
-
-    /// A checkpoint of everything needed to continue this run identically (`with_replay = false`
-    /// leaves out the replay buffer: smaller, but a resumed run then refills it).
-    pub fn checkpoint(&self, with_replay: bool) -> Result<Checkpoint> {
-        checkpoint_of!(
-            self,
-            "logic",
-            with_replay,
-            CachedEncodings {
-                target: self.learner.target_cache(),
-                episode: self.encoding.clone().map(to_host),
-            }
-        )
-    }
-
-    /// Resumes a run from a checkpoint written by [`LogicTrainer::checkpoint`] (same environment and
-    /// specifications as the original run).
-    pub fn resume(
-        env: &NavEnv,
-        train_specs: &[Spec],
-        vocab: &Vocab,
-        ck: &Checkpoint,
-        device: &Device,
-    ) -> Result<Self> {
-        let cfg = checkpoint_config(ck, "logic")?;
-        let mut t = Self::new(env, train_specs, vocab, &cfg, device)?;
-        restore_learner!(t, LogicLearner, ck, &cfg, device);
-        (t.updates, t.last_loss) = t.actor.restore_from(ck, t.specs.len(), &mut t.replay)?;
-        t.learner
-            .restore_target_cache(&ck.encodings.target)
-            .map_err(Error::Checkpoint)?;
-        if let Some(e) = &ck.encodings.episode {
-            let width = t.learner.model().encoder.output_dim();
-            if e.len() != width || t.actor.episode.is_none() {
-                return Err(Error::Checkpoint(
-                    "the saved episode encoding does not fit the model or the episode".into(),
-                ));
-            }
-            t.encoding = Some(Tensor::from_data(
-                TensorData::new(e.clone(), [1, width]),
-                device,
-            ));
-        }
-        Ok(t)
-    }
 }
 
-// ---------------------------------------------------------------------------------------------------
-// The linear agent
-// ---------------------------------------------------------------------------------------------------
+impl Conditioning for Logic {
+    type Model = LogicQ;
+    const KIND: &'static str = "logic";
+
+    fn init(&self, cfg: &TrainConfig, obs: usize, actions: usize, ad: &Device, seed: u64) -> LogicQ {
+        cfg.logic_model(self.vocab_size, obs, actions)
+            .init_seeded(ad, seed)
+    }
+    fn check(&self, k: usize) -> Result<()> {
+        check_specs(&self.specs, k)
+    }
+    fn episode(&mut self, _: usize, step: usize, rng: &mut ChaCha8Rng) -> (usize, Vec<f32>) {
+        self.encoding = None;
+        let spec = self.curriculum.sample(step, rng).expect("non-empty set");
+        (spec, Vec::new())
+    }
+    fn valid(&self, cond: &Condition) -> bool {
+        cond.spec < self.specs.len()
+    }
+    fn reward(&self, cond: &Condition, r: &[f32]) -> f32 {
+        self.compiled[cond.spec].eval(r)
+    }
+    fn greedy(
+        &mut self,
+        model: &LogicQ,
+        states: &[f32],
+        conds: &[&Condition],
+        device: &Device,
+    ) -> Vec<usize> {
+        let tokens = &self.tokens[conds[0].spec];
+        let enc = self.encoding.get_or_insert_with(|| {
+            let (tokens, lengths) = token_batch(std::slice::from_ref(tokens), device);
+            model.encode(tokens, &lengths)
+        });
+        model.greedy(state_tensor(states, conds.len(), device), enc.clone())
+    }
+    fn relabel(
+        &mut self,
+        batches: &[NStepBatch],
+        step: usize,
+        rng: &mut ChaCha8Rng,
+    ) -> (Vec<f32>, Vec<Vec<u32>>) {
+        let chosen = self
+            .curriculum
+            .sample_distinct(step, self.specs_per_batch, rng);
+        let specs: Vec<CompiledSpec> = chosen.iter().map(|&i| self.compiled[i].clone()).collect();
+        let rewards = batches[0].relabel_specs(&specs);
+        let tokens = chosen.iter().map(|&i| self.tokens[i].clone()).collect();
+        (rewards, tokens)
+    }
+    fn curriculum_len(&self, step: usize) -> usize {
+        self.curriculum.max_len(step)
+    }
+    fn save_caches(&self, learner: &TargetEncodings) -> CachedEncodings {
+        CachedEncodings {
+            target: target_cache_entries(learner),
+            episode: self.encoding.clone().map(to_host),
+        }
+    }
+    fn restore_caches(
+        &mut self,
+        saved: &CachedEncodings,
+        model: &LogicQ,
+        device: &Device,
+    ) -> Result<TargetEncodings> {
+        let width = model.encoder.output_dim();
+        self.encoding = match &saved.episode {
+            Some(e) if e.len() == width => Some(Tensor::from_data(
+                TensorData::new(e.clone(), [1, width]),
+                device,
+            )),
+            Some(_) => {
+                return Err(Error::Checkpoint(
+                    "the saved episode encoding does not fit the model".into(),
+                ));
+            }
+            None => None,
+        };
+        target_cache_from_entries(&saved.target, width, device).map_err(Error::Checkpoint)
+    }
+}
 
 /// A weight vector drawn from Dirichlet(α = 1) (normalised unit exponentials).
 pub fn dirichlet_ones<R: rand::Rng + ?Sized>(k: usize, rng: &mut R) -> Vec<f32> {
@@ -647,255 +335,646 @@ pub fn dirichlet_ones<R: rand::Rng + ?Sized>(k: usize, rng: &mut R) -> Vec<f32> 
     w.into_iter().map(|x| x as f32).collect()
 }
 
-/// Trains the linear agent: the same loop with weight vectors drawn from Dirichlet(α = 1) per episode
-/// and per relabelling instead of specifications, reward `w · r`.
-pub struct LinearTrainer {
-    cfg: TrainConfig,
-    device: Device,
-    actor: Actor,
-    learner: WeightLearner,
-    replay: Replay,
-    updates: usize,
-    last_loss: Option<f32>,
-    acting: Option<WeightQ>,
+/// The linear agent: weight vectors drawn from Dirichlet(α = 1) per episode and per relabelling,
+/// reward `w · r`.
+pub struct Linear {
+    k: usize,
+    per_batch: usize,
 }
 
-impl LinearTrainer {
-    /// A fresh trainer in `env`.
-    pub fn new(env: &NavEnv, cfg: &TrainConfig, device: &Device) -> Result<Self> {
-        cfg.validate()?;
-        let actor = Actor::new(env, cfg)?;
-        let k = actor.env.n_objectives();
-        let mcfg = WeightQConfig {
-            state_dim: actor.obs_size,
-            n_objectives: k,
-            n_actions: actor.env.n_actions(),
+impl Linear {
+    /// The linear conditioning over `n_objectives` objectives.
+    pub fn new(n_objectives: usize, cfg: &TrainConfig) -> Self {
+        Self {
+            k: n_objectives,
+            per_batch: cfg.specs_per_batch,
+        }
+    }
+}
+
+impl Conditioning for Linear {
+    type Model = WeightQ;
+    const KIND: &'static str = "linear";
+
+    fn init(&self, cfg: &TrainConfig, obs: usize, actions: usize, ad: &Device, seed: u64) -> WeightQ {
+        WeightQConfig {
+            state_dim: obs,
+            n_objectives: self.k,
+            n_actions: actions,
             hidden: cfg.q_hidden,
             layers: cfg.q_layers,
-        };
-        let learner = WeightLearner::new(&mcfg, &update_config(cfg), device, init_seed(cfg));
+        }
+        .init_seeded(ad, seed)
+    }
+    fn check(&self, k: usize) -> Result<()> {
+        if k == self.k {
+            Ok(())
+        } else {
+            Err(Error::Input(format!(
+                "weight vectors of {} values for an environment of {k} objectives",
+                self.k
+            )))
+        }
+    }
+    fn episode(&mut self, _: usize, _: usize, rng: &mut ChaCha8Rng) -> (usize, Vec<f32>) {
+        (0, dirichlet_ones(self.k, rng))
+    }
+    fn valid(&self, cond: &Condition) -> bool {
+        cond.weights.len() == self.k
+    }
+    fn reward(&self, cond: &Condition, r: &[f32]) -> f32 {
+        cond.weights.iter().zip(r).map(|(a, b)| a * b).sum()
+    }
+    fn greedy(
+        &mut self,
+        model: &WeightQ,
+        states: &[f32],
+        conds: &[&Condition],
+        device: &Device,
+    ) -> Vec<usize> {
+        let w = Tensor::<2>::from_data(
+            TensorData::new(conds[0].weights.clone(), [1, self.k]),
+            device,
+        );
+        model.greedy(state_tensor(states, conds.len(), device), w)
+    }
+    fn relabel(
+        &mut self,
+        batches: &[NStepBatch],
+        _: usize,
+        rng: &mut ChaCha8Rng,
+    ) -> (Vec<f32>, Vec<Vec<f32>>) {
+        let weights: Vec<Vec<f32>> = (0..self.per_batch)
+            .map(|_| dirichlet_ones(self.k, rng))
+            .collect();
+        (batches[0].relabel_weights(&weights), weights)
+    }
+}
+
+/// The single-spec DQN baseline: no conditioning, one fixed specification.
+pub struct SingleSpec {
+    spec: Spec,
+    compiled: CompiledSpec,
+}
+
+impl SingleSpec {
+    /// The baseline of `spec`.
+    pub fn new(spec: &Spec) -> Self {
+        Self {
+            spec: spec.clone(),
+            compiled: CompiledSpec::new(spec),
+        }
+    }
+}
+
+fn plain_config(cfg: &TrainConfig, obs: usize, actions: usize) -> PlainQConfig {
+    PlainQConfig {
+        state_dim: obs,
+        n_actions: actions,
+        hidden: cfg.q_hidden,
+        layers: cfg.q_layers,
+    }
+}
+
+impl Conditioning for SingleSpec {
+    type Model = PlainQ;
+    const KIND: &'static str = "dqn";
+
+    fn init(&self, cfg: &TrainConfig, obs: usize, actions: usize, ad: &Device, seed: u64) -> PlainQ {
+        plain_config(cfg, obs, actions).init_seeded(ad, seed)
+    }
+    fn check(&self, k: usize) -> Result<()> {
+        check_specs(std::slice::from_ref(&self.spec), k)
+    }
+    fn episode(&mut self, _: usize, _: usize, _: &mut ChaCha8Rng) -> (usize, Vec<f32>) {
+        (0, Vec::new())
+    }
+    fn valid(&self, cond: &Condition) -> bool {
+        cond.spec == 0
+    }
+    fn reward(&self, _: &Condition, r: &[f32]) -> f32 {
+        self.compiled.eval(r)
+    }
+    fn greedy(&mut self, model: &PlainQ, states: &[f32], conds: &[&Condition], device: &Device) -> Vec<usize> {
+        model.greedy(state_tensor(states, conds.len(), device))
+    }
+    fn relabel(&mut self, batches: &[NStepBatch], _: usize, _: &mut ChaCha8Rng) -> (Vec<f32>, ()) {
+        (
+            batches[0].relabel_specs(std::slice::from_ref(&self.compiled)),
+            (),
+        )
+    }
+}
+
+/// `N` single-spec baselines trained together: `N` plain Q-networks (one per specification) in one
+/// batched network ([`BatchedQ`]), `N` environments stepped in lockstep, acting as one batched
+/// forward pass and every update one batched step (each network on its own batch from its own
+/// replay buffer). 100 baselines cost far less than 100 runs.
+pub struct Baselines {
+    specs: Vec<Spec>,
+    compiled: Vec<CompiledSpec>,
+}
+
+impl Baselines {
+    /// One baseline per specification.
+    pub fn new(specs: &[Spec]) -> Result<Self> {
+        if specs.is_empty() {
+            return Err(Error::Input("no specifications for the baselines".into()));
+        }
         Ok(Self {
-            cfg: cfg.clone(),
-            device: device.clone(),
-            replay: Replay::new(cfg.buffer_size, k),
-            actor,
-            learner,
-            updates: 0,
-            last_loss: None,
-            acting: None,
+            specs: specs.to_vec(),
+            compiled: specs.iter().map(CompiledSpec::new).collect(),
         })
     }
 
-    /// Environment steps done.
-    pub fn step(&self) -> usize {
-        self.actor.step
+    /// The specifications, in network order.
+    pub fn specs(&self) -> &[Spec] {
+        &self.specs
     }
+}
 
-    /// The current online model.
-    pub fn model(&self) -> WeightQ {
-        self.learner.model()
+impl Conditioning for Baselines {
+    type Model = BatchedQ;
+    const KIND: &'static str = "baselines";
+
+    fn n_actors(&self) -> usize {
+        self.specs.len()
     }
-
-    /// Progress at this point.
-    pub fn progress(&self) -> Progress {
-        self.actor
-            .progress(&self.cfg, self.updates, self.last_loss, 0)
-    }
-
-    /// A checkpoint of everything needed to continue this run identically (see
-    /// [`LogicTrainer::checkpoint`]).
-    pub fn checkpoint(&self, with_replay: bool) -> Result<Checkpoint> {
-        checkpoint_of!(self, "linear", with_replay, CachedEncodings::default())
-    }
-
-    /// Resumes a run from a checkpoint written by [`LinearTrainer::checkpoint`] (same environment).
-    pub fn resume(env: &NavEnv, ck: &Checkpoint, device: &Device) -> Result<Self> {
-        let cfg = checkpoint_config(ck, "linear")?;
-        let mut t = Self::new(env, &cfg, device)?;
-        restore_learner!(t, WeightLearner, ck, &cfg, device);
-        (t.updates, t.last_loss) = t.actor.restore_from(ck, 1, &mut t.replay)?;
-        Ok(t)
-    }
-
-    /// Trains for `steps` environment steps, calling `hook` after each.
-    pub fn run(&mut self, steps: usize, hook: &mut dyn FnMut(&Progress)) -> Result<()> {
-        let cfg = self.cfg.clone();
-        let k = self.actor.env.n_objectives();
-        for _ in 0..steps {
-            let step = self.actor.step;
-            if self.actor.episode.is_none() {
-                let w = dirichlet_ones(k, &mut self.actor.rng);
-                self.actor.begin(0, w);
-            }
-            let w = self
-                .actor
-                .episode
-                .as_ref()
-                .map(|e| e.weights.clone())
-                .unwrap_or_default();
-            let action = match self.actor.explore(cfg.epsilon(step)) {
-                Some(a) => a,
-                None => {
-                    let model = self.acting.get_or_insert_with(|| self.learner.model());
-                    let s = self.actor.obs_size;
-                    let state = Tensor::<2>::from_data(
-                        TensorData::new(self.actor.state().to_vec(), [1, s]),
-                        &self.device,
-                    );
-                    let wt =
-                        Tensor::<2>::from_data(TensorData::new(w.clone(), [1, k]), &self.device);
-                    model.greedy(state, wt)[0]
-                }
-            };
-            self.actor.act(action, &mut self.replay, |r| {
-                w.iter().zip(r).map(|(a, b)| a * b).sum()
-            });
-            let step = self.actor.step;
-            if self.actor.update_due(&cfg, &self.replay) {
-                for _ in 0..cfg.updates_per_round {
-                    let positions = self.replay.sample(cfg.batch_size, &mut self.actor.rng);
-                    let batch = self.replay.nstep(&positions, cfg.n_step, cfg.gamma);
-                    let weights: Vec<Vec<f32>> = (0..cfg.specs_per_batch)
-                        .map(|_| dirichlet_ones(k, &mut self.actor.rng))
-                        .collect();
-                    let rewards = batch.relabel_weights(&weights);
-                    let pairs = pair_batch(&self.actor, &batch, rewards);
-                    self.learner.set_lr(cfg.learning_rate(step));
-                    self.last_loss = Some(self.learner.update(&pairs, &weights));
-                    self.updates += 1;
-                    if self.updates.is_multiple_of(cfg.target_sync) {
-                        self.learner.sync_target();
-                    }
-                    self.acting = None;
-                }
-            }
-            hook(&self.progress());
+    fn init(&self, cfg: &TrainConfig, obs: usize, actions: usize, ad: &Device, seed: u64) -> BatchedQ {
+        BatchedQConfig {
+            n_nets: self.specs.len(),
+            state_dim: obs,
+            n_actions: actions,
+            hidden: cfg.q_hidden,
+            layers: cfg.q_layers,
         }
-        Ok(())
+        .init_seeded(ad, seed)
+    }
+    fn check(&self, k: usize) -> Result<()> {
+        check_specs(&self.specs, k)
+    }
+    fn episode(&mut self, actor: usize, _: usize, _: &mut ChaCha8Rng) -> (usize, Vec<f32>) {
+        (actor, Vec::new())
+    }
+    fn valid(&self, cond: &Condition) -> bool {
+        cond.spec < self.specs.len()
+    }
+    fn reward(&self, cond: &Condition, r: &[f32]) -> f32 {
+        self.compiled[cond.spec].eval(r)
+    }
+    fn greedy(&mut self, model: &BatchedQ, states: &[f32], conds: &[&Condition], device: &Device) -> Vec<usize> {
+        let n = conds.len();
+        let s = states.len() / n.max(1);
+        let st = Tensor::<3>::from_data(TensorData::new(states.to_vec(), [n, 1, s]), device);
+        model.greedy(st)
+    }
+    fn relabel(&mut self, batches: &[NStepBatch], _: usize, _: &mut ChaCha8Rng) -> (Vec<f32>, ()) {
+        let rewards = batches
+            .iter()
+            .zip(&self.compiled)
+            .flat_map(|(b, spec)| b.relabel_specs(std::slice::from_ref(spec)))
+            .collect();
+        (rewards, ())
     }
 }
 
 // ---------------------------------------------------------------------------------------------------
-// The single-spec DQN baseline
-// ---------------------------------------------------------------------------------------------------
+// The loop
 
-/// Trains a plain DQN (no encoder, no conditioning) on one fixed specification.
-pub struct DqnTrainer {
+/// One environment with its replay buffer and running episode.
+struct Actor<E> {
+    env: E,
+    replay: Replay,
+    /// The current observation (before the step) and the next one (written by the step).
+    obs: Vec<f32>,
+    next_obs: Vec<f32>,
+    reward: Vec<f32>,
+    episode: Option<EpisodeState>,
+    episodes: usize,
+    last_score: Option<f64>,
+}
+
+impl<E: MoEnv> Actor<E> {
+    /// Starts an episode under `cond`: the environment is reset with a seed from the stream.
+    fn begin(&mut self, (spec, weights): (usize, Vec<f32>), rng: &mut ChaCha8Rng) {
+        let seed = rng.random::<u64>();
+        self.env.reset(Some(seed), &mut self.obs);
+        self.episode = Some(EpisodeState {
+            seed,
+            actions: Vec::new(),
+            spec,
+            weights,
+            score: 0.0,
+        });
+    }
+
+    /// Restores a running episode by replaying its actions from its seed.
+    fn restore(&mut self, ep: Option<EpisodeState>) {
+        self.episode = None;
+        if let Some(ep) = ep {
+            self.env.reset(Some(ep.seed), &mut self.obs);
+            for &a in &ep.actions {
+                self.env.step(a, &mut self.reward, &mut self.obs);
+            }
+            self.episode = Some(ep);
+        }
+    }
+
+    /// Steps the environment, stores the transition, adds the step's score; returns whether the
+    /// episode ended.
+    fn act(&mut self, action: usize, score: impl Fn(&EpisodeState, &[f32]) -> f32) -> Result<bool> {
+        let (terminated, truncated) = self.env.step(action, &mut self.reward, &mut self.next_obs);
+        morl_env::check_reward(&self.env.name(), &self.reward)?;
+        self.replay.push(
+            &self.obs,
+            action,
+            &self.next_obs,
+            &self.reward,
+            terminated,
+            truncated,
+        );
+        std::mem::swap(&mut self.obs, &mut self.next_obs);
+        let ep = self.episode.as_mut().expect("an episode is running");
+        ep.score += score(ep, &self.reward) as f64;
+        ep.actions.push(action);
+        if terminated || truncated {
+            self.episodes += 1;
+            self.last_score = Some(ep.score);
+            self.episode = None;
+        }
+        Ok(terminated || truncated)
+    }
+}
+
+/// One DQN training run of a conditioning `C` in copies of an environment `E`.
+pub struct Trainer<E: MoEnv, C: Conditioning> {
     cfg: TrainConfig,
     device: Device,
-    actor: Actor,
-    spec: CompiledSpec,
-    learner: PlainLearner,
-    replay: Replay,
+    cond: C,
+    actors: Vec<Actor<E>>,
+    learner: Learner<C::Model>,
+    rng: ChaCha8Rng,
+    step: usize,
     updates: usize,
     last_loss: Option<f32>,
-    acting: Option<PlainQ>,
+    /// Acting copy of the online model (refreshed lazily after updates).
+    acting: Option<C::Model>,
 }
 
-impl DqnTrainer {
-    /// A fresh trainer for `spec` in `env`.
-    pub fn new(env: &NavEnv, spec: &Spec, cfg: &TrainConfig, device: &Device) -> Result<Self> {
+/// The paper's agent: the logic-conditioned DQN.
+pub type LogicTrainer<E> = Trainer<E, Logic>;
+/// The linear Dirichlet-weights agent.
+pub type LinearTrainer<E> = Trainer<E, Linear>;
+/// One single-spec DQN baseline.
+pub type DqnTrainer<E> = Trainer<E, SingleSpec>;
+/// `N` single-spec baselines in one batched network.
+pub type BaselineTrainer<E> = Trainer<E, Baselines>;
+
+impl<E: MoEnv + Clone, C: Conditioning> Trainer<E, C> {
+    /// A fresh run of `cond` in (copies of) `env`.
+    pub fn new(env: &E, cond: C, cfg: &TrainConfig, device: &Device) -> Result<Self> {
+        let seed = seed_of(cfg.seed, Stream::Init);
+        let (obs, actions) = (env.obs_dim(), env.n_actions());
+        let learner = Learner::new(&update_config(cfg), device, |ad| {
+            cond.init(cfg, obs, actions, ad, seed)
+        });
+        Self::with_learner(env, cond, cfg, device, learner)
+    }
+
+    /// A run of `cond` whose learner starts from `model` (a warm start).
+    pub fn from_model(env: &E, cond: C, model: C::Model, cfg: &TrainConfig, device: &Device) -> Result<Self> {
+        let learner = Learner::from_model(model, &update_config(cfg), device);
+        Self::with_learner(env, cond, cfg, device, learner)
+    }
+
+    fn with_learner(env: &E, cond: C, cfg: &TrainConfig, device: &Device, learner: Learner<C::Model>) -> Result<Self> {
         cfg.validate()?;
-        let actor = Actor::new(env, cfg)?;
-        let k = actor.env.n_objectives();
-        let compiled = CompiledSpec::new(spec);
-        if compiled.max_objective() > k {
+        let k = env.n_objectives();
+        cond.check(k)?;
+        if env.n_actions() == 0 || env.n_actions() > 256 || env.obs_dim() == 0 {
             return Err(Error::Input(format!(
-                "spec `{spec}` uses an objective beyond {k}"
+                "environment `{}` has {} actions and observations of {} values (need 1..=256 actions and at least one value)",
+                env.name(),
+                env.n_actions(),
+                env.obs_dim()
             )));
         }
-        let mcfg = PlainQConfig {
-            state_dim: actor.obs_size,
-            n_actions: actor.env.n_actions(),
-            hidden: cfg.q_hidden,
-            layers: cfg.q_layers,
-        };
-        let learner = PlainLearner::new(&mcfg, &update_config(cfg), device, init_seed(cfg));
+        let actors = (0..cond.n_actors())
+            .map(|_| Actor {
+                env: env.clone(),
+                replay: Replay::new(cfg.buffer_size, env.obs_dim(), k),
+                obs: vec![0.0; env.obs_dim()],
+                next_obs: vec![0.0; env.obs_dim()],
+                reward: vec![0.0; k],
+                episode: None,
+                episodes: 0,
+                last_score: None,
+            })
+            .collect();
         Ok(Self {
             cfg: cfg.clone(),
             device: device.clone(),
-            replay: Replay::new(cfg.buffer_size, k),
-            spec: compiled,
-            actor,
+            rng: ChaCha8Rng::seed_from_u64(cfg.seed),
+            cond,
+            actors,
             learner,
+            step: 0,
             updates: 0,
             last_loss: None,
             acting: None,
         })
     }
 
-    /// Environment steps done.
-    pub fn step(&self) -> usize {
-        self.actor.step
-    }
-
-    /// The current online model.
-    pub fn model(&self) -> PlainQ {
-        self.learner.model()
-    }
-
-    /// Progress at this point.
-    pub fn progress(&self) -> Progress {
-        self.actor
-            .progress(&self.cfg, self.updates, self.last_loss, 0)
-    }
-
-    /// A checkpoint of everything needed to continue this run identically (see
-    /// [`LogicTrainer::checkpoint`]).
-    pub fn checkpoint(&self, with_replay: bool) -> Result<Checkpoint> {
-        checkpoint_of!(self, "dqn", with_replay, CachedEncodings::default())
-    }
-
-    /// Resumes a run from a checkpoint written by [`DqnTrainer::checkpoint`] (same environment and
-    /// specification).
-    pub fn resume(env: &NavEnv, spec: &Spec, ck: &Checkpoint, device: &Device) -> Result<Self> {
-        let cfg = checkpoint_config(ck, "dqn")?;
-        let mut t = Self::new(env, spec, &cfg, device)?;
-        restore_learner!(t, PlainLearner, ck, &cfg, device);
-        (t.updates, t.last_loss) = t.actor.restore_from(ck, 1, &mut t.replay)?;
-        Ok(t)
-    }
-
     /// Trains for `steps` environment steps, calling `hook` after each.
     pub fn run(&mut self, steps: usize, hook: &mut dyn FnMut(&Progress)) -> Result<()> {
         let cfg = self.cfg.clone();
+        let n = self.actors.len();
         for _ in 0..steps {
-            let step = self.actor.step;
-            if self.actor.episode.is_none() {
-                self.actor.begin(0, Vec::new());
-            }
-            let action = match self.actor.explore(cfg.epsilon(step)) {
-                Some(a) => a,
-                None => {
-                    let model = self.acting.get_or_insert_with(|| self.learner.model());
-                    let s = self.actor.obs_size;
-                    let state = Tensor::<2>::from_data(
-                        TensorData::new(self.actor.state().to_vec(), [1, s]),
-                        &self.device,
-                    );
-                    model.greedy(state)[0]
+            let step = self.step;
+            // 1. Every actor whose episode ended starts a new one under a fresh condition, then
+            //    draws its ε-greedy uniform (and a random action when exploring).
+            let eps = cfg.epsilon(step);
+            let mut actions: Vec<Option<usize>> = Vec::with_capacity(n);
+            for (i, a) in self.actors.iter_mut().enumerate() {
+                if a.episode.is_none() {
+                    let c = self.cond.episode(i, step, &mut self.rng);
+                    a.begin(c, &mut self.rng);
                 }
-            };
-            let spec = &self.spec;
-            self.actor.act(action, &mut self.replay, |r| spec.eval(r));
-            let step = self.actor.step;
-            if self.actor.update_due(&cfg, &self.replay) {
+                let explore = self.rng.random::<f64>() < eps;
+                actions.push(explore.then(|| self.rng.random_range(0..a.env.n_actions())));
+            }
+
+            // 2. The greedy actions: one forward pass for all actors under their conditions.
+            if actions.iter().any(Option::is_none) {
+                let model = self.acting.get_or_insert_with(|| self.learner.model());
+                let states: Vec<f32> = self.actors.iter().flat_map(|a| a.obs.clone()).collect();
+                let conds: Vec<&Condition> = self
+                    .actors
+                    .iter()
+                    .map(|a| a.episode.as_ref().expect("running"))
+                    .collect();
+                let greedy = self.cond.greedy(model, &states, &conds, &self.device);
+                for (a, g) in actions.iter_mut().zip(greedy) {
+                    a.get_or_insert(g);
+                }
+            }
+
+            // 3. Environment steps; every transition is stored with its reward vector.
+            for (a, action) in self.actors.iter_mut().zip(actions) {
+                let cond = &self.cond;
+                a.act(action.unwrap_or(0), |ep, r| cond.reward(ep, r))?;
+            }
+            self.step += 1;
+
+            // 4. Learning: every `update_every` steps, `updates_per_round` DQN updates.
+            if self.step >= cfg.learning_starts
+                && self.step.is_multiple_of(cfg.update_every)
+                && self.actors[0].replay.len() >= cfg.batch_size
+            {
                 for _ in 0..cfg.updates_per_round {
-                    let positions = self.replay.sample(cfg.batch_size, &mut self.actor.rng);
-                    let batch = self.replay.nstep(&positions, cfg.n_step, cfg.gamma);
-                    let rewards = batch.relabel_specs(std::slice::from_ref(&self.spec));
-                    let pairs = pair_batch(&self.actor, &batch, rewards);
-                    self.learner.set_lr(cfg.learning_rate(step));
-                    self.last_loss = Some(self.learner.update(&pairs));
-                    self.updates += 1;
-                    if self.updates.is_multiple_of(cfg.target_sync) {
-                        self.learner.sync_target();
-                    }
-                    self.acting = None;
+                    self.update();
                 }
             }
             hook(&self.progress());
         }
         Ok(())
+    }
+
+    /// One DQN update: a batch from every actor's buffer, relabelled with fresh conditions.
+    fn update(&mut self) {
+        let cfg = &self.cfg;
+        let batches: Vec<NStepBatch> = self
+            .actors
+            .iter()
+            .map(|a| {
+                let positions = a.replay.sample(cfg.batch_size, &mut self.rng);
+                a.replay.nstep(&positions, cfg.n_step, cfg.gamma)
+            })
+            .collect();
+        let (rewards, conds) = self.cond.relabel(&batches, self.step, &mut self.rng);
+        let pairs = PairBatch {
+            states: batches.iter().flat_map(|b| b.states.clone()).collect(),
+            next_states: batches.iter().flat_map(|b| b.next_states.clone()).collect(),
+            actions: batches.iter().flat_map(|b| b.actions.clone()).collect(),
+            bootstrap: batches.iter().flat_map(|b| b.bootstrap.clone()).collect(),
+            rewards,
+        };
+        self.learner.set_lr(cfg.learning_rate(self.step));
+        self.last_loss = Some(self.learner.update(&pairs, &conds));
+        self.updates += 1;
+        if self.updates.is_multiple_of(cfg.target_sync) {
+            self.learner.sync_target();
+        }
+        self.acting = None;
+    }
+
+    /// Trains up to `total` environment steps with the evaluation schedule: `at_stop` is called
+    /// at the start, at every multiple of `eval_every`, at `total` (all with `evaluate`), and at
+    /// each of `extra_stops` (a checkpoint, say); `on_step` after every step.
+    pub fn run_schedule<X: From<Error>>(
+        &mut self,
+        total: usize,
+        extra_stops: &[usize],
+        on_step: &mut dyn FnMut(&Progress),
+        at_stop: &mut dyn FnMut(&Self, Stop) -> std::result::Result<(), X>,
+    ) -> std::result::Result<(), X> {
+        let every = if self.cfg.eval_every == 0 {
+            total.max(1)
+        } else {
+            self.cfg.eval_every
+        };
+        at_stop(
+            self,
+            Stop {
+                step: self.step,
+                evaluate: true,
+            },
+        )?;
+        while self.step < total {
+            let next_eval = ((self.step / every + 1) * every).min(total);
+            let next = extra_stops
+                .iter()
+                .copied()
+                .filter(|&s| s > self.step)
+                .fold(next_eval, usize::min);
+            self.run(next - self.step, on_step)?;
+            let step = self.step;
+            at_stop(
+                self,
+                Stop {
+                    step,
+                    evaluate: step == next_eval,
+                },
+            )?;
+        }
+        Ok(())
+    }
+
+    /// Environment steps done (per actor).
+    pub fn step(&self) -> usize {
+        self.step
+    }
+
+    /// Gradient updates done.
+    pub fn updates(&self) -> usize {
+        self.updates
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &TrainConfig {
+        &self.cfg
+    }
+
+    /// The device the models live on.
+    pub fn device(&self) -> &Device {
+        &self.device
+    }
+
+    /// The conditioning.
+    pub fn conditioning(&self) -> &C {
+        &self.cond
+    }
+
+    /// The environment (of the first actor).
+    pub fn env(&self) -> &E {
+        &self.actors[0].env
+    }
+
+    /// The current online model.
+    pub fn model(&self) -> C::Model {
+        self.learner.model()
+    }
+
+    /// Progress at this point.
+    pub fn progress(&self) -> Progress {
+        Progress {
+            step: self.step,
+            episodes: self.actors[0].episodes,
+            epsilon: self.cfg.epsilon(self.step),
+            loss: self.last_loss,
+            curriculum_len: self.cond.curriculum_len(self.step),
+            updates: self.updates,
+            episode_score: self.actors[0].last_score,
+            learning_rate: self.learner.lr(),
+        }
+    }
+
+    /// A checkpoint of everything needed to continue this run identically (`with_replay = false`
+    /// leaves out the replay buffers: smaller, but a resumed run then refills them).
+    pub fn checkpoint(&self, with_replay: bool) -> Result<Checkpoint> {
+        Ok(Checkpoint {
+            header: CheckpointHeader {
+                kind: C::KIND.into(),
+                config_json: self.cfg.to_json(),
+                step: self.step,
+                updates: self.updates,
+                rng: RngState::capture(&self.rng),
+                actors: self
+                    .actors
+                    .iter()
+                    .map(|a| ActorState {
+                        episodes: a.episodes,
+                        last_score: a.last_score,
+                        episode: a.episode.clone(),
+                    })
+                    .collect(),
+                last_loss: self.last_loss,
+            },
+            model: module_bytes(self.learner.model())?,
+            target: module_bytes(self.learner.target_model())?,
+            optimizer: self.learner.optimizer_bytes().map_err(record_err)?,
+            replays: with_replay.then(|| self.actors.iter().map(|a| a.replay.clone()).collect()),
+            encodings: self.cond.save_caches(self.learner.cache()),
+        })
+    }
+
+    /// Resumes a run of `cond` in `env` from a checkpoint written by [`Trainer::checkpoint`] (the
+    /// same environment and conditioning as the original run).
+    pub fn resume(env: &E, cond: C, ck: &Checkpoint, device: &Device) -> Result<Self> {
+        if ck.header.kind != C::KIND {
+            return Err(Error::Checkpoint(format!(
+                "a `{}` checkpoint, not a {} one",
+                ck.header.kind,
+                C::KIND
+            )));
+        }
+        let cfg = ck.config()?;
+        let mut t = Self::new(env, cond, &cfg, device)?;
+        let h = &ck.header;
+        if h.actors.len() != t.actors.len() {
+            return Err(Error::Checkpoint(format!(
+                "{} actors saved, this run has {}",
+                h.actors.len(),
+                t.actors.len()
+            )));
+        }
+        // The learner: online and target models, optimiser state.
+        let fresh = t.learner.model();
+        let online = load_module(fresh.clone(), &ck.model)?;
+        let target = if ck.target.is_empty() {
+            online.clone()
+        } else {
+            load_module(fresh, &ck.target)?
+        };
+        t.learner = Learner::from_model(online, &update_config(&cfg), device);
+        t.learner.set_target(target);
+        if !ck.optimizer.is_empty() {
+            t.learner
+                .load_optimizer_bytes(&ck.optimizer)
+                .map_err(record_err)?;
+        }
+        // The acting side: stream, counters, replay buffers, running episodes.
+        t.rng = h.rng.restore()?;
+        t.step = h.step;
+        t.updates = h.updates;
+        t.last_loss = h.last_loss;
+        if let Some(replays) = &ck.replays {
+            if replays.len() != t.actors.len() {
+                return Err(Error::Checkpoint("one replay buffer per actor expected".into()));
+            }
+            for (a, r) in t.actors.iter_mut().zip(replays) {
+                if r.obs_dim() != env.obs_dim() || r.n_objectives() != env.n_objectives() {
+                    return Err(Error::Checkpoint(
+                        "the saved replay buffer does not fit the environment".into(),
+                    ));
+                }
+                a.replay = r.clone();
+            }
+        }
+        for (a, s) in t.actors.iter_mut().zip(&h.actors) {
+            if let Some(ep) = &s.episode
+                && !t.cond.valid(ep)
+            {
+                return Err(Error::Checkpoint(
+                    "the running episode's condition does not fit this run".into(),
+                ));
+            }
+            a.episodes = s.episodes;
+            a.last_score = s.last_score;
+            a.restore(s.episode.clone());
+        }
+        let model = t.learner.model();
+        let cache = t.cond.restore_caches(&ck.encodings, &model, device)?;
+        t.learner.set_cache(cache);
+        Ok(t)
+    }
+}
+
+impl<E: MoEnv + Clone> Trainer<E, Logic> {
+    /// Warm start: fine-tunes `model` (e.g. from a logic-agent checkpoint) on one fixed
+    /// specification (curriculum off; every episode and every relabelling uses `spec`).
+    pub fn warm_start(
+        model: LogicQ,
+        env: &E,
+        spec: &Spec,
+        vocab: &Vocab,
+        cfg: &TrainConfig,
+        device: &Device,
+    ) -> Result<Self> {
+        let mut cfg = cfg.clone();
+        cfg.curriculum.enabled = false;
+        cfg.specs_per_batch = 1;
+        let cond = Logic::new(std::slice::from_ref(spec), vocab, &cfg)?;
+        Self::from_model(env, cond, model, &cfg, device)
     }
 }

@@ -1,25 +1,28 @@
-//! One DQN learning step (the hot path), one learner per conditioning.
+//! One DQN learning step (the hot path), for every conditioning: one generic [`Learner`].
 //!
-//! Every learner holds the online model on `device.autodiff()`, a target copy without autodiff
-//! (the encoder included, for the logic agent) and an Adam optimiser. A step computes
+//! A learner holds the online model on `device.autodiff()`, a target copy without autodiff (the
+//! encoder included, for the logic agent) and an Adam optimiser. A step computes
 //! `y = r + bootstrap · Q̂(s', a*)` with `a* = argmax_a Q(s', a)` (Double DQN) or
 //! `argmax_a Q̂(s', a)` (plain DQN), the Huber loss of `Q(s, a)` against `y` (mean over all rows),
 //! backpropagates, optionally clips each parameter's gradient norm, and applies Adam.
+//!
+//! What differs between the conditionings — how a model turns states and conditions into
+//! Q-values, and how its gradients are collected — is the [`QModel`] trait, implemented by
+//! [`LogicQ`] (spec tokens through the encoder, whose backward pass is hand-written), [`WeightQ`]
+//! (weight vectors), [`PlainQ`] (none) and [`BatchedQ`] (`N` unconditioned networks at once).
 
 use burn::config::Config;
 use burn::module::Module;
 use burn::nn::loss::{HuberLossConfig, Reduction};
 use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::store::RecordError;
-use burn::tensor::{Bytes, Device, Int, Tensor, TensorData};
+use burn::tensor::{Bytes, Device, Gradients, Int, Tensor, TensorData};
 
 use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
-use crate::encoder::token_batch;
-use crate::model::{
-    BatchedQ, BatchedQConfig, LogicQ, LogicQConfig, PlainQ, PlainQConfig, WeightQ, WeightQConfig,
-};
+use crate::encoder::{EncoderTape, token_batch};
+use crate::model::{BatchedQ, LogicQ, PlainQ, WeightQ};
 use crate::qnet::to_host;
 
 /// Settings of a learning step.
@@ -40,19 +43,12 @@ pub struct UpdateConfig {
     /// Adam's ε (PyTorch's default).
     #[config(default = 1e-8)]
     pub adam_epsilon: f32,
-    /// Logic agent: use a second thread — the target network's side of a step (target encoder
-    /// and Q̂ on the next states) overlaps the online forward pass, and the two directions of
-    /// the encoder's backward pass run concurrently. Results are identical either way. Off by
-    /// default: on the shared 2-core machine (other processes busy) it measured slower; it can
-    /// only pay on otherwise idle cores.
-    #[config(default = false)]
-    pub parallel: bool,
 }
 
 /// A relabelled batch: `B` tuples × `M` conditions (specs or weight vectors).
 ///
-/// For the single-network learners `M = 1`; for [`BatchedLearner`] the `N` networks play the
-/// role of `M` (each with its own tuples, see there).
+/// For the unconditioned models `M = 1`; for [`BatchedQ`] the `N` networks play the role of `M`,
+/// each with its own `B` tuples (`states` and `actions` are then `[N·B]` rows, network-major).
 #[derive(Clone, Debug, Default)]
 pub struct PairBatch {
     /// States, row-major `[B, S]`.
@@ -73,7 +69,7 @@ pub struct PairBatch {
 /// backends the work may be charged to a later phase).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct UpdateTimings {
-    /// Online encoder forward (with autodiff), logic agent only.
+    /// Online encoder forward, logic agent only.
     pub encoder: Duration,
     /// Target encoder forward, logic agent only.
     pub target_encoder: Duration,
@@ -85,8 +81,6 @@ pub struct UpdateTimings {
     pub backward: Duration,
     /// Hand-written backward pass through the encoder (logic agent only).
     pub encoder_backward: Duration,
-    /// Time the learning thread waited for the target thread (logic agent, parallel targets).
-    pub target_wait: Duration,
     /// Gradient collection, clipping and the Adam step.
     pub optimizer: Duration,
 }
@@ -112,7 +106,6 @@ impl std::ops::AddAssign for UpdateTimings {
         self.target_q += o.target_q;
         self.backward += o.backward;
         self.encoder_backward += o.encoder_backward;
-        self.target_wait += o.target_wait;
         self.optimizer += o.optimizer;
     }
 }
@@ -164,71 +157,6 @@ pub fn td_target(
     r + boot * next
 }
 
-/// The pieces every learner shares: the optimiser and the step settings.
-struct Core {
-    optim: ModuleOptimizer,
-    cfg: UpdateConfig,
-    lr: f64,
-    /// The plain device (targets, acting).
-    device: Device,
-    /// `device.autodiff()` (the online model).
-    ad: Device,
-}
-
-impl Core {
-    fn new(cfg: &UpdateConfig, device: &Device) -> Self {
-        let device = device.clone().inner();
-        Self {
-            optim: adam(cfg, &device),
-            cfg: cfg.clone(),
-            lr: cfg.lr,
-            ad: device.clone().autodiff(),
-            device,
-        }
-    }
-
-    /// Huber loss of `q_sa: [R]` (autodiff) against `y: [R]` (constant), backward and Adam;
-    /// returns the updated module and the loss, and adds the backward and optimiser times to
-    /// `timings`.
-    fn step<M: Module>(
-        &mut self,
-        online: M,
-        q_sa: Tensor<1>,
-        y: Tensor<1>,
-        timings: &mut UpdateTimings,
-    ) -> (M, f32) {
-        let t0 = Instant::now();
-        let loss = HuberLossConfig::new(self.cfg.huber_delta).init().forward(
-            q_sa,
-            y.autodiff(),
-            Reduction::Mean,
-        );
-        let value = to_host(loss.clone().inner())
-            .first()
-            .copied()
-            .unwrap_or(f32::NAN);
-        let grads = loss.backward();
-        let t1 = Instant::now();
-        let grads = GradientsParams::from_grads(grads, &online);
-        let online = self.optim.step(self.lr, online, grads);
-        let t2 = Instant::now();
-        timings.backward += t1 - t0;
-        timings.optimizer += t2 - t1;
-        (online, value)
-    }
-
-    fn optimizer_bytes(&self) -> Result<Vec<u8>, RecordError> {
-        Ok(self.optim.to_record().into_bytes()?.to_vec())
-    }
-
-    fn load_optimizer_bytes(&mut self, bytes: &[u8]) -> Result<(), RecordError> {
-        let record =
-            burn::optim::OptimizerRecord::from_bytes(Bytes::from_bytes_vec(bytes.to_vec()))?;
-        self.optim = adam(&self.cfg, &self.device).load_record(record);
-        Ok(())
-    }
-}
-
 /// `Q(s, a)` of each row: `q: [R, A]`, `actions: [B]` repeated for the `R / B` conditions → `[R]`.
 fn q_taken(q: Tensor<2>, actions: &[usize], device: &Device) -> Tensor<1> {
     let [rows, _] = q.dims();
@@ -242,514 +170,542 @@ fn q_taken(q: Tensor<2>, actions: &[usize], device: &Device) -> Tensor<1> {
     q.gather(1, idx).reshape([rows])
 }
 
-macro_rules! target_common {
-    ($model:ty) => {
-        /// Copies the online weights into the target network.
-        pub fn sync_target(&mut self) {
-            self.target = self.online.valid();
-        }
+// ---------------------------------------------------------------------------------------------
+// What a model contributes to the step
 
-        /// Replaces the target model (e.g. when resuming from a checkpoint).
-        pub fn set_target(&mut self, target: $model) {
-            self.target = target.valid().to_device(&self.core.device);
-        }
-    };
-}
+/// A Q-model the generic [`Learner`] can train: how it turns `B` states and `M` conditions into
+/// Q-values for every (condition, state) pair, and how its parameter gradients are collected.
+///
+/// Rows are condition-major: row `m·B + b` is condition `m` on state `b`.
+pub trait QModel: Module + Clone {
+    /// The conditions of a batch on the host: spec token sequences, weight vectors, or `()`.
+    type Conds;
+    /// What the online forward pass leaves for [`QModel::gradients`] (the encoder's tape).
+    type Tape;
+    /// What the target side keeps between updates until the target network changes.
+    type Cache: Default;
 
-macro_rules! learner_common {
-    ($model:ty) => {
-        /// A copy of the online model without autodiff (for acting, evaluation and saving).
-        pub fn model(&self) -> $model {
-            self.online.valid()
-        }
+    /// The number `M` of condition rows (1 for an unconditioned model).
+    fn n_conds(&self, conds: &Self::Conds) -> usize;
 
-        /// A copy of the target model.
-        pub fn target_model(&self) -> $model {
-            self.target.clone()
-        }
+    /// Online `Q(s, ·)` `[M·B, A]` of `states: [B, S]` (on the autodiff device `ad`), and the
+    /// tape of the pass. Adds its time to `tm`.
+    fn online_q(
+        &self,
+        states: Tensor<2>,
+        conds: &Self::Conds,
+        ad: &Device,
+        tm: &mut UpdateTimings,
+    ) -> (Tensor<2>, Self::Tape);
 
-        /// Sets the learning rate of the following steps.
-        pub fn set_lr(&mut self, lr: f64) {
-            self.core.lr = lr;
-        }
+    /// Online `Q(s', ·)` `[M·B, A]` without autodiff (Double DQN's choice of `a*`).
+    fn online_next_q(&self, tape: &Self::Tape, next: Tensor<2>, conds: &Self::Conds)
+    -> Tensor<2>;
 
-        /// The current learning rate.
-        pub fn lr(&self) -> f64 {
-            self.core.lr
-        }
+    /// Target `Q̂(s', ·)` `[M·B, A]` (`self` is the target model; `device` the plain device).
+    fn target_q(
+        &self,
+        cache: &mut Self::Cache,
+        next: Tensor<2>,
+        conds: &Self::Conds,
+        device: &Device,
+        tm: &mut UpdateTimings,
+    ) -> Tensor<2>;
 
-        /// The step settings.
-        pub fn config(&self) -> &UpdateConfig {
-            &self.core.cfg
-        }
-
-        /// The plain (non-autodiff) device the learner works on.
-        pub fn device(&self) -> &Device {
-            &self.core.device
-        }
-
-        /// The optimiser state as bytes (burnpack), for checkpoints.
-        pub fn optimizer_bytes(&self) -> Result<Vec<u8>, RecordError> {
-            self.core.optimizer_bytes()
-        }
-
-        /// Restores the optimiser state from [`Self::optimizer_bytes`].
-        pub fn load_optimizer_bytes(&mut self, bytes: &[u8]) -> Result<(), RecordError> {
-            self.core.load_optimizer_bytes(bytes)
-        }
-    };
+    /// The parameter gradients after `loss.backward()` (`self` is the online model).
+    fn gradients(
+        &self,
+        grads: &mut Gradients,
+        tape: Self::Tape,
+        tm: &mut UpdateTimings,
+    ) -> GradientsParams;
 }
 
 // ---------------------------------------------------------------------------------------------
+// The learner
 
-/// Learner of the logic agent ([`LogicQ`]): the encoder trains end to end with the Q-network.
-///
-/// The target network's encodings are cached per token sequence until the next
-/// [`LogicLearner::sync_target`] (they cannot change before it), so a spec seen again within a
-/// target period costs no target-encoder work. This is exact.
-pub struct LogicLearner {
-    online: LogicQ,
-    target: LogicQ,
-    core: Core,
-    /// Target encodings `[1, C]` by token sequence (cleared when the target changes).
-    target_cache: HashMap<Vec<u32>, Tensor<2>>,
+/// The DQN learner of any [`QModel`]: online and target models, Adam, the step settings.
+pub struct Learner<M: QModel> {
+    online: M,
+    target: M,
+    cache: M::Cache,
+    optim: ModuleOptimizer,
+    cfg: UpdateConfig,
+    lr: f64,
+    /// The plain device (targets, acting).
+    device: Device,
+    /// `device.autodiff()` (the online model).
+    ad: Device,
 }
+
+impl<M: QModel> Learner<M> {
+    /// A fresh model made by `init` on the autodiff device (e.g. `|ad| cfg.init_seeded(ad, seed)`);
+    /// the target starts as a copy of it.
+    pub fn new(update: &UpdateConfig, device: &Device, init: impl FnOnce(&Device) -> M) -> Self {
+        let device = device.clone().inner();
+        let ad = device.clone().autodiff();
+        let online = init(&ad);
+        Self {
+            target: online.valid(),
+            online,
+            cache: M::Cache::default(),
+            optim: adam(update, &device),
+            cfg: update.clone(),
+            lr: update.lr,
+            device,
+            ad,
+        }
+    }
+
+    /// Starts from an existing model (warm start, resume); the target starts as a copy of it.
+    pub fn from_model(model: M, update: &UpdateConfig, device: &Device) -> Self {
+        Self::new(update, device, |ad| {
+            model
+                .valid()
+                .to_device(&ad.clone().inner())
+                .fork(ad)
+                .train()
+        })
+    }
+
+    /// A copy of the online model without autodiff (for acting, evaluation and saving).
+    pub fn model(&self) -> M {
+        self.online.valid()
+    }
+
+    /// A copy of the target model.
+    pub fn target_model(&self) -> M {
+        self.target.clone()
+    }
+
+    /// Copies the online weights into the target network (and forgets the target cache).
+    pub fn sync_target(&mut self) {
+        self.target = self.online.valid();
+        self.cache = M::Cache::default();
+    }
+
+    /// Replaces the target model (e.g. when resuming from a checkpoint).
+    pub fn set_target(&mut self, target: M) {
+        self.target = target.valid().to_device(&self.device);
+        self.cache = M::Cache::default();
+    }
+
+    /// The target side's cache (the logic agent's target encodings).
+    pub fn cache(&self) -> &M::Cache {
+        &self.cache
+    }
+
+    /// Replaces the target side's cache (after [`Self::set_target`], when resuming).
+    pub fn set_cache(&mut self, cache: M::Cache) {
+        self.cache = cache;
+    }
+
+    /// Sets the learning rate of the following steps.
+    pub fn set_lr(&mut self, lr: f64) {
+        self.lr = lr;
+    }
+
+    /// The current learning rate.
+    pub fn lr(&self) -> f64 {
+        self.lr
+    }
+
+    /// The step settings.
+    pub fn config(&self) -> &UpdateConfig {
+        &self.cfg
+    }
+
+    /// The plain (non-autodiff) device the learner works on.
+    pub fn device(&self) -> &Device {
+        &self.device
+    }
+
+    /// The optimiser state as bytes (burnpack), for checkpoints.
+    pub fn optimizer_bytes(&self) -> Result<Vec<u8>, RecordError> {
+        Ok(self.optim.to_record().into_bytes()?.to_vec())
+    }
+
+    /// Restores the optimiser state from [`Self::optimizer_bytes`].
+    pub fn load_optimizer_bytes(&mut self, bytes: &[u8]) -> Result<(), RecordError> {
+        let record =
+            burn::optim::OptimizerRecord::from_bytes(Bytes::from_bytes_vec(bytes.to_vec()))?;
+        self.optim = adam(&self.cfg, &self.device).load_record(record);
+        Ok(())
+    }
+
+    /// One learning step on `batch` relabelled with `conds`; returns the loss.
+    pub fn update(&mut self, batch: &PairBatch, conds: &M::Conds) -> f32 {
+        self.update_timed(batch, conds).0
+    }
+
+    /// [`Self::update`], also returning where the time went.
+    pub fn update_timed(&mut self, batch: &PairBatch, conds: &M::Conds) -> (f32, UpdateTimings) {
+        let mut tm = UpdateTimings::default();
+        let b = batch.actions.len();
+        if b == 0 || self.online.n_conds(conds) == 0 {
+            return (0.0, tm);
+        }
+        let s = batch.states.len() / b;
+        let (dev, ad) = (self.device.clone(), self.ad.clone());
+        let next = float2(&batch.next_states, [b, s], &dev);
+
+        // 1. The target network's side: Q̂(s', ·) of every pair.
+        let q_next_t = self
+            .target
+            .target_q(&mut self.cache, next.clone(), conds, &dev, &mut tm);
+
+        // 2. The online side: Q(s, a) of every pair (autodiff), and for Double DQN the online
+        //    network's choice of a* on the next states.
+        let states = float2(&batch.states, [b, s], &ad);
+        let (q, tape) = self.online.online_q(states, conds, &ad, &mut tm);
+        let t0 = Instant::now();
+        let q_sa = q_taken(q, &batch.actions, &ad);
+        let t1 = Instant::now();
+        let q_next_o = self
+            .cfg
+            .double_dqn
+            .then(|| self.online.online_next_q(&tape, next, conds));
+        let y = td_target(q_next_t, q_next_o, &batch.rewards, &batch.bootstrap);
+        tm.q_forward += t1 - t0;
+        tm.target_q += t1.elapsed();
+
+        // 3. Huber loss, backward, Adam.
+        let t2 = Instant::now();
+        let loss = HuberLossConfig::new(self.cfg.huber_delta).init().forward(
+            q_sa,
+            y.autodiff(),
+            Reduction::Mean,
+        );
+        let value = to_host(loss.clone().inner())
+            .first()
+            .copied()
+            .unwrap_or(f32::NAN);
+        let mut grads = loss.backward();
+        tm.backward += t2.elapsed();
+        let params = self.online.gradients(&mut grads, tape, &mut tm);
+        let t3 = Instant::now();
+        let online = self.online.clone();
+        self.online = self.optim.step(self.lr, online, params);
+        tm.optimizer += t3.elapsed();
+        (value, tm)
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The logic agent: spec tokens through the encoder
+
+/// Target encodings `[1, C]` by token sequence, valid until the target network changes: a spec
+/// seen again within a target period costs no target-encoder work. This is exact.
+pub type TargetEncodings = HashMap<Vec<u32>, Tensor<2>>;
 
 /// At most this many cached target encodings (then the cache starts over).
 const TARGET_CACHE_MAX: usize = 1 << 16;
 
-impl LogicLearner {
-    /// A fresh model whose initial weights are fixed by `seed`.
-    pub fn new(model: &LogicQConfig, update: &UpdateConfig, device: &Device, seed: u64) -> Self {
-        let core = Core::new(update, device);
-        let online = model.init_seeded(&core.ad, seed);
-        Self {
-            target: online.valid(),
-            online,
-            core,
-            target_cache: HashMap::new(),
-        }
+/// The online encoder's forward pass, for the hand-written backward pass and Double DQN.
+pub struct LogicTape {
+    /// The encoder's tape.
+    encoder: EncoderTape,
+    /// The encodings `[M, C]` as plain values.
+    enc: Tensor<2>,
+    /// The same as an autodiff leaf (its gradient feeds the encoder's backward pass).
+    leaf: Tensor<2>,
+}
+
+impl QModel for LogicQ {
+    type Conds = Vec<Vec<u32>>;
+    type Tape = LogicTape;
+    type Cache = TargetEncodings;
+
+    fn n_conds(&self, conds: &Self::Conds) -> usize {
+        conds.len()
     }
 
-    /// Starts from an existing model (warm start); the target starts as a copy of it.
-    pub fn from_model(model: LogicQ, update: &UpdateConfig, device: &Device) -> Self {
-        let core = Core::new(update, device);
-        let online = model.valid().to_device(&core.device).fork(&core.ad).train();
-        Self {
-            target: online.valid(),
-            online,
-            core,
-            target_cache: HashMap::new(),
-        }
+    fn online_q(
+        &self,
+        states: Tensor<2>,
+        conds: &Self::Conds,
+        ad: &Device,
+        tm: &mut UpdateTimings,
+    ) -> (Tensor<2>, LogicTape) {
+        // The encoder runs without autodiff; the Q-network's autodiff starts at the encodings.
+        let t0 = Instant::now();
+        let (tokens, lengths) = token_batch(conds, &ad.clone().inner());
+        let (enc, encoder) = self.encoder.forward_tape(tokens, &lengths);
+        let t1 = Instant::now();
+        let leaf = enc.clone().autodiff().require_grad();
+        let q = self.q_pairs(states, leaf.clone());
+        let [m, b, a] = q.dims();
+        tm.encoder += t1 - t0;
+        tm.q_forward += t1.elapsed();
+        (q.reshape([m * b, a]), LogicTape { encoder, enc, leaf })
     }
 
-    learner_common!(LogicQ);
-
-    /// Copies the online weights into the target network.
-    pub fn sync_target(&mut self) {
-        self.target = self.online.valid();
-        self.target_cache.clear();
+    fn online_next_q(&self, tape: &LogicTape, next: Tensor<2>, _: &Self::Conds) -> Tensor<2> {
+        let q = self.q.valid().forward_pairs(next, tape.enc.clone());
+        let [m, b, a] = q.dims();
+        q.reshape([m * b, a])
     }
 
-    /// Replaces the target model (e.g. when resuming from a checkpoint).
-    pub fn set_target(&mut self, target: LogicQ) {
-        self.target = target.valid().to_device(&self.core.device);
-        self.target_cache.clear();
-    }
-
-    /// The cached target encodings, sorted by token sequence (for a checkpoint).
-    pub fn target_cache(&self) -> Vec<(Vec<u32>, Vec<f32>)> {
-        let mut entries: Vec<(Vec<u32>, Vec<f32>)> = self
-            .target_cache
-            .iter()
-            .map(|(tokens, row)| (tokens.clone(), to_host(row.clone())))
-            .collect();
-        entries.sort_by(|a, b| a.0.cmp(&b.0));
-        entries
-    }
-
-    /// Restores target encodings saved by [`Self::target_cache`] (after [`Self::set_target`],
-    /// which clears the cache). Every row must have the encoder's output size.
-    pub fn restore_target_cache(&mut self, entries: &[(Vec<u32>, Vec<f32>)]) -> Result<(), String> {
-        let width = self.target.encoder.output_dim();
-        self.target_cache.clear();
-        for (tokens, row) in entries {
-            if row.len() != width {
-                return Err(format!(
-                    "a cached target encoding has {} values, the encoder gives {width}",
-                    row.len()
-                ));
-            }
-            self.target_cache
-                .insert(tokens.clone(), float2(row, [1, width], &self.core.device));
-        }
-        Ok(())
-    }
-
-    /// One learning step on `batch` relabelled with the `M = spec_tokens.len()` specs; returns
-    /// the loss. The specs are encoded once by each network; Q covers all `M × B` pairs.
-    pub fn update(&mut self, batch: &PairBatch, spec_tokens: &[Vec<u32>]) -> f32 {
-        self.update_timed(batch, spec_tokens).0
-    }
-
-    /// [`Self::update`], also returning where the time went.
-    ///
-    /// The encoder runs without autodiff ([`crate::encoder::SpecEncoder::forward_tape`]); its
-    /// gradients come from the hand-written backward pass through time, fed with the gradient
-    /// of the loss with respect to the encodings; the Q-network uses Burn's autodiff.
-    pub fn update_timed(
-        &mut self,
-        batch: &PairBatch,
-        spec_tokens: &[Vec<u32>],
-    ) -> (f32, UpdateTimings) {
-        let mut tm = UpdateTimings::default();
-        let b = batch.actions.len();
-        let m = spec_tokens.len();
-        if b == 0 || m == 0 {
-            return (0.0, tm);
-        }
-        let s = batch.states.len() / b;
-        let (dev, ad) = (self.core.device.clone(), self.core.ad.clone());
-        let (tokens, lengths) = token_batch(spec_tokens, &dev);
-        let next = float2(&batch.next_states, [b, s], &dev);
-
-        // The target network's side: Q̂(s', ·) for all pairs, encoding only the specs whose
-        // target encoding is not cached.
-        let cached: Vec<Option<Tensor<2>>> = spec_tokens
-            .iter()
-            .map(|sp| self.target_cache.get(sp).cloned())
-            .collect();
+    fn target_q(
+        &self,
+        cache: &mut TargetEncodings,
+        next: Tensor<2>,
+        conds: &Self::Conds,
+        device: &Device,
+        tm: &mut UpdateTimings,
+    ) -> Tensor<2> {
+        // Encode only the specs whose target encoding is not cached.
+        let t0 = Instant::now();
         let mut missing: Vec<Vec<u32>> = Vec::new();
-        for (sp, c) in spec_tokens.iter().zip(&cached) {
-            if c.is_none() && !missing.contains(sp) {
+        for sp in conds {
+            if !cache.contains_key(sp) && !missing.contains(sp) {
                 missing.push(sp.clone());
             }
         }
-        let target_side = {
-            let target = self.target.clone();
-            let (next, dev) = (next.clone(), dev.clone());
-            let specs = spec_tokens.to_vec();
-            let missing = missing.clone();
-            move || {
-                let t0 = Instant::now();
-                let fresh: Vec<Tensor<2>> = if missing.is_empty() {
-                    Vec::new()
-                } else {
-                    let enc = target.encode_specs(&missing, &dev);
-                    (0..missing.len())
-                        .map(|i| enc.clone().slice(i..i + 1))
-                        .collect()
-                };
-                let rows: Vec<Tensor<2>> = specs
-                    .iter()
-                    .zip(cached)
-                    .map(|(sp, c)| match c {
-                        Some(row) => row,
-                        None => {
-                            let i = missing.iter().position(|x| x == sp).unwrap_or(0);
-                            fresh[i].clone()
-                        }
-                    })
-                    .collect();
-                let enc_t = Tensor::cat(rows, 0);
-                let t1 = Instant::now();
-                let q = target.q_pairs(next, enc_t);
-                let [m, b, a] = q.dims();
-                let q = q.reshape([m * b, a]);
-                (q, fresh, t1 - t0, t1.elapsed())
+        if !missing.is_empty() {
+            if cache.len() + missing.len() > TARGET_CACHE_MAX {
+                cache.clear();
             }
-        };
+            let enc = self.encode_specs(&missing, device);
+            for (i, sp) in missing.into_iter().enumerate() {
+                cache.insert(sp, enc.clone().slice(i..i + 1));
+            }
+        }
+        let rows: Vec<Tensor<2>> = conds.iter().map(|sp| cache[sp].clone()).collect();
+        let enc_t = Tensor::cat(rows, 0);
+        let t1 = Instant::now();
+        let q = self.q_pairs(next, enc_t);
+        let [m, b, a] = q.dims();
+        tm.target_encoder += t1 - t0;
+        tm.target_q += t1.elapsed();
+        q.reshape([m * b, a])
+    }
 
-        std::thread::scope(|scope| {
-            let (handle, inline) = if self.core.cfg.parallel {
-                (Some(scope.spawn(target_side)), None)
+    fn gradients(
+        &self,
+        grads: &mut Gradients,
+        tape: LogicTape,
+        tm: &mut UpdateTimings,
+    ) -> GradientsParams {
+        let t0 = Instant::now();
+        let d_enc = tape.leaf.grad(grads);
+        let mut params = GradientsParams::from_module(grads, &self.q);
+        if let Some(d_enc) = d_enc {
+            let enc_grads = self.encoder.backward(tape.encoder, d_enc, false);
+            for (layer, g) in self.encoder.layers.iter().zip(enc_grads) {
+                params.register(layer.w_ih.id, g.w_ih);
+                params.register(layer.b_ih.id, g.b_ih);
+                params.register(layer.w_hh.id, g.w_hh);
+                params.register(layer.b_hh.id, g.b_hh);
+            }
+        }
+        tm.encoder_backward += t0.elapsed();
+        params
+    }
+}
+
+/// The cached target encodings, sorted by token sequence (for a checkpoint).
+pub fn target_cache_entries(cache: &TargetEncodings) -> Vec<(Vec<u32>, Vec<f32>)> {
+    let mut entries: Vec<(Vec<u32>, Vec<f32>)> = cache
+        .iter()
+        .map(|(tokens, row)| (tokens.clone(), to_host(row.clone())))
+        .collect();
+    entries.sort_by(|a, b| a.0.cmp(&b.0));
+    entries
+}
+
+/// Target encodings saved by [`target_cache_entries`], back on `device`; every row must have
+/// `width` values.
+pub fn target_cache_from_entries(
+    entries: &[(Vec<u32>, Vec<f32>)],
+    width: usize,
+    device: &Device,
+) -> Result<TargetEncodings, String> {
+    entries
+        .iter()
+        .map(|(tokens, row)| {
+            if row.len() == width {
+                Ok((tokens.clone(), float2(row, [1, width], device)))
             } else {
-                (None, Some(target_side()))
-            };
-
-            // Online encoder (plain, taped).
-            let t0 = Instant::now();
-            let (enc, tape) = self.online.encoder.forward_tape(tokens, &lengths);
-            let t1 = Instant::now();
-            // Online Q(s, a) over all pairs (autodiff from the encodings on).
-            let enc_leaf = enc.clone().autodiff().require_grad();
-            let states = float2(&batch.states, [b, s], &ad);
-            let q = self.online.q_pairs(states, enc_leaf.clone());
-            let [_, _, a] = q.dims();
-            let q_sa = q_taken(q.reshape([m * b, a]), &batch.actions, &ad);
-            let t2 = Instant::now();
-            // Double DQN: the online network's choice on the next states.
-            let q_next_o = self.core.cfg.double_dqn.then(|| {
-                self.online
-                    .q
-                    .valid()
-                    .forward_pairs(next, enc)
-                    .reshape([m * b, a])
-            });
-            let t3 = Instant::now();
-            let (q_next_t, fresh, t_enc, t_q) = match (handle, inline) {
-                (Some(h), _) => h.join().expect("target thread"),
-                (None, Some(r)) => r,
-                (None, None) => unreachable!(),
-            };
-            let t4 = Instant::now();
-            if self.target_cache.len() + missing.len() > TARGET_CACHE_MAX {
-                self.target_cache.clear();
+                Err(format!(
+                    "a cached target encoding has {} values, the encoder gives {width}",
+                    row.len()
+                ))
             }
-            self.target_cache.extend(missing.into_iter().zip(fresh));
-            let y = td_target(q_next_t, q_next_o, &batch.rewards, &batch.bootstrap);
-            tm.encoder = t1 - t0;
-            tm.q_forward = t2 - t1;
-            tm.target_q = (t3 - t2) + t_q;
-            tm.target_encoder = t_enc;
-            tm.target_wait = t4 - t3;
-
-            // Loss, autodiff backward (Q-network), encoder backward through time, Adam.
-            let t5 = Instant::now();
-            let loss = HuberLossConfig::new(self.core.cfg.huber_delta)
-                .init()
-                .forward(q_sa, y.autodiff(), Reduction::Mean);
-            let value = to_host(loss.clone().inner())
-                .first()
-                .copied()
-                .unwrap_or(f32::NAN);
-            let mut grads = loss.backward();
-            let d_enc = enc_leaf.grad(&grads);
-            let t6 = Instant::now();
-            let mut params = GradientsParams::from_module(&mut grads, &self.online.q);
-            if let Some(d_enc) = d_enc {
-                let enc_grads = self
-                    .online
-                    .encoder
-                    .backward(tape, d_enc, self.core.cfg.parallel);
-                for (layer, g) in self.online.encoder.layers.iter().zip(enc_grads) {
-                    params.register(layer.w_ih.id, g.w_ih);
-                    params.register(layer.b_ih.id, g.b_ih);
-                    params.register(layer.w_hh.id, g.w_hh);
-                    params.register(layer.b_hh.id, g.b_hh);
-                }
-            }
-            let t7 = Instant::now();
-            let online = self.online.clone();
-            self.online = self.core.optim.step(self.core.lr, online, params);
-            let t8 = Instant::now();
-            tm.backward = t6 - t5;
-            tm.encoder_backward = t7 - t6;
-            tm.optimizer = t8 - t7;
-            (value, tm)
         })
+        .collect()
+}
+
+// ---------------------------------------------------------------------------------------------
+// The linear agent: weight vectors
+
+/// Weight vectors `[M, k]` as one row-major host vector.
+fn weight_rows(weights: &[Vec<f32>]) -> (Vec<f32>, [usize; 2]) {
+    let k = weights.first().map_or(0, Vec::len);
+    let flat = weights
+        .iter()
+        .flat_map(|w| {
+            let mut w = w.clone();
+            w.resize(k, 0.0);
+            w
+        })
+        .collect();
+    (flat, [weights.len(), k])
+}
+
+fn pairs_2d(q: Tensor<3>) -> Tensor<2> {
+    let [m, b, a] = q.dims();
+    q.reshape([m * b, a])
+}
+
+impl QModel for WeightQ {
+    type Conds = Vec<Vec<f32>>;
+    type Tape = ();
+    type Cache = ();
+
+    fn n_conds(&self, conds: &Self::Conds) -> usize {
+        conds.len()
+    }
+
+    fn online_q(
+        &self,
+        states: Tensor<2>,
+        conds: &Self::Conds,
+        ad: &Device,
+        tm: &mut UpdateTimings,
+    ) -> (Tensor<2>, ()) {
+        let t0 = Instant::now();
+        let (flat, shape) = weight_rows(conds);
+        let q = pairs_2d(self.q_pairs(states, float2(&flat, shape, ad)));
+        tm.q_forward += t0.elapsed();
+        (q, ())
+    }
+
+    fn online_next_q(&self, _: &(), next: Tensor<2>, conds: &Self::Conds) -> Tensor<2> {
+        let (flat, shape) = weight_rows(conds);
+        let w = float2(&flat, shape, &next.device());
+        pairs_2d(self.valid().q_pairs(next, w))
+    }
+
+    fn target_q(
+        &self,
+        _: &mut (),
+        next: Tensor<2>,
+        conds: &Self::Conds,
+        device: &Device,
+        tm: &mut UpdateTimings,
+    ) -> Tensor<2> {
+        let t0 = Instant::now();
+        let (flat, shape) = weight_rows(conds);
+        let q = pairs_2d(self.q_pairs(next, float2(&flat, shape, device)));
+        tm.target_q += t0.elapsed();
+        q
+    }
+
+    fn gradients(&self, grads: &mut Gradients, _: (), _: &mut UpdateTimings) -> GradientsParams {
+        GradientsParams::from_module(grads, self)
     }
 }
 
-/// Learner of the linear agent ([`WeightQ`]): conditions are weight vectors.
-pub struct WeightLearner {
-    online: WeightQ,
-    target: WeightQ,
-    core: Core,
-}
+// ---------------------------------------------------------------------------------------------
+// The single-spec baseline: no condition
 
-impl WeightLearner {
-    /// A fresh model whose initial weights are fixed by `seed`.
-    pub fn new(model: &WeightQConfig, update: &UpdateConfig, device: &Device, seed: u64) -> Self {
-        let core = Core::new(update, device);
-        let online = model.init_seeded(&core.ad, seed);
-        Self {
-            target: online.valid(),
-            online,
-            core,
-        }
+impl QModel for PlainQ {
+    type Conds = ();
+    type Tape = ();
+    type Cache = ();
+
+    fn n_conds(&self, _: &()) -> usize {
+        1
     }
 
-    /// Starts from an existing model; the target starts as a copy of it.
-    pub fn from_model(model: WeightQ, update: &UpdateConfig, device: &Device) -> Self {
-        let core = Core::new(update, device);
-        let online = model.valid().to_device(&core.device).fork(&core.ad).train();
-        Self {
-            target: online.valid(),
-            online,
-            core,
-        }
+    fn online_q(
+        &self,
+        states: Tensor<2>,
+        _: &(),
+        _: &Device,
+        tm: &mut UpdateTimings,
+    ) -> (Tensor<2>, ()) {
+        let t0 = Instant::now();
+        let q = self.forward(states);
+        tm.q_forward += t0.elapsed();
+        (q, ())
     }
 
-    learner_common!(WeightQ);
-    target_common!(WeightQ);
+    fn online_next_q(&self, _: &(), next: Tensor<2>, _: &()) -> Tensor<2> {
+        self.valid().forward(next)
+    }
 
-    /// One learning step on `batch` relabelled with the `M = weights.len()` weight vectors
-    /// (each of length `k`); returns the loss.
-    pub fn update(&mut self, batch: &PairBatch, weights: &[Vec<f32>]) -> f32 {
-        let b = batch.actions.len();
-        let m = weights.len();
-        if b == 0 || m == 0 {
-            return 0.0;
-        }
-        let s = batch.states.len() / b;
-        let k = weights[0].len();
-        let flat: Vec<f32> = weights
-            .iter()
-            .flat_map(|w| {
-                let mut w = w.clone();
-                w.resize(k, 0.0);
-                w
-            })
-            .collect();
-        let (dev, ad) = (self.core.device.clone(), self.core.ad.clone());
+    fn target_q(
+        &self,
+        _: &mut (),
+        next: Tensor<2>,
+        _: &(),
+        _: &Device,
+        tm: &mut UpdateTimings,
+    ) -> Tensor<2> {
+        let t0 = Instant::now();
+        let q = self.forward(next);
+        tm.target_q += t0.elapsed();
+        q
+    }
 
-        let states = float2(&batch.states, [b, s], &ad);
-        let w_ad = float2(&flat, [m, k], &ad);
-        let q = self.online.q_pairs(states, w_ad);
-        let [_, _, a] = q.dims();
-        let q_sa = q_taken(q.reshape([m * b, a]), &batch.actions, &ad);
-
-        let next = float2(&batch.next_states, [b, s], &dev);
-        let w = float2(&flat, [m, k], &dev);
-        let q_next_t = self
-            .target
-            .q_pairs(next.clone(), w.clone())
-            .reshape([m * b, a]);
-        let q_next_o = self
-            .core
-            .cfg
-            .double_dqn
-            .then(|| self.online.valid().q_pairs(next, w).reshape([m * b, a]));
-        let y = td_target(q_next_t, q_next_o, &batch.rewards, &batch.bootstrap);
-
-        let online = self.online.clone();
-        let (online, loss) = self
-            .core
-            .step(online, q_sa, y, &mut UpdateTimings::default());
-        self.online = online;
-        loss
+    fn gradients(&self, grads: &mut Gradients, _: (), _: &mut UpdateTimings) -> GradientsParams {
+        GradientsParams::from_module(grads, self)
     }
 }
 
-/// Learner of the single-spec DQN ([`PlainQ`]): rewards and bootstrap are `[B]`.
-pub struct PlainLearner {
-    online: PlainQ,
-    target: PlainQ,
-    core: Core,
+/// `N` networks on their own `B` states each: `[N·B, S]` rows (network-major) → `[N·B, A]`.
+fn batched_rows(model: &BatchedQ, states: Tensor<2>) -> Tensor<2> {
+    let n = model.n_nets();
+    let [rows, s] = states.dims();
+    let q = model.forward(states.reshape([n, rows / n.max(1), s]));
+    let a = q.dims()[2];
+    q.reshape([rows, a])
 }
 
-impl PlainLearner {
-    /// A fresh model whose initial weights are fixed by `seed`.
-    pub fn new(model: &PlainQConfig, update: &UpdateConfig, device: &Device, seed: u64) -> Self {
-        let core = Core::new(update, device);
-        let online = model.init_seeded(&core.ad, seed);
-        Self {
-            target: online.valid(),
-            online,
-            core,
-        }
+impl QModel for BatchedQ {
+    type Conds = ();
+    type Tape = ();
+    type Cache = ();
+
+    fn n_conds(&self, _: &()) -> usize {
+        self.n_nets()
     }
 
-    /// Starts from an existing model; the target starts as a copy of it.
-    pub fn from_model(model: PlainQ, update: &UpdateConfig, device: &Device) -> Self {
-        let core = Core::new(update, device);
-        let online = model.valid().to_device(&core.device).fork(&core.ad).train();
-        Self {
-            target: online.valid(),
-            online,
-            core,
-        }
+    fn online_q(
+        &self,
+        states: Tensor<2>,
+        _: &(),
+        _: &Device,
+        tm: &mut UpdateTimings,
+    ) -> (Tensor<2>, ()) {
+        let t0 = Instant::now();
+        let q = batched_rows(self, states);
+        tm.q_forward += t0.elapsed();
+        (q, ())
     }
 
-    learner_common!(PlainQ);
-    target_common!(PlainQ);
-
-    /// One learning step; returns the loss.
-    pub fn update(&mut self, batch: &PairBatch) -> f32 {
-        let b = batch.actions.len();
-        if b == 0 {
-            return 0.0;
-        }
-        let s = batch.states.len() / b;
-        let (dev, ad) = (self.core.device.clone(), self.core.ad.clone());
-        let q = self.online.forward(float2(&batch.states, [b, s], &ad));
-        let q_sa = q_taken(q, &batch.actions, &ad);
-        let next = float2(&batch.next_states, [b, s], &dev);
-        let q_next_t = self.target.forward(next.clone());
-        let q_next_o = self
-            .core
-            .cfg
-            .double_dqn
-            .then(|| self.online.valid().forward(next));
-        let y = td_target(q_next_t, q_next_o, &batch.rewards, &batch.bootstrap);
-        let online = self.online.clone();
-        let (online, loss) = self
-            .core
-            .step(online, q_sa, y, &mut UpdateTimings::default());
-        self.online = online;
-        loss
-    }
-}
-
-/// Learner of `N` independent single-spec networks ([`BatchedQ`]) trained together.
-///
-/// Batch layout: `states`, `next_states`: `[N·B·S]` (network-major); `actions`, `rewards`,
-/// `bootstrap`: `[N·B]`. The loss is the mean over all `N·B` rows, so each network's gradient is
-/// `1/N` of what it would be alone (Adam is invariant to that scale, up to ε).
-pub struct BatchedLearner {
-    online: BatchedQ,
-    target: BatchedQ,
-    core: Core,
-}
-
-impl BatchedLearner {
-    /// Fresh networks whose initial weights are fixed by `seed`.
-    pub fn new(model: &BatchedQConfig, update: &UpdateConfig, device: &Device, seed: u64) -> Self {
-        let core = Core::new(update, device);
-        let online = model.init_seeded(&core.ad, seed);
-        Self {
-            target: online.valid(),
-            online,
-            core,
-        }
+    fn online_next_q(&self, _: &(), next: Tensor<2>, _: &()) -> Tensor<2> {
+        batched_rows(&self.valid(), next)
     }
 
-    /// Starts from existing networks; the target starts as a copy.
-    pub fn from_model(model: BatchedQ, update: &UpdateConfig, device: &Device) -> Self {
-        let core = Core::new(update, device);
-        let online = model.valid().to_device(&core.device).fork(&core.ad).train();
-        Self {
-            target: online.valid(),
-            online,
-            core,
-        }
+    fn target_q(
+        &self,
+        _: &mut (),
+        next: Tensor<2>,
+        _: &(),
+        _: &Device,
+        tm: &mut UpdateTimings,
+    ) -> Tensor<2> {
+        let t0 = Instant::now();
+        let q = batched_rows(self, next);
+        tm.target_q += t0.elapsed();
+        q
     }
 
-    learner_common!(BatchedQ);
-    target_common!(BatchedQ);
-
-    /// One learning step of all networks; returns the mean loss.
-    pub fn update(&mut self, batch: &PairBatch) -> f32 {
-        let n = self.online.n_nets();
-        let rows = batch.actions.len();
-        if n == 0 || rows == 0 {
-            return 0.0;
-        }
-        let b = rows / n;
-        let s = batch.states.len() / rows;
-        let (dev, ad) = (self.core.device.clone(), self.core.ad.clone());
-        let shape = [n, b, s];
-        let states: Tensor<3> =
-            Tensor::from_data(TensorData::new(batch.states.clone(), shape), &ad);
-        let q = self.online.forward(states);
-        let a = q.dims()[2];
-        let q_sa = q_taken(q.reshape([n * b, a]), &batch.actions, &ad);
-        let next: Tensor<3> =
-            Tensor::from_data(TensorData::new(batch.next_states.clone(), shape), &dev);
-        let q_next_t = self.target.forward(next.clone()).reshape([n * b, a]);
-        let q_next_o = self
-            .core
-            .cfg
-            .double_dqn
-            .then(|| self.online.valid().forward(next).reshape([n * b, a]));
-        let y = td_target(q_next_t, q_next_o, &batch.rewards, &batch.bootstrap);
-        let online = self.online.clone();
-        let (online, loss) = self
-            .core
-            .step(online, q_sa, y, &mut UpdateTimings::default());
-        self.online = online;
-        loss
+    fn gradients(&self, grads: &mut Gradients, _: (), _: &mut UpdateTimings) -> GradientsParams {
+        GradientsParams::from_module(grads, self)
     }
 }
 
@@ -757,6 +713,7 @@ impl BatchedLearner {
 mod tests {
     use super::*;
     use crate::encoder::SpecEncoderConfig;
+    use crate::model::{BatchedQConfig, LogicQConfig, PlainQConfig, WeightQConfig};
     use crate::qnet::ParamInit;
 
     fn dev() -> Device {
@@ -810,6 +767,10 @@ mod tests {
         LogicQConfig::new(SpecEncoderConfig::new(10).with_hidden(16), 6, 4).with_hidden(32)
     }
 
+    fn logic(cfg: &UpdateConfig, seed: u64) -> Learner<LogicQ> {
+        Learner::new(cfg, &dev(), |ad| logic_config().init_seeded(ad, seed))
+    }
+
     fn q_of(model: &LogicQ, batch: &PairBatch) -> Vec<f32> {
         let d = dev();
         let b = batch.actions.len();
@@ -820,7 +781,7 @@ mod tests {
     #[test]
     fn logic_update_reduces_the_loss() {
         let cfg = UpdateConfig::new().with_lr(2e-3);
-        let mut l = LogicLearner::new(&logic_config(), &cfg, &dev(), 1);
+        let mut l = logic(&cfg, 1);
         // No bootstrap: a fixed regression target.
         let batch = PairBatch {
             bootstrap: vec![0.0; 8],
@@ -836,7 +797,7 @@ mod tests {
 
     #[test]
     fn sync_target_copies_online() {
-        let mut l = LogicLearner::new(&logic_config(), &UpdateConfig::new(), &dev(), 3);
+        let mut l = logic(&UpdateConfig::new(), 3);
         let batch = logic_batch(5, 6, 3, 4);
         for _ in 0..3 {
             l.update(&batch, &specs());
@@ -850,7 +811,7 @@ mod tests {
     #[test]
     fn a_seed_fixes_the_run() {
         let run = |seed| {
-            let mut l = LogicLearner::new(&logic_config(), &UpdateConfig::new(), &dev(), seed);
+            let mut l = logic(&UpdateConfig::new(), seed);
             let losses: Vec<f32> = (0..3)
                 .map(|i| l.update(&logic_batch(6, 6, 3, 10 + i), &specs()))
                 .collect();
@@ -861,18 +822,16 @@ mod tests {
     }
 
     #[test]
-    fn cached_parallel_and_uncached_sequential_steps_agree() {
-        let par = UpdateConfig::new().with_parallel(true);
-        let mut a = LogicLearner::new(&logic_config(), &par, &dev(), 11);
-        let seq = UpdateConfig::new().with_parallel(false);
-        let mut b = LogicLearner::new(&logic_config(), &seq, &dev(), 11);
+    fn cached_and_uncached_target_encodings_agree() {
+        let mut a = logic(&UpdateConfig::new(), 11);
+        let mut b = logic(&UpdateConfig::new(), 11);
         // Overlapping spec sets: later steps hit a's target cache.
         let sets = [specs(), vec![specs()[1].clone(), vec![9, 9, 1]], specs()];
         for (i, sp) in sets.iter().enumerate() {
             let batch = logic_batch(5, 6, sp.len(), 20 + i as u64);
-            let la = a.update(&batch, sp);
+            let la = a.update(&batch, &sp.clone());
             b.set_target(b.target_model()); // clears b's cache
-            let lb = b.update(&batch, sp);
+            let lb = b.update(&batch, &sp.clone());
             assert_eq!(la, lb, "step {i}");
         }
         assert_eq!(
@@ -884,12 +843,12 @@ mod tests {
     #[test]
     fn warm_start_and_optimizer_bytes_resume_exactly() {
         let cfg = UpdateConfig::new();
-        let mut a = LogicLearner::new(&logic_config(), &cfg, &dev(), 7);
+        let mut a = logic(&cfg, 7);
         let batch = logic_batch(6, 6, 3, 8);
         for _ in 0..2 {
             a.update(&batch, &specs());
         }
-        let mut b = LogicLearner::from_model(a.model(), &cfg, &dev());
+        let mut b = Learner::from_model(a.model(), &cfg, &dev());
         b.set_target(a.target_model());
         b.load_optimizer_bytes(&a.optimizer_bytes().unwrap())
             .unwrap();
@@ -909,7 +868,7 @@ mod tests {
             logic_config().init_seeded(&dev(), 999).load_record(record)
         };
         let cfg = UpdateConfig::new();
-        let mut a = LogicLearner::new(&logic_config(), &cfg, &dev(), 7);
+        let mut a = logic(&cfg, 7);
         let batch = logic_batch(6, 6, 3, 8);
         for _ in 0..3 {
             a.update(&batch, &specs());
@@ -919,7 +878,7 @@ mod tests {
             bytes(a.target_model()),
             a.optimizer_bytes().unwrap(),
         );
-        let mut b = LogicLearner::from_model(load(online), &cfg, &dev());
+        let mut b = Learner::from_model(load(online), &cfg, &dev());
         b.set_target(load(target));
         b.load_optimizer_bytes(&optim).unwrap();
         for _ in 0..2 {
@@ -935,13 +894,10 @@ mod tests {
             bootstrap: vec![0.0; 8],
             ..logic_batch(8, 6, 2, 3)
         };
-        let weights = vec![vec![1.0, 0.0], vec![0.0, 1.0]];
-        let mut w = WeightLearner::new(
-            &WeightQConfig::new(2, 6, 4).with_hidden(32),
-            &cfg,
-            &dev(),
-            1,
-        );
+        let weights: Vec<Vec<f32>> = vec![vec![1.0, 0.0], vec![0.0, 1.0]];
+        let mut w = Learner::new(&cfg, &dev(), |ad| {
+            WeightQConfig::new(2, 6, 4).with_hidden(32).init_seeded(ad, 1)
+        });
         let first = w.update(&batch, &weights);
         let last = (0..60).map(|_| w.update(&batch, &weights)).last().unwrap();
         assert!(last < 0.3 * first, "weight: {first} -> {last}");
@@ -950,9 +906,11 @@ mod tests {
             rewards: batch.rewards[..8].to_vec(),
             ..batch.clone()
         };
-        let mut p = PlainLearner::new(&PlainQConfig::new(6, 4).with_hidden(32), &cfg, &dev(), 1);
-        let first = p.update(&single);
-        let last = (0..60).map(|_| p.update(&single)).last().unwrap();
+        let mut p = Learner::new(&cfg, &dev(), |ad| {
+            PlainQConfig::new(6, 4).with_hidden(32).init_seeded(ad, 1)
+        });
+        let first = p.update(&single, &());
+        let last = (0..60).map(|_| p.update(&single, &())).last().unwrap();
         assert!(last < 0.3 * first, "plain: {first} -> {last}");
 
         // Two batched nets, each on its own 8 tuples.
@@ -963,14 +921,11 @@ mod tests {
             rewards: batch.rewards.clone(),
             bootstrap: vec![0.0; 16],
         };
-        let mut n = BatchedLearner::new(
-            &BatchedQConfig::new(2, 6, 4).with_hidden(32),
-            &cfg,
-            &dev(),
-            1,
-        );
-        let first = n.update(&two);
-        let last = (0..60).map(|_| n.update(&two)).last().unwrap();
+        let mut n = Learner::new(&cfg, &dev(), |ad| {
+            BatchedQConfig::new(2, 6, 4).with_hidden(32).init_seeded(ad, 1)
+        });
+        let first = n.update(&two, &());
+        let last = (0..60).map(|_| n.update(&two, &())).last().unwrap();
         assert!(last < 0.3 * first, "batched: {first} -> {last}");
     }
 }
