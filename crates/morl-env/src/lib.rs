@@ -43,6 +43,16 @@
 //! [`MoEnv`] is the Gymnasium-like trait; [`NavEnv`] the environment (seeded [`rand_chacha`]
 //! stream); [`VecNavEnv`] steps many copies with flat buffers and auto-reset.
 //!
+//! # MO-Gymnasium environments
+//! [`FourRoom`] (`four-room-v0`) and [`ResourceGathering`] (`resource-gathering-v0`) are exact
+//! ports of MO-Gymnasium 1.3.2's environments of those names (dynamics, start state, terminal
+//! conditions and time limits of 200 and 100 steps), each with its exact [`TabularModel`].
+//! Their [`MoEnv`] rewards lie in `[0, 1]`: four-room's already do, resource-gathering's are
+//! min–max normalised from its `reward_space` ([`resource_gathering::normalise_reward`]). Their
+//! observations are learning-friendly ([`ObsKind`]: one-hot or normalised position, then the
+//! item flags); `gym_observation` gives MO-Gymnasium's own. Recorded MO-Gymnasium episodes
+//! (`scripts/record_mo_gymnasium.py`) are replayed against them in `tests/mo_gymnasium.rs`.
+//!
 //! # Oracle
 //! [`Oracle`] solves the known model exactly: the optimum by backward induction over the `3N`
 //! steps (time-dependent policy, uniform start), the uniform-random policy's value, the exact
@@ -73,15 +83,17 @@ pub mod tabular;
 pub mod vec_env;
 
 pub use env::{
-    DEFAULT_SLIP, DOWN, LEFT, MoEnv, N_ACTIONS, check_reward, NavEnv, ObsKind, RIGHT, Step, UP, action_arrow,
-    action_name,
+    DEFAULT_SLIP, DOWN, LEFT, MoEnv, N_ACTIONS, NavEnv, ObsKind, RIGHT, Step, UP, action_arrow,
+    action_name, check_reward,
 };
 pub use error::{Error, Result};
+pub use four_room::FourRoom;
 pub use map::{BUILTIN_SIZES, CellKind, GridMap};
 pub use oracle::{
     Oracle, Scores, Solution, TIE_TOLERANCE, normalise, sample_score, sample_scores,
     sample_scores_time_dependent,
 };
+pub use resource_gathering::ResourceGathering;
 pub use rewards::{
     CellRewards, MAX_OBJECTIVES, OBJECTIVE_NAMES, PAPER_OBJECTIVE_COUNTS, RewardTable,
     objective_name, reward_table,
