@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::map::GridMap;
 use crate::rewards::{RewardTable, reward_table};
+use crate::tabular::{Outcome, TabularModel};
 
 /// The number of actions: 0 up, 1 down, 2 left, 3 right.
 pub const N_ACTIONS: usize = 4;
@@ -474,6 +475,43 @@ impl MoEnv for NavEnv {
         let (_, terminated, truncated) = self.step_into(action, reward);
         self.observe(obs);
         (terminated, truncated)
+    }
+}
+
+/// The navigation model: states are cells, the start is uniform over them, each action has the
+/// four moves as outcomes (up, down, left, right, with the slip probabilities; cells repeat at
+/// an edge and are not merged), the reward vector is that of the cell entered, and nothing
+/// terminates.
+impl TabularModel for NavEnv {
+    fn n_states(&self) -> usize {
+        self.n_cells()
+    }
+    fn start_distribution(&self, out: &mut Vec<(usize, f64)>) {
+        let n = self.n_cells();
+        let p = 1.0 / n as f64;
+        out.extend((0..n).map(|c| (c, p)));
+    }
+    fn outcomes(
+        &self,
+        state: usize,
+        action: usize,
+        outcomes: &mut Vec<Outcome>,
+        rewards: &mut Vec<f32>,
+    ) {
+        for (next, prob) in self.transitions(state, action) {
+            outcomes.push(Outcome {
+                next,
+                prob,
+                terminated: false,
+            });
+            rewards.extend_from_slice(self.reward(next));
+        }
+    }
+    fn observe_state(&self, state: usize, obs: &mut [f32]) {
+        self.observe_cell(state, obs);
+    }
+    fn state(&self) -> usize {
+        self.cell
     }
 }
 

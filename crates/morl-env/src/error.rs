@@ -151,6 +151,26 @@ pub enum Error {
         /// What is wrong, and where.
         problem: String,
     },
+    /// A policy chose an action the environment does not have.
+    #[error("`{env}`: the policy chose action {action} {at}, but the actions are 0..{n_actions}")]
+    PolicyAction {
+        /// The environment's name.
+        env: String,
+        /// Where: the state and the policy, or the episode and the step.
+        at: String,
+        /// The action chosen.
+        action: usize,
+        /// The environment's number of actions.
+        n_actions: usize,
+    },
+    /// A policy query answered with the wrong number of actions.
+    #[error("policy query returned {found} actions for {expected} states")]
+    QueryLength {
+        /// The number of `(policy, state)` pairs asked about.
+        expected: usize,
+        /// The number of actions returned.
+        found: usize,
+    },
 }
 
 impl Error {

@@ -44,10 +44,11 @@
 //! stream); [`VecNavEnv`] steps many copies with flat buffers and auto-reset.
 //!
 //! # Oracle
-//! [`Oracle`] solves the known model exactly: the optimum by backward induction over the `3N`
-//! steps (time-dependent policy, uniform start), the uniform-random policy's value, the exact
-//! value of any stationary policy, the normalised score `(value − random)/(optimum − random)`,
-//! and the infinite-horizon discounted Q-table. [`sample_score`] estimates a policy's score by
+//! [`Oracle`] is the fast oracle of the navigation environments (the generic one over any
+//! tabular model is in the next section). It solves the known model exactly: the optimum by
+//! backward induction over the `3N` steps (time-dependent policy, uniform start), the
+//! uniform-random policy's value, the exact value of any stationary policy, the normalised score
+//! `(value − random)/(optimum − random)`, and the infinite-horizon discounted Q-table. [`sample_score`] estimates a policy's score by
 //! sampling episodes, as the paper's plots do.
 //!
 //! ```
@@ -61,6 +62,44 @@
 //! assert_eq!(format!("{:.2} {:.2}", best.value, oracle.random(&r)), "33.88 18.00");
 //! # Ok::<(), morl_env::Error>(())
 //! ```
+//!
+//! # Tabular models and the generic oracle
+//! Any environment whose exact model is known can implement [`TabularModel`] beside [`MoEnv`]:
+//! states `0..n_states()`, a start distribution, per state-action outcomes (next state,
+//! probability, terminated) with a reward vector each, and the observation of each state.
+//! [`NavEnv`] does (cells, uniform start, the four moves with their slip probabilities).
+//! [`TabularOracle::new`] enumerates, breadth-first over all actions, the states reachable from
+//! the start within the horizon, validates the model there ([`Error::Model`] names the state
+//! and the action) and stores their outcomes in one compact table. For a spec given as a
+//! [`spec_lang::CompiledSpec`] it solves the finite-horizon, undiscounted expected episode score
+//! from the start distribution: [`TabularOracle::optimum`] (backward induction, time-dependent
+//! optimum), [`TabularOracle::random`] (uniform-random policy) and [`TabularOracle::evaluate`]
+//! (a stationary policy); a terminated outcome contributes its reward and nothing after it.
+//!
+//! Policies are asked for their actions only in the states they reach:
+//! [`TabularOracle::reach`] runs one breadth-first search under many policies at once and asks
+//! for the actions of a whole layer of `(policy, state)` pairs per call (one batched Q-network
+//! pass per layer), giving one [`ReachedPolicy`] each. [`TabularOracle::scores`] puts a policy's
+//! value between random and optimum ([`Scores`]); [`TabularOracle::sample`] is the sampled
+//! measure beside it. Environments without a model get only the sampled measure,
+//! [`sample_env_score`], from seeded episodes of the environment itself.
+//!
+//! ```
+//! use morl_env::{GridMap, NavEnv, ObsKind, TabularOracle};
+//! use spec_lang::{CompiledSpec, parse};
+//!
+//! let env = NavEnv::new(GridMap::builtin(12)?, 3, ObsKind::OneHot)?;
+//! let oracle = TabularOracle::new(&env)?;
+//! assert_eq!(oracle.n_reached(), 144);
+//! let spec = CompiledSpec::new(&parse("o3").unwrap());
+//! // Always right: one query per breadth-first layer (here one: every cell is a start).
+//! let mut right = |pairs: &[(usize, usize)]| vec![3; pairs.len()];
+//! let policy = oracle.reach(1, &mut right)?.remove(0);
+//! let s = oracle.scores(&spec, &policy);
+//! assert_eq!(format!("{:.2} {:.2}", s.optimum, s.random), "33.88 18.00");
+//! assert!(s.normalised > 0.9 && s.normalised <= 1.0);
+//! # Ok::<(), morl_env::Error>(())
+//! ```
 
 pub mod env;
 pub mod error;
@@ -69,12 +108,13 @@ pub mod map;
 pub mod oracle;
 pub mod resource_gathering;
 pub mod rewards;
+pub mod sampled;
 pub mod tabular;
 pub mod vec_env;
 
 pub use env::{
-    DEFAULT_SLIP, DOWN, LEFT, MoEnv, N_ACTIONS, check_reward, NavEnv, ObsKind, RIGHT, Step, UP, action_arrow,
-    action_name,
+    DEFAULT_SLIP, DOWN, LEFT, MoEnv, N_ACTIONS, NavEnv, ObsKind, RIGHT, Step, UP, action_arrow,
+    action_name, check_reward,
 };
 pub use error::{Error, Result};
 pub use map::{BUILTIN_SIZES, CellKind, GridMap};
@@ -86,5 +126,6 @@ pub use rewards::{
     CellRewards, MAX_OBJECTIVES, OBJECTIVE_NAMES, PAPER_OBJECTIVE_COUNTS, RewardTable,
     objective_name, reward_table,
 };
-pub use tabular::{Outcome, TabularModel};
+pub use sampled::{sample_env_score, sample_env_scores};
+pub use tabular::{Outcome, PROB_TOLERANCE, ReachedPolicy, TabularModel, TabularOracle};
 pub use vec_env::{VecNavEnv, VecStep, sub_seed};
