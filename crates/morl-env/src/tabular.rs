@@ -135,11 +135,19 @@ pub struct TabularOracle {
     /// `offsets[s * n_actions + a]..offsets[s * n_actions + a + 1]`: the outcomes of `(s, a)`.
     offsets: Vec<u32>,
     /// The next state's reached index, or `states.len()` (the end slot).
-    next: Vec<u32>,
-    prob: Vec<f64>,
+    /// Per outcome: the next state's reached index, or `states.len()` (the end slot), and the
+    /// probability.
+    trans: Vec<Trans>,
     terminated: Vec<bool>,
     /// Row-major `[n_outcomes × n_objectives]`.
     rewards: Vec<f32>,
+}
+
+/// One stored outcome's transition.
+#[derive(Clone, Copy, Debug)]
+struct Trans {
+    prob: f64,
+    next: u32,
 }
 
 /// A stationary policy on the states it reaches, from [`TabularOracle::reach`]: one action per
@@ -344,8 +352,7 @@ impl TabularOracle {
 
         const PENDING: u32 = u32::MAX;
         let mut offsets = vec![0u32];
-        let (mut next, mut prob, mut terminated, mut rewards) =
-            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let (mut trans, mut terminated, mut rewards) = (Vec::new(), Vec::new(), Vec::new());
         let (mut outs, mut rews) = (Vec::new(), Vec::new());
         // States `..layer_end` are at depth <= `depth`; those after it one deeper.
         let mut depth = 0usize;
@@ -381,22 +388,24 @@ impl TabularOracle {
                     } else {
                         index.get(o.next).unwrap_or(PENDING)
                     };
-                    next.push(to);
-                    prob.push(o.prob);
+                    trans.push(Trans {
+                        prob: o.prob,
+                        next: to,
+                    });
                     terminated.push(o.terminated);
                     rewards.extend_from_slice(r);
                 }
-                if next.len() >= u32::MAX as usize {
+                if trans.len() >= u32::MAX as usize {
                     return Err(too_many("outcomes"));
                 }
-                offsets.push(next.len() as u32);
+                offsets.push(trans.len() as u32);
             }
             i += 1;
         }
         let end = states.len() as u32;
-        for n in &mut next {
-            if *n == PENDING {
-                *n = end;
+        for t in &mut trans {
+            if t.next == PENDING {
+                t.next = end;
             }
         }
         Ok(TabularOracle {
@@ -408,8 +417,7 @@ impl TabularOracle {
             index,
             start,
             offsets,
-            next,
-            prob,
+            trans,
             terminated,
             rewards,
         })
@@ -439,7 +447,7 @@ impl TabularOracle {
     /// The number of stored outcomes (of non-zero probability) over all reached state-action
     /// pairs.
     pub fn n_outcomes(&self) -> usize {
-        self.next.len()
+        self.trans.len()
     }
 
     /// The number of actions.
@@ -494,25 +502,25 @@ impl TabularOracle {
     #[inline]
     fn future(&self, sa: usize, v: &[f64]) -> f64 {
         let r = self.range(sa);
-        self.next[r.clone()]
-            .iter()
-            .zip(&self.prob[r])
-            .map(|(&n, &p)| p * v[n as usize])
-            .sum()
+        let mut acc = 0.0;
+        for t in &self.trans[r] {
+            acc += t.prob * v[t.next as usize];
+        }
+        acc
     }
 
     /// The expected immediate scalar reward of every reached state-action pair.
     fn expected_rewards(&self, spec: &CompiledSpec) -> Vec<f64> {
         self.assert_spec(spec);
-        let mut scalar = vec![0f32; self.next.len()];
+        let mut scalar = vec![0f32; self.trans.len()];
         spec.eval_batch(&self.rewards, self.n_objectives, &mut scalar);
         (0..self.offsets.len() - 1)
             .map(|sa| {
                 let r = self.range(sa);
-                self.prob[r.clone()]
+                self.trans[r.clone()]
                     .iter()
                     .zip(&scalar[r])
-                    .map(|(&p, &x)| p * x as f64)
+                    .map(|(t, &x)| t.prob * x as f64)
                     .sum()
             })
             .collect()
@@ -547,9 +555,15 @@ impl TabularOracle {
         let er = self.expected_rewards(spec);
         let na = self.n_actions;
         self.induct(|s, v| {
-            (s * na..(s + 1) * na)
-                .map(|sa| er[sa] + self.future(sa, v))
-                .fold(f64::NEG_INFINITY, f64::max)
+            let mut best = f64::NEG_INFINITY;
+            let base = s * na;
+            for (a, &r) in er[base..base + na].iter().enumerate() {
+                let q = r + self.future(base + a, v);
+                if q > best {
+                    best = q;
+                }
+            }
+            best
         })
     }
 
@@ -634,7 +648,7 @@ impl TabularOracle {
                 found[p].push((s, a));
                 if t + 1 < self.horizon {
                     for o in self.range(s as usize * self.n_actions + a) {
-                        let g = self.next[o];
+                        let g = self.trans[o].next;
                         if g != end && mark(p, g) {
                             deeper.push((p, g));
                         }
@@ -693,10 +707,10 @@ impl TabularOracle {
             .map(|(i, (&s, &a))| {
                 let sa = s as usize * na + a;
                 let local = starts[i] as usize..starts[i + 1] as usize;
-                let er = self.prob[self.range(sa)]
+                let er = self.trans[self.range(sa)]
                     .iter()
                     .zip(&scalar[local])
-                    .map(|(&p, &x)| p * x as f64)
+                    .map(|(t, &x)| t.prob * x as f64)
                     .sum();
                 (s as usize, sa, er)
             })
@@ -773,9 +787,9 @@ impl TabularOracle {
                     let i = slot[s as usize] as usize;
                     let sa = s as usize * self.n_actions + policy.actions[i];
                     let r = self.range(sa);
-                    let o = draw(&mut rng, &mut self.prob[r.clone()].iter().copied());
+                    let o = draw(&mut rng, &mut self.trans[r.clone()].iter().map(|t| t.prob));
                     score += scalar[starts[i] as usize + o] as f64;
-                    let g = self.next[r.start + o];
+                    let g = self.trans[r.start + o].next;
                     if self.terminated[r.start + o] || g == end {
                         break;
                     }
