@@ -1,10 +1,11 @@
-//! Environment steps per second (single and vectorised) and oracle solves per second, 12×12.
+//! Environment steps per second (single and vectorised) and oracle solves per second, 12×12;
+//! the generic tabular oracle beside the nav oracle on 12×12 (3 objectives) and 20×20 (6).
 
 use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use morl_env::{GridMap, NavEnv, ObsKind, Oracle, VecNavEnv};
-use spec_lang::Spec;
+use morl_env::{GridMap, NavEnv, ObsKind, Oracle, TabularOracle, VecNavEnv};
+use spec_lang::{CompiledSpec, Spec};
 
 const STEPS: usize = 10_000;
 
@@ -80,5 +81,36 @@ fn bench_env(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_env);
+fn bench_tabular(c: &mut Criterion) {
+    let spec = Spec::And(Box::new(Spec::Ge(1, 0.8)), Box::new(Spec::Le(3, 0.6)));
+    let compiled = CompiledSpec::new(&spec);
+    for (size, k) in [(12, 3), (20, 6)] {
+        let env = NavEnv::new(GridMap::builtin(size).unwrap(), k, ObsKind::OneHot).unwrap();
+        let mut g = c.benchmark_group(format!("tabular_{size}x{size}_{k}obj"));
+        g.throughput(Throughput::Elements(1));
+        g.bench_function("new", |b| {
+            b.iter(|| black_box(TabularOracle::new(black_box(&env)).unwrap()))
+        });
+        let tab = TabularOracle::new(&env).unwrap();
+        g.bench_function("optimum", |b| b.iter(|| black_box(tab.optimum(&compiled))));
+        g.bench_function("random", |b| b.iter(|| black_box(tab.random(&compiled))));
+        let nav = Oracle::new(&env);
+        let r = nav.spec_rewards(&spec);
+        let table = nav.optimum(&r).policy;
+        let mut query = |pairs: &[(usize, usize)]| pairs.iter().map(|&(_, s)| table[s]).collect();
+        g.bench_function("reach", |b| {
+            b.iter(|| black_box(tab.reach(1, &mut query).unwrap()))
+        });
+        let policy = tab.reach(1, &mut query).unwrap().pop().unwrap();
+        g.bench_function("evaluate", |b| {
+            b.iter(|| black_box(tab.evaluate(&compiled, &policy)))
+        });
+        g.bench_function("nav_oracle_optimum", |b| {
+            b.iter(|| black_box(nav.optimum(&nav.spec_rewards(&spec))))
+        });
+        g.finish();
+    }
+}
+
+criterion_group!(benches, bench_env, bench_tabular);
 criterion_main!(benches);
