@@ -7,14 +7,14 @@
 //! Double DQN. The yardstick: the same update in PyTorch on 2 cores, 36 updates/s.
 //!
 //! Besides criterion's figures, the bench prints updates/s and the time of one update broken
-//! down into its phases (from [`LogicLearner::update_timed`]), and the acting cost.
+//! down into its phases (from [`Learner::update_timed`]), and the acting cost.
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 use agent::encoder::SpecEncoderConfig;
-use agent::model::LogicQConfig;
-use agent::update::{LogicLearner, PairBatch, UpdateConfig, UpdateTimings};
+use agent::model::{LogicQ, LogicQConfig};
+use agent::update::{Learner, PairBatch, UpdateConfig, UpdateTimings};
 use burn::tensor::{Device, Tensor, TensorData};
 use criterion::{Criterion, criterion_group, criterion_main};
 use rand::RngExt;
@@ -48,14 +48,9 @@ fn specs(rng: &mut ChaCha8Rng) -> Vec<Vec<u32>> {
         .collect()
 }
 
-fn learner(device: &Device, parallel: bool) -> LogicLearner {
+fn learner(device: &Device) -> Learner<LogicQ> {
     let cfg = LogicQConfig::new(SpecEncoderConfig::new(VOCAB), STATE, 4);
-    LogicLearner::new(
-        &cfg,
-        &UpdateConfig::new().with_parallel(parallel),
-        device,
-        0,
-    )
+    Learner::new(&UpdateConfig::new(), device, |ad| cfg.init_seeded(ad, 0))
 }
 
 fn ms(d: Duration, n: u32) -> f64 {
@@ -73,9 +68,9 @@ fn cpu_time() -> Option<Duration> {
 
 /// One timed run of `n` updates. `pool`: specs are drawn from this many (0: fresh random specs
 /// every update, so the target-encoding cache never hits); `sync`: target period.
-fn run(device: &Device, parallel: bool, pool: usize, sync: usize, n: u32) {
+fn run(device: &Device, pool: usize, sync: usize, n: u32) {
     let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let mut l = learner(device, parallel);
+    let mut l = learner(device);
     let pool_specs: Vec<Vec<u32>> = (0..pool)
         .map(|_| (0..T).map(|_| rng.random_range(0..VOCAB as u32)).collect())
         .collect();
@@ -113,9 +108,8 @@ fn run(device: &Device, parallel: bool, pool: usize, sync: usize, n: u32) {
     let cpu = cpu0.zip(cpu_time()).map(|(a, b)| b - a).unwrap_or_default();
     let rate = f64::from(n) / wall.as_secs_f64();
     println!(
-        "{} threads, specs {}, target sync {}: {rate:.1} updates/s ({:.2} ms wall, {:.2} ms CPU \
+        "specs {}, target sync {}: {rate:.1} updates/s ({:.2} ms wall, {:.2} ms CPU \
          per update; {:.2}× PyTorch's 36/s)",
-        if parallel { 2 } else { 1 },
         if pool == 0 {
             "fresh each update".to_string()
         } else {
@@ -139,25 +133,21 @@ fn run(device: &Device, parallel: bool, pool: usize, sync: usize, n: u32) {
         ms(tm.optimizer, n)
     );
     println!(
-        "    target side{}: target encoder {:.2} | target Q + online Q(s') {:.2} ms | waited for it {:.2} ms",
-        if parallel { " (second thread)" } else { "" },
+        "    target side: target encoder {:.2} | target Q + online Q(s') {:.2} ms",
         ms(tm.target_encoder, n),
         ms(tm.target_q, n),
-        ms(tm.target_wait, n)
     );
 }
 
 /// Prints updates/s and the per-phase breakdown, and the acting cost.
 fn report(device: &Device) {
     println!("logic update, B={B} tuples × M={M} specs, T={T} tokens, Double DQN, Flex:");
-    for parallel in [false, true] {
-        run(device, parallel, 0, usize::MAX, 60);
-        run(device, parallel, 400, 250, 250);
-    }
+    run(device, 0, usize::MAX, 60);
+    run(device, 400, 250, 250);
 
     // Acting: greedy action for one state under a precomputed encoding, and one encoding.
     let mut rng = ChaCha8Rng::seed_from_u64(3);
-    let model = learner(device, false).model();
+    let model = learner(device).model();
     let spec = specs(&mut rng);
     let enc = model.encode_specs(&spec[..1], device);
     let b = batch(&mut rng);
@@ -189,7 +179,7 @@ fn bench(c: &mut Criterion) {
 
     let mut rng = ChaCha8Rng::seed_from_u64(2);
     let data: Vec<_> = (0..8).map(|_| (batch(&mut rng), specs(&mut rng))).collect();
-    let mut l = learner(&device, false);
+    let mut l = learner(&device);
     let mut i = 0;
     c.bench_function("logic_update_32x8", |bch| {
         bch.iter(|| {

@@ -14,7 +14,7 @@ use std::time::Instant;
 
 use agent::config::TrainConfig;
 use agent::eval::{LogicEval, summarise};
-use agent::train::LogicTrainer;
+use agent::train::{Logic, Trainer};
 use burn::tensor::Device;
 use morl_env::{GridMap, NavEnv, Oracle};
 use spec_lang::Vocab;
@@ -94,7 +94,8 @@ fn main() {
     println!("# cfg {}", serde_json::to_string(&cfg).expect("json"));
     let device = Device::flex();
     let vocab = Vocab::new(k);
-    let mut trainer = LogicTrainer::new(&env, &set.train, &vocab, &cfg, &device).expect("trainer");
+    let logic = Logic::new(&set.train, &vocab).expect("specs");
+    let mut trainer = Trainer::new(&env, logic, &cfg, &device).expect("trainer");
     let start = Instant::now();
     let mut done = 0;
     while done < cfg.total_steps {

@@ -3,7 +3,8 @@
 //! Model (backend-agnostic Burn modules): [`encoder`] (3-layer bidirectional GRU over spec tokens),
 //! [`qnet`] (the UVFA Q-network), [`model`] (the three conditionings), [`update`] (one DQN learning step).
 //! Training: [`config`], [`replay`] (over [`obs_table`]), [`schedule`], [`curriculum`], [`train`]
-//! (the one loop, over any `morl_env::MoEnv` and any conditioning), [`eval`], [`checkpoint`],
+//! (the one loop, over any `morl_env::MoEnv` and any conditioning), [`eval`] (navigation worlds),
+//! [`scoring`] (exact scores in any tabular world), [`checkpoint`],
 //! [`adam`] (a fused Adam for CPU backends).
 
 pub mod encoder;
@@ -19,6 +20,7 @@ pub mod error;
 pub mod eval;
 pub mod obs_table;
 pub mod replay;
+pub mod scoring;
 pub mod schedule;
 pub mod train;
 

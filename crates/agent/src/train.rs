@@ -134,6 +134,8 @@ pub trait Conditioning {
     /// The checkpoint kind (`"logic"`, `"linear"`, `"dqn"`, `"baselines"`).
     const KIND: &'static str;
 
+    /// Takes the run's settings (the curriculum, conditions per batch) before training starts.
+    fn configure(&mut self, _cfg: &TrainConfig) {}
     /// Environments stepped in lockstep, one per actor (1, or `N` for [`Baselines`]).
     fn n_actors(&self) -> usize {
         1
@@ -216,8 +218,9 @@ pub struct Logic {
 }
 
 impl Logic {
-    /// The logic conditioning over `specs` (tokenised with `vocab`) with `cfg`'s curriculum.
-    pub fn new(specs: &[Spec], vocab: &Vocab, cfg: &TrainConfig) -> Result<Self> {
+    /// The logic conditioning over `specs` (tokenised with `vocab`); the run's configuration
+    /// sets its curriculum.
+    pub fn new(specs: &[Spec], vocab: &Vocab) -> Result<Self> {
         if specs.is_empty() {
             return Err(Error::Input("no training specifications".into()));
         }
@@ -227,11 +230,11 @@ impl Logic {
             .collect::<std::result::Result<Vec<_>, _>>()?;
         Ok(Self {
             compiled: specs.iter().map(CompiledSpec::new).collect(),
-            curriculum: Curriculum::new(specs, &cfg.curriculum),
+            curriculum: Curriculum::new(specs, &TrainConfig::default().curriculum),
             specs: specs.to_vec(),
             tokens,
             vocab_size: vocab.len(),
-            specs_per_batch: cfg.specs_per_batch,
+            specs_per_batch: TrainConfig::default().specs_per_batch,
             encoding: None,
         })
     }
@@ -246,6 +249,10 @@ impl Conditioning for Logic {
     type Model = LogicQ;
     const KIND: &'static str = "logic";
 
+    fn configure(&mut self, cfg: &TrainConfig) {
+        self.curriculum = Curriculum::new(&self.specs, &cfg.curriculum);
+        self.specs_per_batch = cfg.specs_per_batch;
+    }
     fn init(&self, cfg: &TrainConfig, obs: usize, actions: usize, ad: &Device, seed: u64) -> LogicQ {
         cfg.logic_model(self.vocab_size, obs, actions)
             .init_seeded(ad, seed)
@@ -344,10 +351,10 @@ pub struct Linear {
 
 impl Linear {
     /// The linear conditioning over `n_objectives` objectives.
-    pub fn new(n_objectives: usize, cfg: &TrainConfig) -> Self {
+    pub fn new(n_objectives: usize) -> Self {
         Self {
             k: n_objectives,
-            per_batch: cfg.specs_per_batch,
+            per_batch: TrainConfig::default().specs_per_batch,
         }
     }
 }
@@ -356,6 +363,9 @@ impl Conditioning for Linear {
     type Model = WeightQ;
     const KIND: &'static str = "linear";
 
+    fn configure(&mut self, cfg: &TrainConfig) {
+        self.per_batch = cfg.specs_per_batch;
+    }
     fn init(&self, cfg: &TrainConfig, obs: usize, actions: usize, ad: &Device, seed: u64) -> WeightQ {
         WeightQConfig {
             state_dim: obs,
@@ -647,8 +657,15 @@ impl<E: MoEnv + Clone, C: Conditioning> Trainer<E, C> {
         Self::with_learner(env, cond, cfg, device, learner)
     }
 
-    fn with_learner(env: &E, cond: C, cfg: &TrainConfig, device: &Device, learner: Learner<C::Model>) -> Result<Self> {
+    fn with_learner(
+        env: &E,
+        mut cond: C,
+        cfg: &TrainConfig,
+        device: &Device,
+        learner: Learner<C::Model>,
+    ) -> Result<Self> {
         cfg.validate()?;
+        cond.configure(cfg);
         let k = env.n_objectives();
         cond.check(k)?;
         if env.n_actions() == 0 || env.n_actions() > 256 || env.obs_dim() == 0 {
@@ -974,7 +991,7 @@ impl<E: MoEnv + Clone> Trainer<E, Logic> {
         let mut cfg = cfg.clone();
         cfg.curriculum.enabled = false;
         cfg.specs_per_batch = 1;
-        let cond = Logic::new(std::slice::from_ref(spec), vocab, &cfg)?;
+        let cond = Logic::new(std::slice::from_ref(spec), vocab)?;
         Self::from_model(env, cond, model, &cfg, device)
     }
 }

@@ -1,9 +1,8 @@
 //! Tests that the agents learn (fixed seeds; the figures are asserted, measured with the exact oracle).
 
-use agent::baseline::BaselineTrainer;
 use agent::config::{CurriculumConfig, TrainConfig};
-use agent::eval::{LogicEval, plain_policy, summarise};
-use agent::train::{DqnTrainer, LogicTrainer};
+use agent::eval::{LogicEval, evaluate_baselines, plain_policy, summarise};
+use agent::train::{Baselines, Logic, LogicTrainer, SingleSpec, Trainer};
 use burn::tensor::Device;
 use morl_env::{GridMap, NavEnv, ObsKind, Oracle};
 use spec_lang::{Vocab, parse};
@@ -38,9 +37,9 @@ fn single_spec_dqn_reaches_09_on_5x5() {
     let cfg = cfg5(11, 6_000);
 
     // Several baselines trained together (one batched network).
-    let mut b = BaselineTrainer::new(&env, &specs, &cfg, &dev).unwrap();
+    let mut b = Trainer::new(&env, Baselines::new(&specs).unwrap(), &cfg, &dev).unwrap();
     b.run(cfg.total_steps, &mut |_| {}).unwrap();
-    let recs = b.evaluate(&oracle, 50, 1).unwrap();
+    let recs = evaluate_baselines(&b, &oracle, 50, 1).unwrap();
     for r in &recs {
         eprintln!(
             "baseline {:<20} normalised {:.3} (exact {:.2}, opt {:.2})",
@@ -50,7 +49,7 @@ fn single_spec_dqn_reaches_09_on_5x5() {
     assert!(recs.iter().all(|r| r.normalised >= 0.9), "{recs:?}");
 
     // The plain single-spec trainer on its own.
-    let mut t = DqnTrainer::new(&env, &specs[2], &cfg, &dev).unwrap();
+    let mut t = Trainer::new(&env, SingleSpec::new(&specs[2]), &cfg, &dev).unwrap();
     t.run(cfg.total_steps, &mut |_| {}).unwrap();
     let policy = plain_policy(&t.model(), &env, &dev).unwrap();
     let s = oracle.scores(&specs[2], &policy);
@@ -83,7 +82,8 @@ fn logic_agent_generalises_to_unseen_specs_on_5x5() {
         },
         ..cfg5(5, 20_000)
     };
-    let mut t = LogicTrainer::new(&env, &set.train, &vocab, &cfg, &dev).unwrap();
+    let logic = Logic::new(&set.train, &vocab).unwrap();
+    let mut t = Trainer::new(&env, logic, &cfg, &dev).unwrap();
     t.run(cfg.total_steps, &mut |_| {}).unwrap();
     let ev = LogicEval::new(t.model(), &env, &vocab, &dev).unwrap();
     let recs = ev.evaluate(&test, &oracle, t.step(), 20, 9).unwrap();

@@ -1,13 +1,14 @@
-//! Reproducibility and checkpoint/resume of the trainers (small runs on the 5×5 world).
+//! Reproducibility and checkpoint/resume of the training loop under every conditioning (small runs
+//! on the 5×5 world), and its checks on the environment.
 
 use agent::checkpoint::Checkpoint;
 use agent::config::{CurriculumConfig, TrainConfig};
-use agent::eval::LogicEval;
+use agent::eval::{LogicEval, observation_table};
 use agent::model::LogicQ;
-use agent::train::{DqnTrainer, LinearTrainer, LogicTrainer, observation_table};
+use agent::train::{BaselineTrainer, Baselines, Linear, Logic, LogicTrainer, SingleSpec, Trainer};
 use burn::tensor::Device;
 use burn::tensor::{Tensor, TensorData};
-use morl_env::{GridMap, NavEnv, ObsKind};
+use morl_env::{GridMap, MoEnv, NavEnv, ObsKind};
 use spec_lang::{Spec, Vocab};
 
 fn env() -> NavEnv {
@@ -52,9 +53,13 @@ fn states(dev: &Device) -> Tensor<2> {
     )
 }
 
-fn run_logic(cfg: &TrainConfig, steps: usize) -> LogicTrainer {
+fn logic() -> Logic {
+    Logic::new(&specs(), &Vocab::new(2)).unwrap()
+}
+
+fn run_logic(cfg: &TrainConfig, steps: usize) -> LogicTrainer<NavEnv> {
     let dev = Device::flex();
-    let mut t = LogicTrainer::new(&env(), &specs(), &Vocab::new(2), cfg, &dev).unwrap();
+    let mut t = Trainer::new(&env(), logic(), cfg, &dev).unwrap();
     t.run(steps, &mut |_| {}).unwrap();
     t
 }
@@ -89,7 +94,7 @@ fn checkpoint_resumes_identically() {
     drop(first);
     let ck = Checkpoint::from_bytes(&bytes).unwrap();
     assert_eq!(ck.header.step, 417);
-    let mut resumed = LogicTrainer::resume(&env(), &specs(), &Vocab::new(2), &ck, &dev).unwrap();
+    let mut resumed = Trainer::resume(&env(), logic(), &ck, &dev).unwrap();
     assert_eq!(resumed.step(), 417);
     resumed.run(300, &mut |_| {}).unwrap();
     assert_eq!(resumed.progress(), full.progress());
@@ -104,7 +109,7 @@ fn linear_and_dqn_trainers_are_reproducible() {
     let cfg = small_cfg(6);
     let dev = Device::flex();
     let run_lin = || {
-        let mut t = LinearTrainer::new(&env(), &cfg, &dev).unwrap();
+        let mut t = Trainer::new(&env(), Linear::new(2), &cfg, &dev).unwrap();
         t.run(300, &mut |_| {}).unwrap();
         let w = Tensor::<2>::from_data(TensorData::new(vec![0.3f32, 0.7], [1, 2]), &dev);
         (t.progress(), t.model().q_values_pairs(states(&dev), w))
@@ -113,7 +118,7 @@ fn linear_and_dqn_trainers_are_reproducible() {
     assert!(a == b, "linear agent not reproducible");
     let spec = spec_lang::parse("o1 & o2").unwrap();
     let run_dqn = || {
-        let mut t = DqnTrainer::new(&env(), &spec, &cfg, &dev).unwrap();
+        let mut t = Trainer::new(&env(), SingleSpec::new(&spec), &cfg, &dev).unwrap();
         let mut hooks = 0;
         t.run(300, &mut |_| hooks += 1).unwrap();
         assert_eq!(hooks, 300);
@@ -129,14 +134,14 @@ fn linear_and_dqn_checkpoints_resume_identically() {
     let dev = Device::flex();
     let w = || Tensor::<2>::from_data(TensorData::new(vec![0.6f32, 0.4], [1, 2]), &dev);
 
-    let mut full = LinearTrainer::new(&env(), &cfg, &dev).unwrap();
+    let mut full = Trainer::new(&env(), Linear::new(2), &cfg, &dev).unwrap();
     full.run(613, &mut |_| {}).unwrap();
-    let mut first = LinearTrainer::new(&env(), &cfg, &dev).unwrap();
+    let mut first = Trainer::new(&env(), Linear::new(2), &cfg, &dev).unwrap();
     first.run(313, &mut |_| {}).unwrap();
     let ck = Checkpoint::from_bytes(&first.checkpoint(true).unwrap().to_bytes().unwrap()).unwrap();
     assert_eq!(ck.header.kind, "linear");
     drop(first);
-    let mut resumed = LinearTrainer::resume(&env(), &ck, &dev).unwrap();
+    let mut resumed = Trainer::resume(&env(), Linear::new(2), &ck, &dev).unwrap();
     resumed.run(300, &mut |_| {}).unwrap();
     assert_eq!(resumed.progress(), full.progress());
     assert!(resumed.progress().updates > 0);
@@ -147,16 +152,16 @@ fn linear_and_dqn_checkpoints_resume_identically() {
     );
 
     let spec = spec_lang::parse("o1 >= .5 | !o2").unwrap();
-    let mut full = DqnTrainer::new(&env(), &spec, &cfg, &dev).unwrap();
+    let mut full = Trainer::new(&env(), SingleSpec::new(&spec), &cfg, &dev).unwrap();
     full.run(613, &mut |_| {}).unwrap();
-    let mut first = DqnTrainer::new(&env(), &spec, &cfg, &dev).unwrap();
+    let mut first = Trainer::new(&env(), SingleSpec::new(&spec), &cfg, &dev).unwrap();
     first.run(313, &mut |_| {}).unwrap();
     let ck = Checkpoint::from_bytes(&first.checkpoint(true).unwrap().to_bytes().unwrap()).unwrap();
     drop(first);
     // A checkpoint of one kind is refused by the other trainers.
-    assert!(LinearTrainer::resume(&env(), &ck, &dev).is_err());
-    assert!(LogicTrainer::resume(&env(), &specs(), &Vocab::new(2), &ck, &dev).is_err());
-    let mut resumed = DqnTrainer::resume(&env(), &spec, &ck, &dev).unwrap();
+    assert!(Trainer::resume(&env(), Linear::new(2), &ck, &dev).is_err());
+    assert!(Trainer::resume(&env(), logic(), &ck, &dev).is_err());
+    let mut resumed = Trainer::resume(&env(), SingleSpec::new(&spec), &ck, &dev).unwrap();
     resumed.run(300, &mut |_| {}).unwrap();
     assert_eq!(resumed.progress(), full.progress());
     assert!(
@@ -172,10 +177,93 @@ fn bad_inputs_are_errors_not_panics() {
         gamma: 1.5,
         ..Default::default()
     };
-    assert!(LogicTrainer::new(&env(), &specs(), &Vocab::new(2), &bad, &dev).is_err());
-    assert!(LogicTrainer::new(&env(), &[], &Vocab::new(2), &TrainConfig::default(), &dev).is_err());
+    assert!(Trainer::new(&env(), logic(), &bad, &dev).is_err());
+    assert!(Logic::new(&[], &Vocab::new(2)).is_err());
     // An objective beyond the environment's two.
     let o3 = vec![spec_lang::parse("o3").unwrap()];
-    assert!(LogicTrainer::new(&env(), &o3, &Vocab::new(3), &TrainConfig::default(), &dev).is_err());
+    let three = Logic::new(&o3, &Vocab::new(3)).unwrap();
+    assert!(Trainer::new(&env(), three, &TrainConfig::default(), &dev).is_err());
     assert!(Checkpoint::from_bytes(b"MORLCKPT garbage").is_err());
+}
+
+#[test]
+fn batched_baselines_checkpoint_and_resume_identically() {
+    let cfg = small_cfg(9);
+    let dev = Device::flex();
+    let specs: Vec<Spec> = ["o1", "o2 >= .5", "!o1 | o2"]
+        .iter()
+        .map(|t| spec_lang::parse(t).unwrap())
+        .collect();
+    let cond = || Baselines::new(&specs).unwrap();
+    let mut full = Trainer::new(&env(), cond(), &cfg, &dev).unwrap();
+    full.run(520, &mut |_| {}).unwrap();
+    let mut first = Trainer::new(&env(), cond(), &cfg, &dev).unwrap();
+    first.run(263, &mut |_| {}).unwrap();
+    let ck = Checkpoint::from_bytes(&first.checkpoint(true).unwrap().to_bytes().unwrap()).unwrap();
+    assert_eq!(ck.header.kind, "baselines");
+    assert_eq!(ck.header.actors.len(), 3);
+    drop(first);
+    let mut resumed = Trainer::resume(&env(), cond(), &ck, &dev).unwrap();
+    resumed.run(257, &mut |_| {}).unwrap();
+    assert_eq!(resumed.progress(), full.progress());
+    let q = |t: &BaselineTrainer<NavEnv>| {
+        let s = states(&dev);
+        let [cells, d] = s.dims();
+        let all = Tensor::<3>::from_data(
+            TensorData::new(
+                (0..3)
+                    .flat_map(|_| observation_table(&env()))
+                    .collect::<Vec<f32>>(),
+                [3, cells, d],
+            ),
+            &dev,
+        );
+        t.model().q_values(all)
+    };
+    assert!(q(&resumed) == q(&full), "resumed baselines differ");
+    // Two baselines' checkpoint does not resume three.
+    let two = Baselines::new(&specs[..2]).unwrap();
+    assert!(Trainer::resume(&env(), two, &ck, &dev).is_err());
+}
+
+/// A world that breaks the contract: its second objective pays 1.5.
+#[derive(Clone)]
+struct TooRich;
+
+impl MoEnv for TooRich {
+    fn name(&self) -> String {
+        "too-rich".into()
+    }
+    fn obs_dim(&self) -> usize {
+        1
+    }
+    fn n_actions(&self) -> usize {
+        2
+    }
+    fn n_objectives(&self) -> usize {
+        2
+    }
+    fn horizon(&self) -> usize {
+        5
+    }
+    fn reset(&mut self, _: Option<u64>, obs: &mut [f32]) {
+        obs[0] = 0.0;
+    }
+    fn step(&mut self, _: usize, reward: &mut [f32], obs: &mut [f32]) -> (bool, bool) {
+        reward[..2].copy_from_slice(&[0.5, 1.5]);
+        obs[0] = 1.0;
+        (true, false)
+    }
+}
+
+#[test]
+fn rewards_outside_the_unit_interval_stop_training_with_a_named_error() {
+    let dev = Device::flex();
+    let spec = spec_lang::parse("o1").unwrap();
+    let mut t = Trainer::new(&TooRich, SingleSpec::new(&spec), &small_cfg(1), &dev).unwrap();
+    let e = t.run(3, &mut |_| {}).unwrap_err().to_string();
+    assert!(
+        e.contains("too-rich") && e.contains("objective 2") && e.contains("1.5"),
+        "{e}"
+    );
 }

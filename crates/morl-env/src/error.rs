@@ -142,6 +142,21 @@ pub enum Error {
         /// The value returned.
         value: f32,
     },
+    /// An objective count asked of a world whose count is fixed.
+    #[error("environment `{env}` has {fixed} objectives, not {asked}")]
+    FixedObjectives {
+        /// The world.
+        env: String,
+        /// Its number of objectives.
+        fixed: usize,
+        /// The number asked for.
+        asked: usize,
+    },
+    /// A world name that is not one of the built-in worlds.
+    #[error(
+        "unknown environment `{0}` (expected nav-5x5, nav-12x12, nav-20x20, four-room or resource-gathering)"
+    )]
+    UnknownWorld(String),
     /// A tabular model that contradicts itself (a state out of range, probabilities that do not
     /// sum to one, a reward vector of the wrong length).
     #[error("tabular model of `{env}`: {problem}")]

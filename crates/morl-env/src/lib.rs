@@ -121,6 +121,7 @@ pub mod rewards;
 pub mod sampled;
 pub mod tabular;
 pub mod vec_env;
+pub mod world;
 
 pub use env::{
     DEFAULT_SLIP, DOWN, LEFT, MoEnv, N_ACTIONS, NavEnv, ObsKind, RIGHT, Step, UP, action_arrow,
@@ -141,3 +142,4 @@ pub use rewards::{
 pub use sampled::{sample_env_score, sample_env_scores};
 pub use tabular::{Outcome, PROB_TOLERANCE, ReachedPolicy, TabularModel, TabularOracle};
 pub use vec_env::{VecNavEnv, VecStep, sub_seed};
+pub use world::{WORLD_NAMES, World};

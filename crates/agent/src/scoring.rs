@@ -1,0 +1,234 @@
+//! Exact scoring of greedy policies in any tabular world ([`morl_env::TabularModel`]): policies
+//! are asked for only on the states they reach ([`TabularOracle::reach`], one Q-network pass per
+//! breadth-first layer for all specifications at once), then valued by backward induction.
+//!
+//! A spec's optimum and uniform-random value do not depend on the policy, so a [`Scorer`]
+//! computes them once per specification and keeps them (shared by every thread that scores in
+//! the same world).
+
+use std::collections::HashMap;
+use std::sync::Mutex;
+
+use burn::tensor::{Device, Tensor, TensorData};
+use morl_env::{ReachedPolicy, TabularModel, TabularOracle};
+use spec_lang::{CompiledSpec, Spec, Vocab};
+
+use crate::eval::EvalRecord;
+use crate::model::{BatchedQ, LogicQ, PlainQ, WeightQ};
+use crate::qnet::{argmax_rows, to_host};
+use crate::{Error, Result};
+
+/// Specifications per encoder/Q-network pass (bounds the memory of one pass).
+const CHUNK: usize = 64;
+
+/// A tabular world with its exact oracle and the optimum / random value of every specification
+/// scored so far.
+pub struct Scorer<M: TabularModel> {
+    model: M,
+    oracle: TabularOracle,
+    refs: Mutex<HashMap<String, (f64, f64)>>,
+}
+
+impl<M: TabularModel> Scorer<M> {
+    /// The scorer of `model` (builds its [`TabularOracle`]).
+    pub fn new(model: M) -> Result<Self> {
+        Ok(Self {
+            oracle: TabularOracle::new(&model)?,
+            model,
+            refs: Mutex::new(HashMap::new()),
+        })
+    }
+
+    /// The oracle.
+    pub fn oracle(&self) -> &TabularOracle {
+        &self.oracle
+    }
+
+    /// The world.
+    pub fn model(&self) -> &M {
+        &self.model
+    }
+
+    /// `(optimum, random)` of a specification (computed once).
+    pub fn refs(&self, spec: &Spec) -> Result<(f64, f64)> {
+        let key = spec.to_string();
+        if let Some(&r) = self.refs.lock().expect("refs lock").get(&key) {
+            return Ok(r);
+        }
+        let c = CompiledSpec::new(spec);
+        self.oracle.check_spec(&c)?;
+        let r = (self.oracle.optimum(&c), self.oracle.random(&c));
+        self.refs.lock().expect("refs lock").insert(key, r);
+        Ok(r)
+    }
+
+    /// Greedy policies on the states they reach: `q` gives the Q-values `[P × U × A]` of all
+    /// `P` policies on `U` observations (row-major `[U × obs_dim]`).
+    pub fn reach(
+        &self,
+        n_policies: usize,
+        q: &mut dyn FnMut(&[f32], usize) -> Vec<f32>,
+    ) -> Result<Vec<ReachedPolicy>> {
+        let (d, a) = (self.model.obs_dim(), self.model.n_actions());
+        let mut obs = vec![0.0f32; d];
+        Ok(self.oracle.reach(n_policies, &mut |pairs| {
+            // The distinct states of this layer, once each, for all policies.
+            let mut index: HashMap<usize, usize> = HashMap::new();
+            let mut rows = Vec::new();
+            for &(_, s) in pairs {
+                let next = index.len();
+                index.entry(s).or_insert_with(|| {
+                    self.model.observe_state(s, &mut obs);
+                    rows.extend_from_slice(&obs);
+                    next
+                });
+            }
+            let u = index.len();
+            let greedy = argmax_rows(&q(&rows, u), a);
+            pairs
+                .iter()
+                .map(|&(p, s)| greedy[p * u + index[&s]])
+                .collect()
+        })?)
+    }
+
+    /// Exact (and `episodes` sampled) scores of `policies`, one per spec of `specs`, at `step`.
+    pub fn score(
+        &self,
+        specs: &[Spec],
+        policies: &[ReachedPolicy],
+        step: usize,
+        episodes: usize,
+        seed: u64,
+    ) -> Result<Vec<EvalRecord>> {
+        if specs.len() != policies.len() {
+            return Err(Error::Input("one policy per specification".into()));
+        }
+        let mut out = Vec::with_capacity(specs.len());
+        for (i, (spec, policy)) in specs.iter().zip(policies).enumerate() {
+            let (optimum, random) = self.refs(spec)?;
+            let c = CompiledSpec::new(spec);
+            let exact = self.oracle.evaluate(&c, policy);
+            let sampled = if episodes == 0 {
+                f64::NAN
+            } else {
+                self.oracle
+                    .sample(&c, policy, episodes, seed.wrapping_add(i as u64))
+            };
+            out.push(EvalRecord {
+                step,
+                spec: spec.to_string(),
+                sampled,
+                exact,
+                normalised: morl_env::normalise(exact, optimum, random),
+                optimum,
+                random,
+            });
+        }
+        Ok(out)
+    }
+
+    /// Greedy policies of a logic agent under `specs`, on the states they reach.
+    pub fn logic_policies(
+        &self,
+        model: &LogicQ,
+        vocab: &Vocab,
+        specs: &[Spec],
+        device: &Device,
+    ) -> Result<Vec<ReachedPolicy>> {
+        let tokens = specs
+            .iter()
+            .map(|s| vocab.encode_spec(s))
+            .collect::<std::result::Result<Vec<_>, _>>()?;
+        let mut out = Vec::with_capacity(specs.len());
+        for chunk in tokens.chunks(CHUNK) {
+            let enc = model.encode_specs(chunk, device);
+            out.extend(self.reach(chunk.len(), &mut |rows, u| {
+                model.q_values_pairs(states(rows, u, device), enc.clone())
+            })?);
+        }
+        Ok(out)
+    }
+
+    /// Greedy policies of a linear agent under weight vectors.
+    pub fn weight_policies(
+        &self,
+        model: &WeightQ,
+        weights: &[Vec<f32>],
+        device: &Device,
+    ) -> Result<Vec<ReachedPolicy>> {
+        let k = self.model.n_objectives();
+        if weights.iter().any(|w| w.len() != k) {
+            return Err(Error::Input(format!("weight vectors must have {k} values")));
+        }
+        let mut out = Vec::with_capacity(weights.len());
+        for chunk in weights.chunks(CHUNK) {
+            let w = Tensor::<2>::from_data(TensorData::new(chunk.concat(), [chunk.len(), k]), device);
+            out.extend(self.reach(chunk.len(), &mut |rows, u| {
+                model.q_values_pairs(states(rows, u, device), w.clone())
+            })?);
+        }
+        Ok(out)
+    }
+
+    /// The greedy policy of a single-spec network.
+    pub fn plain_policy(&self, model: &PlainQ, device: &Device) -> Result<ReachedPolicy> {
+        Ok(self
+            .reach(1, &mut |rows, u| model.q_values(states(rows, u, device)))?
+            .remove(0))
+    }
+
+    /// The greedy policies of every network of a batched set of single-spec networks.
+    pub fn batched_policies(&self, model: &BatchedQ, device: &Device) -> Result<Vec<ReachedPolicy>> {
+        let n = model.n_nets();
+        self.reach(n, &mut |rows, u| {
+            let s = rows.len() / u.max(1);
+            let all: Vec<f32> = (0..n).flat_map(|_| rows.iter().copied()).collect();
+            let st = Tensor::<3>::from_data(TensorData::new(all, [n, u, s]), device);
+            to_host(model.forward(st))
+        })
+    }
+}
+
+fn states(rows: &[f32], u: usize, device: &Device) -> Tensor<2> {
+    let s = rows.len() / u.max(1);
+    Tensor::from_data(TensorData::new(rows.to_vec(), [u, s]), device)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eval::LogicEval;
+    use crate::model::LogicQConfig;
+    use crate::encoder::SpecEncoderConfig;
+    use morl_env::{GridMap, NavEnv, ObsKind, Oracle};
+
+    #[test]
+    fn scores_on_nav_match_the_nav_oracle() {
+        let env = NavEnv::new(GridMap::builtin(5).unwrap(), 2, ObsKind::OneHot).unwrap();
+        let vocab = Vocab::new(2);
+        let dev = Device::flex();
+        let model = LogicQConfig::new(SpecEncoderConfig::new(vocab.len()).with_hidden(8), 25, 4)
+            .with_hidden(16)
+            .init_seeded(&dev, 3);
+        let specs: Vec<Spec> = ["o1", "o2 >= .5 & o1", "!o1 | o2"]
+            .iter()
+            .map(|t| spec_lang::parse(t).unwrap())
+            .collect();
+        let scorer = Scorer::new(env.clone()).unwrap();
+        let policies = scorer.logic_policies(&model, &vocab, &specs, &dev).unwrap();
+        let generic = scorer.score(&specs, &policies, 7, 0, 0).unwrap();
+        let nav = LogicEval::new(model, &env, &vocab, &dev)
+            .unwrap()
+            .evaluate(&specs, &Oracle::new(&env), 7, 0, 0)
+            .unwrap();
+        for (g, n) in generic.iter().zip(&nav) {
+            assert_eq!(g.spec, n.spec);
+            assert!((g.exact - n.exact).abs() < 1e-9, "{g:?} {n:?}");
+            assert!((g.optimum - n.optimum).abs() < 1e-9);
+            assert!((g.random - n.random).abs() < 1e-9);
+        }
+        // The cached references are reused.
+        assert_eq!(scorer.refs(&specs[0]).unwrap().0, generic[0].optimum);
+    }
+}
