@@ -56,12 +56,12 @@ pub fn run(a: BenchArgs) -> CmdResult {
     let mut e = env.clone();
     let n = 5_000_000 / scale;
     let mut obs = vec![0.0f32; env.n_objectives()];
-    morl_env::MoEnv::reset(&mut e, Some(0));
+    e.reset(Some(0));
     let start = Instant::now();
     for i in 0..n {
         let (_, _, trunc) = e.step_into(i % 4, &mut obs);
         if trunc {
-            morl_env::MoEnv::reset(&mut e, None);
+            e.reset(None);
         }
     }
     let env_rate = rate(n, start);
