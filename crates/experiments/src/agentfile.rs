@@ -1,6 +1,7 @@
 //! Trained-agent files (`*.ckpt`): the agent crate's checkpoint bytes plus what is needed to use the
 //! agent on its own — the environment (map rows, objectives), the vocabulary and the training
-//! configuration. Written atomically; `query`, `policies`, `encodings` and `warm-start` load them.
+//! configuration. Only logic agents are written. Written atomically; `query`, `policies`,
+//! `encodings` and `warm-start` load them.
 //!
 //! Layout: the 8 magic bytes `MORLAGNT`, a little-endian `u64` length, that many bytes of JSON
 //! metadata ([`AgentMeta`]), then the checkpoint blob of [`agent::checkpoint::Checkpoint`].
@@ -81,7 +82,7 @@ pub fn load(path: &Path, device: &Device) -> Result<LoadedAgent, Failure> {
     let bytes = std::fs::read(path).map_err(|e| bad(format!("cannot read agent file: {e}")))?;
     if bytes.len() < 16 || &bytes[..8] != MAGIC {
         return Err(bad(
-            "not a morl-logic agent file (expected a .ckpt written by zero-shot, grid or warm-start)"
+            "not a morl-logic agent file (expected a .ckpt written by zero-shot, grid, linear, policies or encodings)"
                 .into(),
         ));
     }

@@ -15,13 +15,15 @@ use serde_json::json;
 use spec_lang::Spec;
 
 use crate::agentfile::{self, AgentMeta, LoadedAgent};
-use crate::cmd_env::marks;
-use crate::cmd_zero_shot::{World, ZeroShotConfig};
+use crate::metrics::{self, rows_of};
 use crate::plot::{self, GridPanel, PointGroup};
+use crate::progress::Bars;
 use crate::runfs::RunDir;
-use crate::runner::{self, Bars, EvalPlan};
 use crate::settings::{self, CommonArgs, ExperimentConfig};
-use crate::{CmdResult, Failure, backend, common, diag, tsne};
+use crate::training::{self, EvalPlan};
+use crate::world::World;
+use crate::zero_shot::ZeroShotConfig;
+use crate::{CmdResult, Failure, backend, diag, heatmaps, specs, stats, tsne};
 
 /// The paper's three zero-shot policy specs (its policy figure).
 pub const PAPER_POLICY_SPECS: [&str; 3] =
@@ -165,9 +167,8 @@ fn obtain_agent(
         seed: run.seed,
     };
     let pb = bars.bar(run.steps as u64, "training agent");
-    let mut trainer = LogicTrainer::new(&world.env, &world.train, &world.vocab, &t, device)
-        .map_err(Failure::other)?;
-    let recs = runner::logic_run(
+    let mut trainer = LogicTrainer::new(&world.env, &world.train, &world.vocab, &t, device)?;
+    let recs = training::logic_run(
         &mut trainer,
         &plan,
         &world.vocab,
@@ -177,9 +178,9 @@ fn obtain_agent(
         Some((&path, meta)),
         &[],
     )?;
-    runner::write_metrics(
+    metrics::write_metrics(
         &dir.path("training-metrics.csv"),
-        &runner::rows_of("curriculum", run.seed, recs),
+        &rows_of("curriculum", run.seed, recs),
     )?;
     agentfile::load(&path, device)
 }
@@ -199,17 +200,13 @@ fn study_setup(a: &StudyArgs, name: &str) -> Result<(AgentStudyConfig, RunDir, D
 /// Parses a user's spec for an agent: syntax and objectives, then the vocabulary, each error with
 /// a caret under the offending text.
 pub fn spec_for_agent(src: &str, agent: &LoadedAgent) -> Result<Spec, Failure> {
-    let spec = common::parse_spec(src, Some(agent.meta.objectives))?;
+    let spec = specs::parse_spec(src, Some(agent.meta.objectives))?;
     agent
         .meta
         .vocab
         .encode(src)
         .map_err(|e| Failure::Input(diag::render(src, &e)))?;
     Ok(spec)
-}
-
-fn values_f64(v: &[f32]) -> Vec<f64> {
-    v.iter().map(|&x| f64::from(x)).collect()
 }
 
 /// Runs `policies`.
@@ -223,34 +220,26 @@ pub fn run_policies(a: StudyArgs) -> CmdResult {
         .map(|s| spec_for_agent(s, &ag))
         .collect::<Result<_, _>>()?;
     let oracle = Oracle::new(&ag.env);
-    let ev = LogicEval::new(ag.model.clone(), &ag.env, &ag.meta.vocab, &device)
-        .map_err(Failure::other)?;
-    let records = ev
-        .evaluate(&specs, &oracle, ag.meta.step, c.episodes, c.seed)
-        .map_err(Failure::other)?;
-    let policies = ev.policies(&specs).map_err(Failure::other)?;
-    let n = ag.env.size();
+    let ev = LogicEval::new(ag.model.clone(), &ag.env, &ag.meta.vocab, &device)?;
+    let records = ev.evaluate(&specs, &oracle, ag.meta.step, c.episodes, c.seed)?;
+    let policies = ev.policies(&specs)?;
     let mut panels = Vec::new();
     let mut out_json = Vec::new();
     for ((spec, policy), rec) in specs.iter().zip(&policies).zip(&records) {
         let rewards = oracle.spec_rewards(spec);
         let opt = oracle.optimum(&rewards);
-        panels.push(GridPanel {
-            title: format!("{spec}: agent (normalised {:.2})", rec.normalised),
-            size: n,
-            values: values_f64(&rewards),
-            arrows: Some(policy.clone()),
-            marks: Some(marks(ag.env.map())),
-            range: None,
-        });
-        panels.push(GridPanel {
-            title: format!("{spec}: oracle's optimal policy"),
-            size: n,
-            values: values_f64(&rewards),
-            arrows: Some(opt.policy.clone()),
-            marks: Some(marks(ag.env.map())),
-            range: None,
-        });
+        panels.push(heatmaps::panel(
+            format!("{spec}: agent (normalised {:.2})", rec.normalised),
+            ag.env.map(),
+            &rewards,
+            Some(policy.clone()),
+        ));
+        panels.push(heatmaps::panel(
+            format!("{spec}: oracle's optimal policy"),
+            ag.env.map(),
+            &rewards,
+            Some(opt.policy.clone()),
+        ));
         out_json.push(json!({
             "spec": spec.to_string(),
             "scores": rec,
@@ -265,10 +254,8 @@ pub fn run_policies(a: StudyArgs) -> CmdResult {
         &panels,
         2,
     )?;
-    runner::write_metrics(
-        &dir.path("metrics.csv"),
-        &runner::rows_of(&ag.meta.label, ag.config.seed, records.clone()),
-    )?;
+    let rows = rows_of(&ag.meta.label, ag.config.seed, records.clone());
+    metrics::write_metrics(&dir.path("metrics.csv"), &rows)?;
     dir.write_json("policies.json", &out_json)?;
     dir.write_json(
         "summary.json",
@@ -276,7 +263,7 @@ pub fn run_policies(a: StudyArgs) -> CmdResult {
             "experiment": "policies",
             "wall_seconds": start.elapsed().as_secs_f64(),
             "agent_step": ag.meta.step,
-            "agents": runner::summarise(&runner::rows_of(&ag.meta.label, ag.config.seed, records.clone())),
+            "agents": stats::summarise(&rows),
         }),
     )?;
     for r in &records {
@@ -296,15 +283,11 @@ pub fn run_encodings(a: StudyArgs) -> CmdResult {
     let start = Instant::now();
     let (c, dir, device) = study_setup(&a, "encodings")?;
     let ag = obtain_agent(&c, &dir, &device)?;
-    let ev = LogicEval::new(ag.model.clone(), &ag.env, &ag.meta.vocab, &device)
-        .map_err(Failure::other)?;
-    let n = ag.env.size();
+    let ev = LogicEval::new(ag.model.clone(), &ag.env, &ag.meta.vocab, &device)?;
     let mut files = Vec::new();
 
     // 1. Interpolation between the encodings of -o3 and o3.
-    let ends = ev
-        .encodings(&["-o3".to_string(), "o3".to_string()])
-        .map_err(Failure::other)?;
+    let ends = ev.encodings(&["-o3".to_string(), "o3".to_string()])?;
     let k = c.interpolation_steps;
     let mut panels = Vec::new();
     for i in 0..k {
@@ -314,14 +297,12 @@ pub fn run_encodings(a: StudyArgs) -> CmdResult {
             .zip(&ends[1])
             .map(|(x, y)| (1.0 - t) * x + t * y)
             .collect();
-        panels.push(GridPanel {
-            title: format!("{:.2}·enc(-o3) + {:.2}·enc(o3)", 1.0 - t, t),
-            size: n,
-            values: values_f64(&ev.values_from_encoding(&enc)),
-            arrows: None,
-            marks: Some(marks(ag.env.map())),
-            range: None,
-        });
+        panels.push(heatmaps::panel(
+            format!("{:.2}·enc(-o3) + {:.2}·enc(o3)", 1.0 - t, t),
+            ag.env.map(),
+            &ev.values_from_encoding(&enc),
+            None,
+        ));
     }
     files.extend(plot::grid_panels(
         &dir.path("interpolation"),
@@ -334,7 +315,7 @@ pub fn run_encodings(a: StudyArgs) -> CmdResult {
     let mut texts = Vec::new();
     let mut groups: Vec<(String, std::ops::Range<usize>)> = Vec::new();
     for (b, base) in TSNE_BUCKETS.iter().enumerate() {
-        let spec = common::parse_spec(base, Some(ag.meta.objectives))?;
+        let spec = specs::parse_spec(base, Some(ag.meta.objectives))?;
         let from = texts.len();
         texts.push(base.to_string());
         texts.extend(spec_lang::equivalent_variants(
@@ -344,7 +325,7 @@ pub fn run_encodings(a: StudyArgs) -> CmdResult {
         ));
         groups.push((base.to_string(), from..texts.len()));
     }
-    let encs = ev.encodings(&texts).map_err(Failure::other)?;
+    let encs = ev.encodings(&texts)?;
     let xy = tsne::embed(&encs, c.seed, c.tsne_epochs);
     let point_groups: Vec<PointGroup> = groups
         .iter()
@@ -378,19 +359,19 @@ pub fn run_encodings(a: StudyArgs) -> CmdResult {
 
     // 3. Value maps of four equivalent specs.
     let eq: Vec<String> = EQUIVALENT_TEXTS.iter().map(|s| s.to_string()).collect();
-    let eq_enc = ev.encodings(&eq).map_err(Failure::other)?;
+    let eq_enc = ev.encodings(&eq)?;
     let maps: Vec<Vec<f32>> = eq_enc.iter().map(|e| ev.values_from_encoding(e)).collect();
     let panels: Vec<GridPanel> = eq
         .iter()
         .zip(&maps)
         .enumerate()
-        .map(|(i, (t, v))| GridPanel {
-            title: format!("{}) {t}", (b'A' + i as u8) as char),
-            size: n,
-            values: values_f64(v),
-            arrows: None,
-            marks: Some(marks(ag.env.map())),
-            range: None,
+        .map(|(i, (t, v))| {
+            heatmaps::panel(
+                format!("{}) {t}", (b'A' + i as u8) as char),
+                ag.env.map(),
+                v,
+                None,
+            )
         })
         .collect();
     files.extend(plot::grid_panels(
@@ -491,8 +472,7 @@ pub fn run_query(a: QueryArgs) -> CmdResult {
     let ag = agentfile::load(&a.agent, &device)?;
     let spec = spec_for_agent(&a.spec, &ag)?;
     let oracle = Oracle::new(&ag.env);
-    let ev = LogicEval::new(ag.model.clone(), &ag.env, &ag.meta.vocab, &device)
-        .map_err(Failure::other)?;
+    let ev = LogicEval::new(ag.model.clone(), &ag.env, &ag.meta.vocab, &device)?;
     let rec: EvalRecord = ev
         .evaluate(
             std::slice::from_ref(&spec),
@@ -500,13 +480,9 @@ pub fn run_query(a: QueryArgs) -> CmdResult {
             ag.meta.step,
             a.episodes,
             a.seed,
-        )
-        .map_err(Failure::other)?
+        )?
         .remove(0);
-    let policy = ev
-        .policies(std::slice::from_ref(&spec))
-        .map_err(Failure::other)?
-        .remove(0);
+    let policy = ev.policies(std::slice::from_ref(&spec))?.remove(0);
     let arrows = ag
         .env
         .map()
@@ -566,35 +542,28 @@ fn plot_query(
     ev: &LogicEval,
     rec: &EvalRecord,
 ) -> Result<(), Failure> {
-    let n = ag.env.size();
     let rewards = oracle.spec_rewards(spec);
     let opt = oracle.optimum(&rewards);
-    let values = ev.state_values(spec).map_err(Failure::other)?;
+    let values = ev.state_values(spec)?;
     let panels = vec![
-        GridPanel {
-            title: format!("agent policy (normalised {:.2})", rec.normalised),
-            size: n,
-            values: values_f64(&rewards),
-            arrows: Some(policy.to_vec()),
-            marks: Some(marks(ag.env.map())),
-            range: None,
-        },
-        GridPanel {
-            title: "optimal policy (oracle)".into(),
-            size: n,
-            values: values_f64(&rewards),
-            arrows: Some(opt.policy),
-            marks: Some(marks(ag.env.map())),
-            range: None,
-        },
-        GridPanel {
-            title: "agent's predicted state values".into(),
-            size: n,
-            values: values_f64(&values),
-            arrows: None,
-            marks: Some(marks(ag.env.map())),
-            range: None,
-        },
+        heatmaps::panel(
+            format!("agent policy (normalised {:.2})", rec.normalised),
+            ag.env.map(),
+            &rewards,
+            Some(policy.to_vec()),
+        ),
+        heatmaps::panel(
+            "optimal policy (oracle)",
+            ag.env.map(),
+            &rewards,
+            Some(opt.policy),
+        ),
+        heatmaps::panel(
+            "agent's predicted state values",
+            ag.env.map(),
+            &values,
+            None,
+        ),
     ];
     let files = plot::grid_panels(&dir.join("query"), &format!("{spec}"), &panels, 3)?;
     for f in files {

@@ -13,7 +13,7 @@ use morl_env::{GridMap, NavEnv, ObsKind, Oracle, VecNavEnv};
 use serde::Serialize;
 use spec_lang::{CompiledSpec, GeneratorConfig, Vocab};
 
-use crate::{CmdResult, Failure, backend, common};
+use crate::{CmdResult, Failure, backend, specs};
 
 /// `bench`.
 #[derive(Args, Debug)]
@@ -100,7 +100,7 @@ pub fn run(a: BenchArgs) -> CmdResult {
     let eval_rate = rate(n_specs * 1_000, start);
 
     // Full logic-agent training at the paper's sizes (12x12, batch 32 x 8 specs).
-    let (train, _) = common::load_spec_set(3)?;
+    let (train, _) = specs::load_spec_set(3)?;
     let vocab = Vocab::new(3);
     let steps = (a.train_steps / scale).max(200);
     let cfg = TrainConfig {
@@ -108,12 +108,11 @@ pub fn run(a: BenchArgs) -> CmdResult {
         total_steps: steps + 1_000,
         ..TrainConfig::default()
     };
-    let mut t = LogicTrainer::new(&env, &train, &vocab, &cfg, &device).map_err(Failure::other)?;
-    t.run(cfg.learning_starts, &mut |_| {})
-        .map_err(Failure::other)?;
+    let mut t = LogicTrainer::new(&env, &train, &vocab, &cfg, &device)?;
+    t.run(cfg.learning_starts, &mut |_| {})?;
     let updates0 = t.updates();
     let start = Instant::now();
-    t.run(steps, &mut |_| {}).map_err(Failure::other)?;
+    t.run(steps, &mut |_| {})?;
     let secs = start.elapsed().as_secs_f64().max(1e-9);
     let figures = Figures {
         backend: backend_name.to_string(),

@@ -1,6 +1,6 @@
 //! `warm-start` (the paper's middle plot) and `linear` (its right plot).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use agent::config::TrainConfig;
@@ -13,12 +13,17 @@ use serde_json::json;
 use spec_lang::Spec;
 
 use crate::agentfile::{self, AgentMeta};
-use crate::cmd_zero_shot::{World, ZeroShotConfig, print_summary, quick_train};
-use crate::plot::{self, BarChart};
+use crate::figures;
+use crate::metrics::{self, Row, rows_of};
+use crate::pool::{self, Job};
+use crate::progress::Bars;
 use crate::runfs::RunDir;
-use crate::runner::{self, Bars, EvalPlan, Job, Row};
 use crate::settings::{self, CommonArgs, ExperimentConfig};
-use crate::{CmdResult, Failure, common};
+use crate::stats::{self, print_summary};
+use crate::training::{self, EvalPlan};
+use crate::world::World;
+use crate::zero_shot::{self, ZeroShotConfig, quick_train};
+use crate::{CmdResult, Failure, seeds, specs};
 
 fn finish(
     dir: &RunDir,
@@ -28,9 +33,9 @@ fn finish(
     start: Instant,
     extra: serde_json::Value,
 ) -> CmdResult {
-    runner::write_metrics(&dir.path("metrics.csv"), rows)?;
-    let files = figures(name, dir.root(), title, rows)?;
-    let summary = runner::summarise(rows);
+    metrics::write_metrics(&dir.path("metrics.csv"), rows)?;
+    let files = figures::compare_figures(name, dir.root(), title, rows)?;
+    let summary = stats::summarise(rows);
     let wall = start.elapsed().as_secs_f64();
     dir.write_json(
         "summary.json",
@@ -48,47 +53,6 @@ fn finish(
     }
     println!("run folder: {}", dir.root().display());
     Ok(())
-}
-
-/// The figures of a `warm-start` or `linear` run, drawn from its rows: the score curves
-/// (`<name>-sampled`, `-exact`, `-normalised`) and, for `linear`, `linear-final`, the paper's
-/// bars of each agent's final normalised score per combination under both scalarisations.
-pub fn figures(name: &str, dir: &Path, title: &str, rows: &[Row]) -> Result<Vec<PathBuf>, Failure> {
-    let mut files = runner::curve_figures(dir, name, title, rows)?;
-    if name == "linear" {
-        files.extend(plot::bars(
-            &dir.join("linear-final"),
-            &final_bars(rows, title),
-        )?);
-    }
-    Ok(files)
-}
-
-/// Bars of the mean (over seeds) normalised score at each agent's last step, per spec.
-fn final_bars(rows: &[Row], title: &str) -> BarChart {
-    let mut specs: Vec<&str> = Vec::new();
-    for r in rows {
-        if !specs.contains(&r.rec.spec.as_str()) {
-            specs.push(&r.rec.spec);
-        }
-    }
-    let series = runner::agents(rows)
-        .into_iter()
-        .map(|a| {
-            let (_, at) = runner::final_records(rows, a);
-            let vals = specs
-                .iter()
-                .map(|&s| runner::mean(at.iter().filter(|r| r.spec == s).map(|r| r.normalised)))
-                .collect();
-            (a.to_string(), vals)
-        })
-        .collect();
-    BarChart {
-        title: format!("{title}: final scores"),
-        y_label: "normalised score (1 = optimal, 0 = random)".into(),
-        categories: specs.iter().map(|s| s.to_string()).collect(),
-        series,
-    }
 }
 
 // ------------------------------------------------------------------------------------------------
@@ -216,21 +180,14 @@ pub fn run_warm_start(a: WarmStartArgs) -> CmdResult {
                 baselines: 0,
                 ..c.pretrain.clone()
             };
-            crate::cmd_zero_shot::run_config(
-                &pre,
-                dir.root(),
-                &device,
-                threads,
-                &bars,
-                "pretrain ",
-            )?;
+            zero_shot::run_config(&pre, dir.root(), &device, threads, &bars, "pretrain ")?;
             dir.path("checkpoints/curriculum.ckpt")
         }
     };
     let ag = agentfile::load(&path, &device)?;
     let env = ag.env.clone();
     let oracle = Oracle::new(&env);
-    let (_, test) = common::load_spec_set(ag.meta.objectives)?;
+    let (_, test) = specs::load_spec_set(ag.meta.objectives)?;
     let specs: Vec<Spec> = test.into_iter().take(c.specs).collect();
     let mut fine = c.train.clone();
     fine.seed = c.seed;
@@ -260,10 +217,10 @@ pub fn run_warm_start(a: WarmStartArgs) -> CmdResult {
                 test: std::slice::from_ref(spec),
                 every: c.eval_every,
                 episodes: c.episodes,
-                seed: c.seed ^ 0xE7A1,
+                seed: seeds::EVAL_EPISODES.seed(c.seed, 0),
             };
             let cfg = TrainConfig {
-                seed: morl_env::sub_seed(c.seed, i),
+                seed: seeds::WARM_START.seed(c.seed, i),
                 ..warm_cfg_ref.clone()
             };
             let mut t = LogicTrainer::warm_start(
@@ -273,10 +230,9 @@ pub fn run_warm_start(a: WarmStartArgs) -> CmdResult {
                 &ag_ref.meta.vocab,
                 &cfg,
                 device_ref,
-            )
-            .map_err(Failure::other)?;
+            )?;
             let pb = bars_ref.bar(c.steps as u64, &format!("warm {}", i + 1));
-            let recs = runner::logic_run(
+            let recs = training::logic_run(
                 &mut t,
                 &plan,
                 &ag_ref.meta.vocab,
@@ -286,7 +242,7 @@ pub fn run_warm_start(a: WarmStartArgs) -> CmdResult {
                 None,
                 &[],
             )?;
-            Ok(runner::rows_of("warm start", c.seed, recs))
+            Ok(rows_of("warm start", c.seed, recs))
         }));
     }
     let plan = EvalPlan {
@@ -295,15 +251,13 @@ pub fn run_warm_start(a: WarmStartArgs) -> CmdResult {
         test: &specs,
         every: c.eval_every,
         episodes: c.episodes,
-        seed: c.seed ^ 0xE7A1,
+        seed: seeds::EVAL_EPISODES.seed(c.seed, 0),
     };
     let fine_ref = &fine;
-    for job in runner::baseline_jobs(&env, &plan, &specs, fine_ref, 25, c.steps, &device, &bars) {
-        jobs.push(Box::new(move || {
-            Ok(runner::rows_of("baseline", c.seed, job()?))
-        }));
+    for job in training::baseline_jobs(&env, &plan, &specs, fine_ref, 25, c.steps, &device, &bars) {
+        jobs.push(Box::new(move || Ok(rows_of("baseline", c.seed, job()?))));
     }
-    let rows: Vec<Row> = runner::run_jobs(threads, jobs)?
+    let rows: Vec<Row> = pool::run_jobs(threads, jobs)?
         .into_iter()
         .flatten()
         .collect();
@@ -419,11 +373,10 @@ fn score_both(
     episodes: usize,
 ) -> Result<Vec<Row>, Failure> {
     let specs: Vec<Spec> = combos.iter().map(|c| c.0.clone()).collect();
-    let mut rows = runner::rows_of(
+    let mut rows = rows_of(
         &format!("{agent} (scored by logic)"),
         seed,
-        eval::score_policies(env, oracle, &specs, policies, step, episodes, seed)
-            .map_err(Failure::other)?,
+        eval::score_policies(env, oracle, &specs, policies, step, episodes, seed)?,
     );
     for (i, ((spec, w), policy)) in combos.iter().zip(policies).enumerate() {
         let r = linear_rewards(env, w);
@@ -465,19 +418,18 @@ pub fn run_linear(a: LinearArgs) -> CmdResult {
     t.seed = run.seed;
     t.total_steps = run.steps;
     let (w, combos_ref, t_ref, device_ref, bars_ref) = (&world, &combos, &t, &device, &bars);
-    let meta = |kind: &str| AgentMeta {
-        kind: kind.into(),
-        label: kind.into(),
+    // Only the logic agent is saved: an agent file holds a logic agent (`query`, `policies`,
+    // `encodings` and `warm-start` take one); the linear agent's scores are in metrics.csv.
+    let logic_ck = dir.path("checkpoints/logic.ckpt");
+    let logic_meta = AgentMeta {
+        kind: "logic".into(),
+        label: "logic".into(),
         map: w.env.map().rows(),
         objectives: run.objectives,
         vocab: w.vocab.clone(),
         step: 0,
     };
-    let (logic_ck, linear_ck) = (
-        dir.path("checkpoints/logic.ckpt"),
-        dir.path("checkpoints/linear.ckpt"),
-    );
-    let (logic_ck, linear_ck) = (&logic_ck, &linear_ck);
+    let logic_ck = &logic_ck;
     let score = |r: &Row| r.rec.normalised;
     // Both agents' policies are scored the same way (by the specs and by the weights).
     let score_at = |pol: &[Vec<usize>], agent: &str, step: usize| {
@@ -494,20 +446,18 @@ pub fn run_linear(a: LinearArgs) -> CmdResult {
     };
     let logic_job = move || -> Result<Vec<Row>, Failure> {
         let pb = bars_ref.bar(run.steps as u64, "logic");
-        let mut tr = LogicTrainer::new(&w.env, &w.train, &w.vocab, t_ref, device_ref)
-            .map_err(Failure::other)?;
+        let mut tr = LogicTrainer::new(&w.env, &w.train, &w.vocab, t_ref, device_ref)?;
         let specs: Vec<Spec> = combos_ref.iter().map(|c| c.0.clone()).collect();
-        runner::train_run(
+        training::train_run(
             &mut tr,
             run.eval_every,
             run.steps,
             &pb,
-            Some((logic_ck.as_path(), meta("logic"))),
+            Some((logic_ck.as_path(), logic_meta)),
             &[],
             &mut |tr: &LogicTrainer| {
-                let ev = LogicEval::new(tr.model(), &w.env, &w.vocab, device_ref)
-                    .map_err(Failure::other)?;
-                let pol = ev.policies(&specs).map_err(Failure::other)?;
+                let ev = LogicEval::new(tr.model(), &w.env, &w.vocab, device_ref)?;
+                let pol = ev.policies(&specs)?;
                 score_at(&pol, "logic", tr.step())
             },
             score,
@@ -515,25 +465,24 @@ pub fn run_linear(a: LinearArgs) -> CmdResult {
     };
     let linear_job = move || -> Result<Vec<Row>, Failure> {
         let pb = bars_ref.bar(run.steps as u64, "linear");
-        let mut tr = LinearTrainer::new(&w.env, t_ref, device_ref).map_err(Failure::other)?;
+        let mut tr = LinearTrainer::new(&w.env, t_ref, device_ref)?;
         let weights: Vec<Vec<f32>> = combos_ref.iter().map(|c| c.1.clone()).collect();
-        runner::train_run(
+        training::train_run(
             &mut tr,
             run.eval_every,
             run.steps,
             &pb,
-            Some((linear_ck.as_path(), meta("linear"))),
+            None,
             &[],
             &mut |tr: &LinearTrainer| {
-                let pol = eval::weight_policies(&tr.model(), &w.env, &weights, device_ref)
-                    .map_err(Failure::other)?;
+                let pol = eval::weight_policies(&tr.model(), &w.env, &weights, device_ref)?;
                 score_at(&pol, "linear", tr.step())
             },
             score,
         )
     };
     let jobs: Vec<Job<'_, Vec<Row>>> = vec![Box::new(logic_job), Box::new(linear_job)];
-    let rows: Vec<Row> = runner::run_jobs(threads, jobs)?
+    let rows: Vec<Row> = pool::run_jobs(threads, jobs)?
         .into_iter()
         .flatten()
         .collect();

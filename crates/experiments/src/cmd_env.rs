@@ -3,12 +3,13 @@
 use std::path::PathBuf;
 
 use clap::{Args, Subcommand};
-use morl_env::{CellKind, GridMap, NavEnv, Oracle, RewardTable, objective_name};
+use morl_env::{NavEnv, Oracle, RewardTable, objective_name};
 use serde_json::json;
 
-use crate::common::{self, EnvArgs};
-use crate::plot::{self, GridPanel, Mark};
-use crate::{CmdResult, Failure, runfs};
+use crate::envs::EnvArgs;
+use crate::heatmaps;
+use crate::plot::{self, GridPanel};
+use crate::{CmdResult, Failure, runfs, settings, specs};
 
 /// Work with an environment.
 #[derive(Subcommand, Debug)]
@@ -58,24 +59,11 @@ pub struct OracleArgs {
     pub plot: Option<PathBuf>,
 }
 
-/// Road and hazard marks of a map, for heat maps.
-pub fn marks(map: &GridMap) -> Vec<Mark> {
-    map.cells()
-        .iter()
-        .map(|c| match c {
-            CellKind::Road => Mark::Road,
-            CellKind::Hazard => Mark::Hazard,
-            CellKind::Plain => Mark::None,
-        })
-        .collect()
-}
-
 /// The reward of objective `i` (1-based) per cell.
-pub fn objective_rewards(env: &NavEnv, i: usize) -> Vec<f64> {
-    let k = env.n_objectives();
+fn objective_rewards(env: &NavEnv, i: usize) -> Vec<f32> {
     env.rewards()
-        .chunks(k)
-        .map(|r| f64::from(r[i - 1]))
+        .chunks(env.n_objectives())
+        .map(|r| r[i - 1])
         .collect()
 }
 
@@ -90,15 +78,16 @@ pub fn run_env(cmd: EnvCmd) -> CmdResult {
 fn show(a: ShowArgs) -> CmdResult {
     let env = a.env.load()?;
     let n = env.size();
-    let out = common::out_dir(&a.out, "env-show");
+    let out = settings::out_dir(&a.out, "env-show");
     let panels: Vec<GridPanel> = (1..=env.n_objectives())
         .map(|i| GridPanel {
-            title: format!("o{i}: {}", objective_name(i)),
-            size: n,
-            values: objective_rewards(&env, i),
-            arrows: None,
-            marks: Some(marks(env.map())),
             range: Some((0.0, 1.0)),
+            ..heatmaps::panel(
+                format!("o{i}: {}", objective_name(i)),
+                env.map(),
+                &objective_rewards(&env, i),
+                None,
+            )
         })
         .collect();
     let stem = out.join(format!("env-{n}x{n}-{}obj", env.n_objectives()));
@@ -157,7 +146,7 @@ fn dump(a: DumpArgs) -> CmdResult {
 /// Runs `oracle`.
 pub fn run_oracle(a: OracleArgs) -> CmdResult {
     let env = a.env.load()?;
-    let spec = common::parse_spec(&a.spec, Some(env.n_objectives()))?;
+    let spec = specs::parse_spec(&a.spec, Some(env.n_objectives()))?;
     let oracle = Oracle::new(&env);
     let rewards = oracle.spec_rewards(&spec);
     let solution = oracle.optimum(&rewards);
@@ -168,14 +157,14 @@ pub fn run_oracle(a: OracleArgs) -> CmdResult {
         .render_policy(&solution.policy)
         .map_err(Failure::other)?;
     if let Some(dir) = &a.plot {
-        let n = env.size();
         let panel = GridPanel {
-            title: format!("{spec}: reward and optimal policy"),
-            size: n,
-            values: rewards.iter().map(|&v| f64::from(v)).collect(),
-            arrows: Some(solution.policy.clone()),
-            marks: Some(marks(env.map())),
             range: Some((0.0, 1.0)),
+            ..heatmaps::panel(
+                format!("{spec}: reward and optimal policy"),
+                env.map(),
+                &rewards,
+                Some(solution.policy.clone()),
+            )
         };
         let files = plot::grid_panels(&dir.join("oracle"), "oracle", &[panel], 1)?;
         for f in files {

@@ -6,9 +6,10 @@ use std::path::{Path, PathBuf};
 
 use clap::Args;
 
-use crate::cmd_compare;
-use crate::cmd_zero_shot::{self, GridConfig, ZeroShotConfig};
-use crate::runner;
+use crate::figures;
+use crate::metrics;
+use crate::stats;
+use crate::zero_shot::{GridConfig, ZeroShotConfig};
 use crate::{CmdResult, Failure, runfs};
 
 /// `report`.
@@ -77,15 +78,15 @@ pub fn replot(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
             config_path.display()
         )));
     }
-    let rows = runner::read_metrics(&dir.join("metrics.csv"))?;
+    let rows = metrics::read_metrics(&dir.join("metrics.csv"))?;
     match experiment.as_str() {
         "zero-shot" => {
             let c: ZeroShotConfig = serde_json::from_value(inner).map_err(bad_config)?;
-            runner::curve_figures(dir, "zero-shot", &cmd_zero_shot::title(&c), &rows)
+            figures::zero_shot_figures(dir, &c, &rows)
         }
         "grid" => {
             let c: GridConfig = serde_json::from_value(inner).map_err(bad_config)?;
-            cmd_zero_shot::grid_figures(dir, &rows, &c)
+            figures::grid_figures(dir, &rows, &c)
         }
         _ => {
             let title = read_json(&dir.join("summary.json"))?
@@ -98,7 +99,7 @@ pub fn replot(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
                         dir.join("summary.json").display()
                     ))
                 })?;
-            cmd_compare::figures(&experiment, dir, &title, &rows)
+            figures::compare_figures(&experiment, dir, &title, &rows)
         }
     }
 }
@@ -129,11 +130,11 @@ pub fn render(dir: &std::path::Path) -> Result<String, Failure> {
     for name in ["metrics.csv", "training-metrics.csv"] {
         let metrics = dir.join(name);
         if metrics.exists() {
-            let rows = runner::read_metrics(&metrics)?;
+            let rows = metrics::read_metrics(&metrics)?;
             md.push_str(&format!("## Final scores (`{name}`)\n\n"));
             md.push_str("| agent | step | specs | mean normalised | median normalised | mean exact | mean sampled | mean optimum | mean random |\n");
             md.push_str("|---|---:|---:|---:|---:|---:|---:|---:|---:|\n");
-            for s in runner::summarise(&rows) {
+            for s in stats::summarise(&rows) {
                 md.push_str(&format!(
                     "| {} | {} | {} | {:.3} | {:.3} | {:.2} | {:.2} | {:.2} | {:.2} |\n",
                     s.agent,

@@ -6,7 +6,7 @@ use clap::{Args, Subcommand};
 use serde_json::json;
 use spec_lang::{Spec, Vocab};
 
-use crate::common::{self, SPEC_SETS, SpecSetDef};
+use crate::specs::{self, SPEC_SETS, SpecSetDef};
 use crate::{CmdResult, Failure, runfs};
 
 /// Largest objective index the CLI's vocabulary knows when `--objectives` is not given.
@@ -95,7 +95,7 @@ pub fn run_spec(cmd: SpecCmd) -> CmdResult {
 }
 
 fn check(a: CheckArgs) -> CmdResult {
-    let spec = common::parse_spec(&a.spec, a.objectives)?;
+    let spec = specs::parse_spec(&a.spec, a.objectives)?;
     let vocab = Vocab::new(a.objectives.unwrap_or(DEFAULT_MAX_OBJECTIVES));
     // Tokens of the text as typed (redundant parentheses are tokens the encoder sees).
     let ids = vocab
@@ -127,7 +127,7 @@ fn eval(a: EvalArgs) -> CmdResult {
             i + 1
         )));
     }
-    let spec = common::parse_spec(&a.spec, Some(a.reward.len()))?;
+    let spec = specs::parse_spec(&a.spec, Some(a.reward.len()))?;
     let value = spec_lang::eval(&spec, &a.reward);
     if a.json {
         println!("{}", json!({ "spec": spec.to_string(), "value": value }));
@@ -182,7 +182,7 @@ fn generate(a: GenerateArgs) -> CmdResult {
     let out = a
         .out
         .clone()
-        .unwrap_or_else(|| common::assets_dir().join("specs"));
+        .unwrap_or_else(|| specs::assets_dir().join("specs"));
     for def in selected(&a)? {
         let set = spec_lang::spec_set(def.objectives, def.count, def.seed);
         if set.train.len() + set.test.len() < def.count {
@@ -203,7 +203,7 @@ fn generate(a: GenerateArgs) -> CmdResult {
 }
 
 fn verify(a: VerifyArgs) -> CmdResult {
-    let dir = a.dir.unwrap_or_else(|| common::assets_dir().join("specs"));
+    let dir = a.dir.unwrap_or_else(|| specs::assets_dir().join("specs"));
     let mut bad = Vec::new();
     for def in SPEC_SETS {
         let set = spec_lang::spec_set(def.objectives, def.count, def.seed);

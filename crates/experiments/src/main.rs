@@ -2,7 +2,8 @@
 //! and oracle tools. `experiments --help` lists them; each subcommand's `--help` documents its
 //! settings.
 //!
-//! Exit codes: 0 success, 2 bad input (a spec, a map, a config file, a flag), 1 any other failure.
+//! Exit codes: 0 success, 2 bad input (a spec, a map, a config file, an agent file, a flag), 1
+//! any other failure (see [`failure`]).
 
 mod agentfile;
 mod backend;
@@ -13,17 +14,31 @@ mod cmd_env;
 mod cmd_report;
 mod cmd_spec;
 mod cmd_zero_shot;
-mod common;
+mod curves;
 mod diag;
+mod envs;
+mod failure;
+mod figures;
+mod heatmaps;
+mod metrics;
 mod plot;
+mod pool;
+mod progress;
 mod runfs;
-mod runner;
+mod seeds;
 mod settings;
+mod specs;
+mod stats;
+mod training;
 mod tsne;
+mod world;
+mod zero_shot;
 
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+
+pub use failure::{CmdResult, Failure};
 
 /// Logical specifications of objectives in multi-objective RL: train, evaluate and query agents
 /// that take a formula such as `o2 >= 1 & o3` and act on it with no retraining.
@@ -71,41 +86,6 @@ enum Command {
     Bench(cmd_bench::BenchArgs),
 }
 
-/// A failure, with the exit code it maps to.
-#[derive(Debug)]
-pub enum Failure {
-    /// Bad input: exit code 2. The text is printed as is.
-    Input(String),
-    /// Anything else: exit code 1.
-    Other(String),
-}
-
-impl Failure {
-    /// Bad input.
-    pub fn input(msg: impl std::fmt::Display) -> Failure {
-        Failure::Input(msg.to_string())
-    }
-    /// Any other failure.
-    pub fn other(msg: impl std::fmt::Display) -> Failure {
-        Failure::Other(msg.to_string())
-    }
-}
-
-impl From<std::io::Error> for Failure {
-    fn from(e: std::io::Error) -> Self {
-        Failure::Other(format!("I/O error: {e}"))
-    }
-}
-
-impl From<plot::PlotError> for Failure {
-    fn from(e: plot::PlotError) -> Self {
-        Failure::Other(e.to_string())
-    }
-}
-
-/// The result of a subcommand.
-pub type CmdResult = Result<(), Failure>;
-
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -125,13 +105,12 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
-        Err(Failure::Input(msg)) => {
-            eprint!("{}", with_newline(&msg));
-            ExitCode::from(2)
-        }
-        Err(Failure::Other(msg)) => {
-            eprint!("error: {}", with_newline(&msg));
-            ExitCode::from(1)
+        Err(f) => {
+            match &f {
+                Failure::Input(msg) => eprint!("{}", with_newline(msg)),
+                Failure::Other(msg) => eprint!("error: {}", with_newline(msg)),
+            }
+            ExitCode::from(f.exit_code())
         }
     }
 }

@@ -1,4 +1,5 @@
-//! File output: atomic writes (temporary file in the same folder, then rename) and run folders.
+//! File output: atomic writes (temporary file in the same folder, then rename), run folders and
+//! CSV tables.
 //!
 //! Nothing is ever left half-written: a crash or an error leaves either the old file or the new
 //! one, never a truncated mix.
@@ -128,6 +129,27 @@ fn quote(cell: &str) -> String {
     }
 }
 
+/// The cells of one line of CSV text written by [`Csv`] (the inverse of its quoting).
+pub fn csv_cells(line: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut cur = String::new();
+    let mut quoted = false;
+    let mut chars = line.chars().peekable();
+    while let Some(c) = chars.next() {
+        match (c, quoted) {
+            ('"', true) if chars.peek() == Some(&'"') => {
+                cur.push('"');
+                chars.next();
+            }
+            ('"', _) => quoted = !quoted,
+            (',', false) => out.push(std::mem::take(&mut cur)),
+            _ => cur.push(c),
+        }
+    }
+    out.push(cur);
+    out
+}
+
 /// Formats a float for CSV with enough digits to be exact-reproducible and readable.
 pub fn f(v: f64) -> String {
     format!("{v:.6}")
@@ -152,5 +174,7 @@ mod tests {
         let mut c = Csv::new(&["step", "spec"]);
         c.push(vec!["1".into(), "o1 | o2, \"x\"".into()]);
         assert_eq!(c.to_text(), "step,spec\n1,\"o1 | o2, \"\"x\"\"\"\n");
+        let line = c.to_text().lines().nth(1).unwrap().to_string();
+        assert_eq!(csv_cells(&line), ["1", "o1 | o2, \"x\""]);
     }
 }

@@ -127,8 +127,8 @@ pub fn start_run<C: Serialize>(
     config: &C,
 ) -> Result<(crate::runfs::RunDir, burn::tensor::Device, usize), Failure> {
     let (device, backend_name) = crate::backend::device().map_err(Failure::other)?;
-    let threads = crate::runner::threads(args.threads);
-    let out = crate::common::out_dir(&args.out, name);
+    let threads = crate::pool::threads(args.threads);
+    let out = out_dir(&args.out, name);
     let dir = crate::runfs::RunDir::create(
         &out,
         &RunRecord {
@@ -141,6 +141,12 @@ pub fn start_run<C: Serialize>(
         },
     )?;
     Ok((dir, device, threads))
+}
+
+/// The run folder: `--out` if given, else `runs/<name>`.
+pub fn out_dir(out: &Option<PathBuf>, name: &str) -> PathBuf {
+    out.clone()
+        .unwrap_or_else(|| PathBuf::from("runs").join(name))
 }
 
 #[cfg(test)]
