@@ -253,6 +253,24 @@ fn every_experiment_runs_at_quick_scale() {
     assert!(String::from_utf8_lossy(&bad.stderr).contains('^'));
     let bad = run(&["query", "--agent", s("zs/config.json").as_str(), "o1"]);
     assert_eq!(bad.status.code(), Some(2));
+    // A corrupt agent file (cut short, or its checkpoint bytes overwritten) is bad input: exit
+    // code 2 with a message naming the file, never a panic.
+    let bytes = std::fs::read(&ckpt).unwrap();
+    let mut garbled = bytes.clone();
+    let tail = garbled.len() - 64;
+    garbled[tail..].iter_mut().for_each(|b| *b = !*b);
+    for (name, body) in [
+        ("truncated.ckpt", bytes[..bytes.len() / 2].to_vec()),
+        ("garbled.ckpt", garbled),
+    ] {
+        let path = p("zs").join(name);
+        std::fs::write(&path, body).unwrap();
+        let bad = run(&["query", "--agent", path.to_str().unwrap(), "o1"]);
+        let err = String::from_utf8_lossy(&bad.stderr);
+        assert_eq!(bad.status.code(), Some(2), "{name}: {err}");
+        assert!(err.contains(path.to_str().unwrap()), "{name}: {err}");
+        assert!(!err.contains("panicked"), "{name}: {err}");
+    }
 
     ok(&[
         "warm-start",
@@ -278,11 +296,22 @@ fn every_experiment_runs_at_quick_scale() {
     ] {
         assert!(metrics.contains(agent), "{agent}");
     }
-    // Both agents are saved; the linear one is refused where a logic agent is needed.
-    let lin_ckpt = p("lin").join("checkpoints/linear.ckpt");
-    assert!(p("lin").join("checkpoints/logic.ckpt").is_file());
-    assert!(lin_ckpt.is_file());
-    let bad = run(&["query", "--agent", lin_ckpt.to_str().unwrap(), "o1"]);
+    // Only the logic agent is saved (an agent file holds a logic agent); one of another kind is
+    // refused by name.
+    let logic_ckpt = p("lin").join("checkpoints/logic.ckpt");
+    assert!(logic_ckpt.is_file());
+    assert!(!p("lin").join("checkpoints/linear.ckpt").exists());
+    let bytes = std::fs::read(&logic_ckpt).unwrap();
+    let n = u64::from_le_bytes(bytes[8..16].try_into().unwrap()) as usize;
+    let meta = String::from_utf8(bytes[16..16 + n].to_vec()).unwrap();
+    let meta = meta.replacen("\"kind\":\"logic\"", "\"kind\":\"linear\"", 1);
+    let mut foreign = bytes[..8].to_vec();
+    foreign.extend_from_slice(&(meta.len() as u64).to_le_bytes());
+    foreign.extend_from_slice(meta.as_bytes());
+    foreign.extend_from_slice(&bytes[16 + n..]);
+    let foreign_ckpt = p("lin").join("foreign.ckpt");
+    std::fs::write(&foreign_ckpt, foreign).unwrap();
+    let bad = run(&["query", "--agent", foreign_ckpt.to_str().unwrap(), "o1"]);
     let err = String::from_utf8_lossy(&bad.stderr);
     assert_eq!(bad.status.code(), Some(2), "{err}");
     assert!(err.contains("not a logic agent"), "{err}");
