@@ -63,19 +63,6 @@ pub fn save(path: &Path, meta: &AgentMeta, ck: &Checkpoint) -> Result<(), Failur
     Ok(())
 }
 
-/// The model architecture of a logic agent trained with `cfg`.
-pub fn logic_config(cfg: &TrainConfig, vocab: &Vocab, env: &NavEnv) -> LogicQConfig {
-    LogicQConfig::new(
-        SpecEncoderConfig::new(vocab.len())
-            .with_hidden(cfg.enc_hidden)
-            .with_layers(cfg.enc_layers),
-        env.obs_size(),
-        env.n_actions(),
-    )
-    .with_hidden(cfg.q_hidden)
-    .with_layers(cfg.q_layers)
-}
-
 /// Reads an agent file; a bad or foreign file is an input error naming the path.
 pub fn load(path: &Path, device: &Device) -> Result<LoadedAgent, Failure> {
     let bad = |why: String| Failure::input(format!("error: {}: {why}", path.display()));
@@ -106,7 +93,9 @@ pub fn load(path: &Path, device: &Device) -> Result<LoadedAgent, Failure> {
     let map = GridMap::parse(&text).map_err(|e| bad(format!("bad map: {e}")))?;
     let env = NavEnv::new(map, meta.objectives, config.obs)
         .map_err(|e| bad(format!("bad environment: {e}")))?;
-    let fresh = logic_config(&config, &meta.vocab, &env).init(device);
+    let fresh = config
+        .logic_model(meta.vocab.len(), env.obs_size(), env.n_actions())
+        .init(device);
     let model = agent::train::load_module(fresh, &checkpoint.model)
         .map_err(|e| bad(format!("cannot load the model: {e}")))?;
     Ok(LoadedAgent {

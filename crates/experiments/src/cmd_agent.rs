@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use agent::eval::{EvalRecord, LogicEval};
-use agent::train::LogicTrainer;
+use agent::train::{Logic, Trainer};
 use burn::tensor::Device;
 use clap::Args;
 use morl_env::Oracle;
@@ -167,7 +167,8 @@ fn obtain_agent(
         seed: run.seed,
     };
     let pb = bars.bar(run.steps as u64, "training agent");
-    let mut trainer = LogicTrainer::new(&world.env, &world.train, &world.vocab, &t, device)?;
+    let t = training::evaluated(&t, run.eval_every);
+    let mut trainer = Trainer::new(&world.env, Logic::new(&world.train, &world.vocab)?, &t, device)?;
     let recs = training::logic_run(
         &mut trainer,
         &plan,

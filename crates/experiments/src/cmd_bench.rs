@@ -7,7 +7,7 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use agent::config::TrainConfig;
-use agent::train::LogicTrainer;
+use agent::train::{Logic, Trainer};
 use clap::Args;
 use morl_env::{GridMap, NavEnv, ObsKind, Oracle, VecNavEnv};
 use serde::Serialize;
@@ -108,7 +108,7 @@ pub fn run(a: BenchArgs) -> CmdResult {
         total_steps: steps + 1_000,
         ..TrainConfig::default()
     };
-    let mut t = LogicTrainer::new(&env, &train, &vocab, &cfg, &device)?;
+    let mut t = Trainer::new(&env, Logic::new(&train, &vocab)?, &cfg, &device)?;
     t.run(cfg.learning_starts, &mut |_| {})?;
     let updates0 = t.updates();
     let start = Instant::now();

@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use agent::config::TrainConfig;
 use agent::eval::{self, EvalRecord, LogicEval};
-use agent::train::{LinearTrainer, LogicTrainer};
+use agent::train::{Linear, LinearTrainer, Logic, LogicTrainer, Trainer};
 use clap::Args;
 use morl_env::{NavEnv, Oracle};
 use serde::{Deserialize, Serialize};
@@ -221,9 +221,10 @@ pub fn run_warm_start(a: WarmStartArgs) -> CmdResult {
             };
             let cfg = TrainConfig {
                 seed: seeds::WARM_START.seed(c.seed, i),
+                eval_every: c.eval_every,
                 ..warm_cfg_ref.clone()
             };
-            let mut t = LogicTrainer::warm_start(
+            let mut t = Trainer::warm_start(
                 ag_ref.model.clone(),
                 env_ref,
                 spec,
@@ -446,16 +447,16 @@ pub fn run_linear(a: LinearArgs) -> CmdResult {
     };
     let logic_job = move || -> Result<Vec<Row>, Failure> {
         let pb = bars_ref.bar(run.steps as u64, "logic");
-        let mut tr = LogicTrainer::new(&w.env, &w.train, &w.vocab, t_ref, device_ref)?;
+        let t = training::evaluated(t_ref, run.eval_every);
+        let mut tr = Trainer::new(&w.env, Logic::new(&w.train, &w.vocab)?, &t, device_ref)?;
         let specs: Vec<Spec> = combos_ref.iter().map(|c| c.0.clone()).collect();
         training::train_run(
             &mut tr,
-            run.eval_every,
             run.steps,
             &pb,
             Some((logic_ck.as_path(), logic_meta)),
             &[],
-            &mut |tr: &LogicTrainer| {
+            &mut |tr: &LogicTrainer<NavEnv>| {
                 let ev = LogicEval::new(tr.model(), &w.env, &w.vocab, device_ref)?;
                 let pol = ev.policies(&specs)?;
                 score_at(&pol, "logic", tr.step())
@@ -465,16 +466,17 @@ pub fn run_linear(a: LinearArgs) -> CmdResult {
     };
     let linear_job = move || -> Result<Vec<Row>, Failure> {
         let pb = bars_ref.bar(run.steps as u64, "linear");
-        let mut tr = LinearTrainer::new(&w.env, t_ref, device_ref)?;
+        let t = training::evaluated(t_ref, run.eval_every);
+        let k = w.env.n_objectives();
+        let mut tr = Trainer::new(&w.env, Linear::new(k), &t, device_ref)?;
         let weights: Vec<Vec<f32>> = combos_ref.iter().map(|c| c.1.clone()).collect();
         training::train_run(
             &mut tr,
-            run.eval_every,
             run.steps,
             &pb,
             None,
             &[],
-            &mut |tr: &LinearTrainer| {
+            &mut |tr: &LinearTrainer<NavEnv>| {
                 let pol = eval::weight_policies(&tr.model(), &w.env, &weights, device_ref)?;
                 score_at(&pol, "linear", tr.step())
             },

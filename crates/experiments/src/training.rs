@@ -1,13 +1,11 @@
-//! Evaluated training runs: drives the agent crate's trainers in chunks up to each evaluation
-//! point, evaluating with the exact oracle every few thousand steps and saving agent files.
+//! Evaluated training runs: the agent crate's loop on its evaluation schedule, evaluating with the
+//! exact oracle at each evaluation point and saving agent files.
 
 use std::path::{Path, PathBuf};
 
-use agent::baseline::BaselineTrainer;
-use agent::checkpoint::Checkpoint;
 use agent::config::TrainConfig;
-use agent::eval::{EvalRecord, LogicEval};
-use agent::train::{LinearTrainer, LogicTrainer, Progress};
+use agent::eval::{EvalRecord, LogicEval, evaluate_baselines};
+use agent::train::{BaselineTrainer, Baselines, Conditioning, LogicTrainer, Progress, Trainer};
 use burn::tensor::Device;
 use indicatif::ProgressBar;
 use morl_env::{NavEnv, Oracle};
@@ -37,120 +35,75 @@ pub struct EvalPlan<'a> {
 
 fn eval_logic(
     plan: &EvalPlan<'_>,
-    trainer: &LogicTrainer,
+    trainer: &LogicTrainer<NavEnv>,
     vocab: &Vocab,
     device: &Device,
 ) -> Result<Vec<EvalRecord>, Failure> {
-    let ev = LogicEval::new(trainer.model(), plan.env, vocab, device).map_err(Failure::other)?;
-    ev.evaluate(
+    let ev = LogicEval::new(trainer.model(), plan.env, vocab, device)?;
+    Ok(ev.evaluate(
         plan.test,
         plan.oracle,
         trainer.step(),
         plan.episodes,
         plan.seed,
-    )
-    .map_err(Failure::other)
+    )?)
 }
 
-/// Steps of the next chunk: up to the next evaluation point.
-fn next_chunk(step: usize, total: usize, every: usize) -> usize {
-    let every = every.max(1);
-    let next = ((step / every) + 1) * every;
-    next.min(total) - step
-}
-
-/// A trainer that [`train_run`] drives: the logic and the linear agent.
-pub trait ChunkTrainer {
-    /// Environment steps done.
-    fn step(&self) -> usize;
-    /// Trains for `steps` more environment steps.
-    fn train(&mut self, steps: usize, hook: &mut dyn FnMut(&Progress)) -> agent::Result<()>;
-    /// A checkpoint without the replay buffer (what an agent file holds).
-    fn snapshot(&self) -> agent::Result<Checkpoint>;
-}
-
-impl ChunkTrainer for LogicTrainer {
-    fn step(&self) -> usize {
-        LogicTrainer::step(self)
-    }
-    fn train(&mut self, steps: usize, hook: &mut dyn FnMut(&Progress)) -> agent::Result<()> {
-        self.run(steps, hook)
-    }
-    fn snapshot(&self) -> agent::Result<Checkpoint> {
-        self.checkpoint(false)
+/// Shows a trainer's progress on its bar (every 250 steps).
+fn show(pb: &ProgressBar, p: &Progress) {
+    if p.step % 250 == 0 {
+        pb.set_position(p.step as u64);
+        if let Some(l) = p.loss {
+            let len = if p.curriculum_len > 0 {
+                format!(" L {}", p.curriculum_len)
+            } else {
+                String::new()
+            };
+            pb.set_message(format!("loss {l:.4} eps {:.2}{len}", p.epsilon));
+        }
     }
 }
 
-impl ChunkTrainer for LinearTrainer {
-    fn step(&self) -> usize {
-        LinearTrainer::step(self)
-    }
-    fn train(&mut self, steps: usize, hook: &mut dyn FnMut(&Progress)) -> agent::Result<()> {
-        self.run(steps, hook)
-    }
-    fn snapshot(&self) -> agent::Result<Checkpoint> {
-        self.checkpoint(false)
-    }
-}
-
-/// Trains `trainer` up to `steps` environment steps, calling `evaluate` at the start, every
-/// `every` steps and at the end; returns everything it returned. The bar shows the mean `score`
-/// of the latest evaluation. `save` names an agent file to write at the end (and `save_at` extra
-/// steps at which to write `<stem>-<step>.ckpt` too).
+/// Trains `trainer` up to `steps` environment steps on the agent crate's evaluation schedule
+/// (the start, every `eval_every` steps of its configuration, the end), calling `evaluate` at
+/// each evaluation point; returns everything it returned. The bar shows the mean `score` of the
+/// latest evaluation. `save` names an agent file to write at the end (and `save_at` extra steps
+/// at which to write `<stem>-<step>.ckpt` too).
 #[allow(clippy::too_many_arguments)]
-pub fn train_run<T: ChunkTrainer, R>(
-    trainer: &mut T,
-    every: usize,
+pub fn train_run<C: Conditioning, R>(
+    trainer: &mut Trainer<NavEnv, C>,
     steps: usize,
     pb: &ProgressBar,
     save: Option<(&Path, AgentMeta)>,
     save_at: &[usize],
-    evaluate: &mut dyn FnMut(&T) -> Result<Vec<R>, Failure>,
+    evaluate: &mut dyn FnMut(&Trainer<NavEnv, C>) -> Result<Vec<R>, Failure>,
     score: fn(&R) -> f64,
 ) -> Result<Vec<R>, Failure> {
-    let mut records = evaluate(trainer)?;
-    let write = |trainer: &T, path: &Path, meta: &AgentMeta| -> Result<(), Failure> {
+    let mut records = Vec::new();
+    let write = |trainer: &Trainer<NavEnv, C>, path: &Path, meta: &AgentMeta| -> Result<(), Failure> {
         let m = AgentMeta {
             step: trainer.step(),
             ..meta.clone()
         };
-        agentfile::save(path, &m, &trainer.snapshot().map_err(Failure::other)?)
+        agentfile::save(path, &m, &trainer.checkpoint(false)?)
     };
-    while trainer.step() < steps {
-        let chunk = next_chunk(trainer.step(), steps, every);
-        let chunk = match save_at.iter().find(|&&s| s > trainer.step()) {
-            Some(&s) => chunk.min(s - trainer.step()),
-            None => chunk,
-        };
-        trainer
-            .train(chunk, &mut |p| {
-                if p.step % 250 == 0 {
-                    pb.set_position(p.step as u64);
-                    if let Some(l) = p.loss {
-                        let len = if p.curriculum_len > 0 {
-                            format!(" L {}", p.curriculum_len)
-                        } else {
-                            String::new()
-                        };
-                        pb.set_message(format!("loss {l:.4} eps {:.2}{len}", p.epsilon));
-                    }
-                }
-            })
-            .map_err(Failure::other)?;
-        pb.set_position(trainer.step() as u64);
-        let step = trainer.step();
-        if step.is_multiple_of(every.max(1)) || step == steps {
-            let latest = evaluate(trainer)?;
-            let mean = mean(latest.iter().map(score));
-            pb.set_message(format!("normalised {mean:.3}"));
+    trainer.run_schedule(steps, save_at, &mut |p| show(pb, p), &mut |t, stop| {
+        pb.set_position(stop.step as u64);
+        if stop.evaluate {
+            let latest = evaluate(t)?;
+            if stop.step > 0 {
+                let mean = mean(latest.iter().map(score));
+                pb.set_message(format!("normalised {mean:.3}"));
+            }
             records.extend(latest);
         }
         if let Some((path, meta)) = &save
-            && save_at.contains(&step)
+            && save_at.contains(&stop.step)
         {
-            write(trainer, &with_step(path, step), meta)?;
+            write(t, &with_step(path, stop.step), meta)?;
         }
-    }
+        Ok::<(), Failure>(())
+    })?;
     if let Some((path, meta)) = &save {
         write(trainer, path, meta)?;
     }
@@ -161,7 +114,7 @@ pub fn train_run<T: ChunkTrainer, R>(
 /// [`train_run`] for a logic agent evaluated on `plan.test`.
 #[allow(clippy::too_many_arguments)]
 pub fn logic_run(
-    trainer: &mut LogicTrainer,
+    trainer: &mut LogicTrainer<NavEnv>,
     plan: &EvalPlan<'_>,
     vocab: &Vocab,
     device: &Device,
@@ -172,7 +125,6 @@ pub fn logic_run(
 ) -> Result<Vec<EvalRecord>, Failure> {
     train_run(
         trainer,
-        plan.every,
         steps,
         pb,
         save,
@@ -180,6 +132,14 @@ pub fn logic_run(
         &mut |t| eval_logic(plan, t, vocab, device),
         |r| r.normalised,
     )
+}
+
+/// A trainer configuration that evaluates every `every` steps.
+pub fn evaluated(cfg: &TrainConfig, every: usize) -> TrainConfig {
+    TrainConfig {
+        eval_every: every,
+        ..cfg.clone()
+    }
 }
 
 /// `dir/name.ckpt` → `dir/name-<step>.ckpt`.
@@ -191,34 +151,22 @@ pub fn with_step(path: &Path, step: usize) -> PathBuf {
 }
 
 /// Trains single-spec baselines (one batched network) for `steps`, evaluating each on its own
-/// spec every `plan.every` steps.
+/// spec at every evaluation point.
 pub fn baseline_run(
-    trainer: &mut BaselineTrainer,
+    trainer: &mut BaselineTrainer<NavEnv>,
     plan: &EvalPlan<'_>,
     steps: usize,
     pb: &ProgressBar,
 ) -> Result<Vec<EvalRecord>, Failure> {
-    let mut records = trainer
-        .evaluate(plan.oracle, plan.episodes, plan.seed)
-        .map_err(Failure::other)?;
-    while trainer.step() < steps {
-        let chunk = next_chunk(trainer.step(), steps, plan.every);
-        trainer
-            .run(chunk, &mut |p| {
-                if p.step % 250 == 0 {
-                    pb.set_position(p.step as u64);
-                }
-            })
-            .map_err(Failure::other)?;
-        pb.set_position(trainer.step() as u64);
-        records.extend(
-            trainer
-                .evaluate(plan.oracle, plan.episodes, plan.seed)
-                .map_err(Failure::other)?,
-        );
-    }
-    pb.finish();
-    Ok(records)
+    train_run(
+        trainer,
+        steps,
+        pb,
+        None,
+        &[],
+        &mut |t| Ok(evaluate_baselines(t, plan.oracle, plan.episodes, plan.seed)?),
+        |r| r.normalised,
+    )
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -241,26 +189,14 @@ pub fn baseline_jobs<'a>(
             let job = move || {
                 let c = TrainConfig {
                     seed: seeds::BASELINE_CHUNKS.seed(cfg.seed, i),
+                    eval_every: plan.every,
                     ..cfg.clone()
                 };
                 let pb = bars.bar(steps as u64, &format!("baselines {}", i + 1));
-                let mut t = BaselineTrainer::new(env, part, &c, device).map_err(Failure::other)?;
+                let mut t = Trainer::new(env, Baselines::new(part)?, &c, device)?;
                 baseline_run(&mut t, plan, steps, &pb)
             };
             Box::new(job) as Box<dyn FnOnce() -> _ + Send + 'a>
         })
         .collect()
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn chunks_stop_at_evaluation_points() {
-        assert_eq!(next_chunk(0, 10_000, 3_000), 3_000);
-        assert_eq!(next_chunk(3_000, 10_000, 3_000), 3_000);
-        assert_eq!(next_chunk(9_000, 10_000, 3_000), 1_000);
-        assert_eq!(next_chunk(100, 10_000, 3_000), 2_900);
-    }
 }

@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 
 use agent::config::TrainConfig;
-use agent::train::LogicTrainer;
+use agent::train::{Logic, Trainer};
 use burn::tensor::Device;
 use serde::{Deserialize, Serialize};
 
@@ -321,13 +321,9 @@ pub fn run_config(
         };
         jobs.push(Box::new(move || {
             let pb = bars.bar(c.steps as u64, &format!("{label_prefix}{label} s{seed}"));
-            let mut trainer = LogicTrainer::new(
-                &world_ref.env,
-                &world_ref.train,
-                &world_ref.vocab,
-                t,
-                device,
-            )?;
+            let logic = Logic::new(&world_ref.train, &world_ref.vocab)?;
+            let t = training::evaluated(t, c.eval_every);
+            let mut trainer = Trainer::new(&world_ref.env, logic, &t, device)?;
             let recs = training::logic_run(
                 &mut trainer,
                 plan_ref,
