@@ -253,12 +253,14 @@ fn every_experiment_runs_at_quick_scale() {
     assert!(String::from_utf8_lossy(&bad.stderr).contains('^'));
     let bad = run(&["query", "--agent", s("zs/config.json").as_str(), "o1"]);
     assert_eq!(bad.status.code(), Some(2));
-    // A corrupt agent file (cut short, or its checkpoint bytes overwritten) is bad input: exit
-    // code 2 with a message naming the file, never a panic.
+    // A corrupt agent file (cut short, or the start of its checkpoint overwritten) is bad input:
+    // exit code 2 with a message naming the file, never a panic.
     let bytes = std::fs::read(&ckpt).unwrap();
+    let meta_end = 16 + u64::from_le_bytes(bytes[8..16].try_into().unwrap()) as usize;
     let mut garbled = bytes.clone();
-    let tail = garbled.len() - 64;
-    garbled[tail..].iter_mut().for_each(|b| *b = !*b);
+    garbled[meta_end..meta_end + 16]
+        .iter_mut()
+        .for_each(|b| *b = !*b);
     for (name, body) in [
         ("truncated.ckpt", bytes[..bytes.len() / 2].to_vec()),
         ("garbled.ckpt", garbled),
