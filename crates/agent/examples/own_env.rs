@@ -102,7 +102,13 @@ impl TabularModel for Corridor {
         let p = 1.0 / (CELLS - 2) as f64;
         out.extend((1..CELLS - 1).map(|c| (c, p)));
     }
-    fn outcomes(&self, state: usize, action: usize, out: &mut Vec<Outcome>, rewards: &mut Vec<f32>) {
+    fn outcomes(
+        &self,
+        state: usize,
+        action: usize,
+        out: &mut Vec<Outcome>,
+        rewards: &mut Vec<f32>,
+    ) {
         let (next, r, terminated) = Self::transition(state, action);
         out.push(Outcome {
             next,
@@ -162,9 +168,16 @@ fn main() {
     for text in ["o1 | o2", "o1 & !o2", "!o1 & !o2"] {
         let spec = spec_lang::parse(text).expect("a spec");
         let policy = scorer
-            .logic_policies(&trainer.model(), &vocab, std::slice::from_ref(&spec), &device)
+            .logic_policies(
+                &trainer.model(),
+                &vocab,
+                std::slice::from_ref(&spec),
+                &device,
+            )
             .expect("a policy");
-        let r = &scorer.score(&[spec], &policy, trainer.step(), 0, 0).expect("scores")[0];
+        let r = &scorer
+            .score(&[spec], &policy, trainer.step(), 0, 0)
+            .expect("scores")[0];
         let arrows: String = (1..CELLS - 1)
             .map(|c| match policy[0].action(c) {
                 Some(0) => '←',

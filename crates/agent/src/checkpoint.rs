@@ -274,13 +274,17 @@ impl Checkpoint {
                 rs.push(Replay::from_bytes(take(&mut replay_bytes)?)?);
             }
             if !replay_bytes.is_empty() {
-                return Err(Error::Checkpoint("trailing bytes after the replay buffers".into()));
+                return Err(Error::Checkpoint(
+                    "trailing bytes after the replay buffers".into(),
+                ));
             }
             Some(rs)
         };
         let encodings = CachedEncodings::from_bytes(take(&mut rest)?)?;
         if !rest.is_empty() {
-            return Err(Error::Checkpoint("trailing bytes after the last section".into()));
+            return Err(Error::Checkpoint(
+                "trailing bytes after the last section".into(),
+            ));
         }
         Ok(Checkpoint {
             header,

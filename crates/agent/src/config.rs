@@ -237,7 +237,12 @@ impl TrainConfig {
 
     /// The logic agent's model of this configuration for a vocabulary of `vocab_size` tokens,
     /// observations of `state_dim` values and `n_actions` actions.
-    pub fn logic_model(&self, vocab_size: usize, state_dim: usize, n_actions: usize) -> LogicQConfig {
+    pub fn logic_model(
+        &self,
+        vocab_size: usize,
+        state_dim: usize,
+        n_actions: usize,
+    ) -> LogicQConfig {
         LogicQConfig {
             encoder: SpecEncoderConfig {
                 vocab_size,

@@ -20,8 +20,8 @@ pub mod error;
 pub mod eval;
 pub mod obs_table;
 pub mod replay;
-pub mod scoring;
 pub mod schedule;
+pub mod scoring;
 pub mod train;
 
 pub use error::{Error, Result};

@@ -48,11 +48,7 @@ impl ObsTable {
 
     /// Number of distinct observations stored.
     pub fn len(&self) -> usize {
-        if self.dim == 0 {
-            0
-        } else {
-            self.rows.len() / self.dim
-        }
+        self.rows.len().checked_div(self.dim).unwrap_or(0)
     }
 
     /// Whether nothing is stored.

@@ -408,7 +408,14 @@ mod tests {
     fn window_stops_at_newest_and_ring_wraps() {
         let mut rb = Replay::new(4, 1, 2);
         for t in 0..6 {
-            rb.push(&[t as f32], 0, &[(t + 1) as f32], &[t as f32, 0.0], false, false);
+            rb.push(
+                &[t as f32],
+                0,
+                &[(t + 1) as f32],
+                &[t as f32, 0.0],
+                false,
+                false,
+            );
         }
         assert_eq!(rb.len(), 4);
         // Stored: positions 0..4 hold t = 4, 5, 2, 3 (head = 2); the newest is t = 5 at position 1.

@@ -163,7 +163,8 @@ impl<M: TabularModel> Scorer<M> {
         }
         let mut out = Vec::with_capacity(weights.len());
         for chunk in weights.chunks(CHUNK) {
-            let w = Tensor::<2>::from_data(TensorData::new(chunk.concat(), [chunk.len(), k]), device);
+            let w =
+                Tensor::<2>::from_data(TensorData::new(chunk.concat(), [chunk.len(), k]), device);
             out.extend(self.reach(chunk.len(), &mut |rows, u| {
                 model.q_values_pairs(states(rows, u, device), w.clone())
             })?);
@@ -179,7 +180,11 @@ impl<M: TabularModel> Scorer<M> {
     }
 
     /// The greedy policies of every network of a batched set of single-spec networks.
-    pub fn batched_policies(&self, model: &BatchedQ, device: &Device) -> Result<Vec<ReachedPolicy>> {
+    pub fn batched_policies(
+        &self,
+        model: &BatchedQ,
+        device: &Device,
+    ) -> Result<Vec<ReachedPolicy>> {
         let n = model.n_nets();
         self.reach(n, &mut |rows, u| {
             let s = rows.len() / u.max(1);
@@ -198,9 +203,9 @@ fn states(rows: &[f32], u: usize, device: &Device) -> Tensor<2> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::encoder::SpecEncoderConfig;
     use crate::eval::LogicEval;
     use crate::model::LogicQConfig;
-    use crate::encoder::SpecEncoderConfig;
     use morl_env::{GridMap, NavEnv, ObsKind, Oracle};
 
     #[test]

@@ -12,7 +12,7 @@
 //!
 //! One seeded ChaCha8 stream drives every draw of a trainer (conditions, environment seeds per
 //! episode, ε, actions, replay and relabelling samples), in a fixed order over the actors; the
-//! network initialisation has its own seed derived from the same seed ([`seed_of`]). The same seed
+//! network initialisation has its own seed derived from the same seed ([`init_seed`]). The same seed
 //! gives the same run, and a checkpoint (the stream's position, the replay buffers, each running
 //! episode's seed and actions) resumes it exactly.
 
@@ -73,25 +73,10 @@ pub struct Stop {
     pub evaluate: bool,
 }
 
-/// Named sub-streams of a run's seed.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Stream {
-    /// The network initialisation.
-    Init,
-    /// Baseline chunk `i` of an experiment.
-    BaselineChunk(usize),
-    /// The sampled episodes of evaluations.
-    Evaluation,
-}
-
-/// The seed of a named sub-stream of `seed` (every derived seed of the workspace comes from here).
-pub fn seed_of(seed: u64, stream: Stream) -> u64 {
-    match stream {
-        // Kept as it always was, so that a seed keeps its network initialisation.
-        Stream::Init => seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(1),
-        Stream::BaselineChunk(i) => morl_env::sub_seed(seed, 10_000 + i),
-        Stream::Evaluation => morl_env::sub_seed(seed, 20_000),
-    }
+/// The seed of the network initialisation, derived from the run's seed (the trainer's own stream
+/// is seeded with the run's seed itself).
+pub fn init_seed(seed: u64) -> u64 {
+    seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(1)
 }
 
 /// The DQN update settings of a configuration.
@@ -141,8 +126,14 @@ pub trait Conditioning {
         1
     }
     /// A fresh model on the autodiff device `ad`, its weights fixed by `seed`.
-    fn init(&self, cfg: &TrainConfig, obs_dim: usize, n_actions: usize, ad: &Device, seed: u64)
-    -> Self::Model;
+    fn init(
+        &self,
+        cfg: &TrainConfig,
+        obs_dim: usize,
+        n_actions: usize,
+        ad: &Device,
+        seed: u64,
+    ) -> Self::Model;
     /// Checks the conditioning against the environment (objective counts).
     fn check(&self, n_objectives: usize) -> Result<()>;
     /// The condition of a new episode of `actor` at `step` (`spec` and `weights` of the result;
@@ -253,7 +244,14 @@ impl Conditioning for Logic {
         self.curriculum = Curriculum::new(&self.specs, &cfg.curriculum);
         self.specs_per_batch = cfg.specs_per_batch;
     }
-    fn init(&self, cfg: &TrainConfig, obs: usize, actions: usize, ad: &Device, seed: u64) -> LogicQ {
+    fn init(
+        &self,
+        cfg: &TrainConfig,
+        obs: usize,
+        actions: usize,
+        ad: &Device,
+        seed: u64,
+    ) -> LogicQ {
         cfg.logic_model(self.vocab_size, obs, actions)
             .init_seeded(ad, seed)
     }
@@ -366,7 +364,14 @@ impl Conditioning for Linear {
     fn configure(&mut self, cfg: &TrainConfig) {
         self.per_batch = cfg.specs_per_batch;
     }
-    fn init(&self, cfg: &TrainConfig, obs: usize, actions: usize, ad: &Device, seed: u64) -> WeightQ {
+    fn init(
+        &self,
+        cfg: &TrainConfig,
+        obs: usize,
+        actions: usize,
+        ad: &Device,
+        seed: u64,
+    ) -> WeightQ {
         WeightQConfig {
             state_dim: obs,
             n_objectives: self.k,
@@ -450,7 +455,14 @@ impl Conditioning for SingleSpec {
     type Model = PlainQ;
     const KIND: &'static str = "dqn";
 
-    fn init(&self, cfg: &TrainConfig, obs: usize, actions: usize, ad: &Device, seed: u64) -> PlainQ {
+    fn init(
+        &self,
+        cfg: &TrainConfig,
+        obs: usize,
+        actions: usize,
+        ad: &Device,
+        seed: u64,
+    ) -> PlainQ {
         plain_config(cfg, obs, actions).init_seeded(ad, seed)
     }
     fn check(&self, k: usize) -> Result<()> {
@@ -465,7 +477,13 @@ impl Conditioning for SingleSpec {
     fn reward(&self, _: &Condition, r: &[f32]) -> f32 {
         self.compiled.eval(r)
     }
-    fn greedy(&mut self, model: &PlainQ, states: &[f32], conds: &[&Condition], device: &Device) -> Vec<usize> {
+    fn greedy(
+        &mut self,
+        model: &PlainQ,
+        states: &[f32],
+        conds: &[&Condition],
+        device: &Device,
+    ) -> Vec<usize> {
         model.greedy(state_tensor(states, conds.len(), device))
     }
     fn relabel(&mut self, batches: &[NStepBatch], _: usize, _: &mut ChaCha8Rng) -> (Vec<f32>, ()) {
@@ -510,7 +528,14 @@ impl Conditioning for Baselines {
     fn n_actors(&self) -> usize {
         self.specs.len()
     }
-    fn init(&self, cfg: &TrainConfig, obs: usize, actions: usize, ad: &Device, seed: u64) -> BatchedQ {
+    fn init(
+        &self,
+        cfg: &TrainConfig,
+        obs: usize,
+        actions: usize,
+        ad: &Device,
+        seed: u64,
+    ) -> BatchedQ {
         BatchedQConfig {
             n_nets: self.specs.len(),
             state_dim: obs,
@@ -532,7 +557,13 @@ impl Conditioning for Baselines {
     fn reward(&self, cond: &Condition, r: &[f32]) -> f32 {
         self.compiled[cond.spec].eval(r)
     }
-    fn greedy(&mut self, model: &BatchedQ, states: &[f32], conds: &[&Condition], device: &Device) -> Vec<usize> {
+    fn greedy(
+        &mut self,
+        model: &BatchedQ,
+        states: &[f32],
+        conds: &[&Condition],
+        device: &Device,
+    ) -> Vec<usize> {
         let n = conds.len();
         let s = states.len() / n.max(1);
         let st = Tensor::<3>::from_data(TensorData::new(states.to_vec(), [n, 1, s]), device);
@@ -643,7 +674,7 @@ pub type BaselineTrainer<E> = Trainer<E, Baselines>;
 impl<E: MoEnv + Clone, C: Conditioning> Trainer<E, C> {
     /// A fresh run of `cond` in (copies of) `env`.
     pub fn new(env: &E, cond: C, cfg: &TrainConfig, device: &Device) -> Result<Self> {
-        let seed = seed_of(cfg.seed, Stream::Init);
+        let seed = init_seed(cfg.seed);
         let (obs, actions) = (env.obs_dim(), env.n_actions());
         let learner = Learner::new(&update_config(cfg), device, |ad| {
             cond.init(cfg, obs, actions, ad, seed)
@@ -652,7 +683,13 @@ impl<E: MoEnv + Clone, C: Conditioning> Trainer<E, C> {
     }
 
     /// A run of `cond` whose learner starts from `model` (a warm start).
-    pub fn from_model(env: &E, cond: C, model: C::Model, cfg: &TrainConfig, device: &Device) -> Result<Self> {
+    pub fn from_model(
+        env: &E,
+        cond: C,
+        model: C::Model,
+        cfg: &TrainConfig,
+        device: &Device,
+    ) -> Result<Self> {
         let learner = Learner::from_model(model, &update_config(cfg), device);
         Self::with_learner(env, cond, cfg, device, learner)
     }
@@ -947,7 +984,9 @@ impl<E: MoEnv + Clone, C: Conditioning> Trainer<E, C> {
         t.last_loss = h.last_loss;
         if let Some(replays) = &ck.replays {
             if replays.len() != t.actors.len() {
-                return Err(Error::Checkpoint("one replay buffer per actor expected".into()));
+                return Err(Error::Checkpoint(
+                    "one replay buffer per actor expected".into(),
+                ));
             }
             for (a, r) in t.actors.iter_mut().zip(replays) {
                 if r.obs_dim() != env.obs_dim() || r.n_objectives() != env.n_objectives() {

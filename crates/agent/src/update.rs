@@ -199,8 +199,7 @@ pub trait QModel: Module + Clone {
     ) -> (Tensor<2>, Self::Tape);
 
     /// Online `Q(s', ·)` `[M·B, A]` without autodiff (Double DQN's choice of `a*`).
-    fn online_next_q(&self, tape: &Self::Tape, next: Tensor<2>, conds: &Self::Conds)
-    -> Tensor<2>;
+    fn online_next_q(&self, tape: &Self::Tape, next: Tensor<2>, conds: &Self::Conds) -> Tensor<2>;
 
     /// Target `Q̂(s', ·)` `[M·B, A]` (`self` is the target model; `device` the plain device).
     fn target_q(
@@ -896,7 +895,9 @@ mod tests {
         };
         let weights: Vec<Vec<f32>> = vec![vec![1.0, 0.0], vec![0.0, 1.0]];
         let mut w = Learner::new(&cfg, &dev(), |ad| {
-            WeightQConfig::new(2, 6, 4).with_hidden(32).init_seeded(ad, 1)
+            WeightQConfig::new(2, 6, 4)
+                .with_hidden(32)
+                .init_seeded(ad, 1)
         });
         let first = w.update(&batch, &weights);
         let last = (0..60).map(|_| w.update(&batch, &weights)).last().unwrap();
@@ -922,7 +923,9 @@ mod tests {
             bootstrap: vec![0.0; 16],
         };
         let mut n = Learner::new(&cfg, &dev(), |ad| {
-            BatchedQConfig::new(2, 6, 4).with_hidden(32).init_seeded(ad, 1)
+            BatchedQConfig::new(2, 6, 4)
+                .with_hidden(32)
+                .init_seeded(ad, 1)
         });
         let first = n.update(&two, &());
         let last = (0..60).map(|_| n.update(&two, &())).last().unwrap();

@@ -10,8 +10,7 @@ use std::path::Path;
 
 use agent::checkpoint::Checkpoint;
 use agent::config::TrainConfig;
-use agent::encoder::SpecEncoderConfig;
-use agent::model::{LogicQ, LogicQConfig};
+use agent::model::LogicQ;
 use burn::tensor::Device;
 use morl_env::{GridMap, NavEnv};
 use serde::{Deserialize, Serialize};

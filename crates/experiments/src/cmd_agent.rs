@@ -168,7 +168,12 @@ fn obtain_agent(
     };
     let pb = bars.bar(run.steps as u64, "training agent");
     let t = training::evaluated(&t, run.eval_every);
-    let mut trainer = Trainer::new(&world.env, Logic::new(&world.train, &world.vocab)?, &t, device)?;
+    let mut trainer = Trainer::new(
+        &world.env,
+        Logic::new(&world.train, &world.vocab)?,
+        &t,
+        device,
+    )?;
     let recs = training::logic_run(
         &mut trainer,
         &plan,

@@ -49,9 +49,12 @@ fn eval_logic(
     )?)
 }
 
+/// An evaluation of a trainer at an evaluation point.
+pub type Evaluate<'a, C, R> = dyn FnMut(&Trainer<NavEnv, C>) -> Result<Vec<R>, Failure> + 'a;
+
 /// Shows a trainer's progress on its bar (every 250 steps).
 fn show(pb: &ProgressBar, p: &Progress) {
-    if p.step % 250 == 0 {
+    if p.step.is_multiple_of(250) {
         pb.set_position(p.step as u64);
         if let Some(l) = p.loss {
             let len = if p.curriculum_len > 0 {
@@ -76,17 +79,18 @@ pub fn train_run<C: Conditioning, R>(
     pb: &ProgressBar,
     save: Option<(&Path, AgentMeta)>,
     save_at: &[usize],
-    evaluate: &mut dyn FnMut(&Trainer<NavEnv, C>) -> Result<Vec<R>, Failure>,
+    evaluate: &mut Evaluate<'_, C, R>,
     score: fn(&R) -> f64,
 ) -> Result<Vec<R>, Failure> {
     let mut records = Vec::new();
-    let write = |trainer: &Trainer<NavEnv, C>, path: &Path, meta: &AgentMeta| -> Result<(), Failure> {
-        let m = AgentMeta {
-            step: trainer.step(),
-            ..meta.clone()
+    let write =
+        |trainer: &Trainer<NavEnv, C>, path: &Path, meta: &AgentMeta| -> Result<(), Failure> {
+            let m = AgentMeta {
+                step: trainer.step(),
+                ..meta.clone()
+            };
+            agentfile::save(path, &m, &trainer.checkpoint(false)?)
         };
-        agentfile::save(path, &m, &trainer.checkpoint(false)?)
-    };
     trainer.run_schedule(steps, save_at, &mut |p| show(pb, p), &mut |t, stop| {
         pb.set_position(stop.step as u64);
         if stop.evaluate {
@@ -164,7 +168,14 @@ pub fn baseline_run(
         pb,
         None,
         &[],
-        &mut |t| Ok(evaluate_baselines(t, plan.oracle, plan.episodes, plan.seed)?),
+        &mut |t| {
+            Ok(evaluate_baselines(
+                t,
+                plan.oracle,
+                plan.episodes,
+                plan.seed,
+            )?)
+        },
         |r| r.normalised,
     )
 }

@@ -57,7 +57,8 @@ impl World {
                     .filter(|(a, b)| a == b)
                     .and_then(|(a, _)| a.parse::<usize>().ok())
                     .ok_or_else(|| Error::UnknownWorld(name.to_string()))?;
-                let map = GridMap::builtin(size).map_err(|_| Error::UnknownWorld(name.to_string()))?;
+                let map =
+                    GridMap::builtin(size).map_err(|_| Error::UnknownWorld(name.to_string()))?;
                 Ok(World::Nav(NavEnv::new(map, objectives.unwrap_or(3), obs)?))
             }
         }
@@ -124,7 +125,13 @@ impl TabularModel for World {
     fn start_distribution(&self, out: &mut Vec<(usize, f64)>) {
         each!(self, e => e.start_distribution(out))
     }
-    fn outcomes(&self, state: usize, action: usize, outcomes: &mut Vec<Outcome>, rewards: &mut Vec<f32>) {
+    fn outcomes(
+        &self,
+        state: usize,
+        action: usize,
+        outcomes: &mut Vec<Outcome>,
+        rewards: &mut Vec<f32>,
+    ) {
         each!(self, e => e.outcomes(state, action, outcomes, rewards))
     }
     fn observe_state(&self, state: usize, obs: &mut [f32]) {
@@ -152,7 +159,11 @@ mod tests {
         assert!(nav.as_nav().is_some());
         assert!(matches!(
             World::by_name("four-room", Some(2), ObsKind::OneHot),
-            Err(Error::FixedObjectives { fixed: 3, asked: 2, .. })
+            Err(Error::FixedObjectives {
+                fixed: 3,
+                asked: 2,
+                ..
+            })
         ));
         for bad in ["nav-7x7", "nav-12x5", "mountain-car", "nav-"] {
             let e = World::by_name(bad, None, ObsKind::OneHot).unwrap_err();
