@@ -27,7 +27,11 @@ pub struct AgentMeta {
     pub kind: String,
     /// A label such as `curriculum`.
     pub label: String,
-    /// The map rows (`.`, `#`, `H`).
+    /// The built-in world it was trained in, when that is not a navigation grid (`four-room`,
+    /// `resource-gathering`); `None` for a navigation world, whose map is `map`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub env: Option<String>,
+    /// The map rows (`.`, `#`, `H`) of a navigation world.
     pub map: Vec<String>,
     /// Number of objectives.
     pub objectives: usize,
@@ -47,6 +51,25 @@ pub struct LoadedAgent {
     pub env: NavEnv,
     /// The model (no autodiff).
     pub model: LogicQ,
+}
+
+impl AgentMeta {
+    /// The metadata of a logic agent trained in `world`.
+    pub fn logic(label: &str, world: &morl_env::World, vocab: &Vocab) -> AgentMeta {
+        let (env, map) = match world.as_nav() {
+            Some(nav) => (None, nav.map().rows()),
+            None => (Some(morl_env::MoEnv::name(world)), Vec::new()),
+        };
+        AgentMeta {
+            kind: "logic".into(),
+            label: label.into(),
+            env,
+            map,
+            objectives: morl_env::MoEnv::n_objectives(world),
+            vocab: vocab.clone(),
+            step: 0,
+        }
+    }
 }
 
 /// Writes an agent file atomically.
@@ -85,6 +108,11 @@ pub fn load(path: &Path, device: &Device) -> Result<LoadedAgent, Failure> {
         .map_err(|e| bad(format!("bad metadata: {e}")))?;
     if meta.kind != "logic" {
         return Err(bad(format!("a `{}` agent, not a logic agent", meta.kind)));
+    }
+    if let Some(world) = &meta.env {
+        return Err(bad(format!(
+            "an agent trained in `{world}`; query, policies, encodings and warm-start load navigation-grid agents only"
+        )));
     }
     let checkpoint = Checkpoint::from_bytes(&bytes[meta_end..]).map_err(|e| bad(format!("{e}")))?;
     let config = checkpoint.config().map_err(|e| bad(format!("{e}")))?;

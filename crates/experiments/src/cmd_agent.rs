@@ -150,17 +150,10 @@ fn obtain_agent(
     t.total_steps = run.steps;
     t.curriculum.enabled = run.curriculum;
     let path = dir.path("checkpoints/agent.ckpt");
-    let meta = AgentMeta {
-        kind: "logic".into(),
-        label: "curriculum".into(),
-        map: world.env.map().rows(),
-        objectives: run.objectives,
-        vocab: world.vocab.clone(),
-        step: 0,
-    };
+    world.nav()?;
+    let meta = AgentMeta::logic("curriculum", &world.env, &world.vocab);
     let plan = EvalPlan {
-        env: &world.env,
-        oracle: &world.oracle,
+        scorer: &world.scorer,
         test: &world.test,
         every: run.eval_every,
         episodes: 0,

@@ -5,6 +5,7 @@ use std::time::Instant;
 
 use agent::config::TrainConfig;
 use agent::eval::{self, EvalRecord, LogicEval};
+use agent::scoring::Scorer;
 use agent::train::{Linear, LinearTrainer, Logic, LogicTrainer, Trainer};
 use clap::Args;
 use morl_env::{NavEnv, Oracle};
@@ -185,8 +186,8 @@ pub fn run_warm_start(a: WarmStartArgs) -> CmdResult {
         }
     };
     let ag = agentfile::load(&path, &device)?;
-    let env = ag.env.clone();
-    let oracle = Oracle::new(&env);
+    let env = morl_env::World::Nav(ag.env.clone());
+    let scorer = Scorer::new(env.clone())?;
     let (_, test) = specs::load_spec_set(ag.meta.objectives)?;
     let specs: Vec<Spec> = test.into_iter().take(c.specs).collect();
     let mut fine = c.train.clone();
@@ -203,7 +204,7 @@ pub fn run_warm_start(a: WarmStartArgs) -> CmdResult {
     warm_cfg.q_hidden = ag.config.q_hidden;
     warm_cfg.q_layers = ag.config.q_layers;
     let env_ref = &env;
-    let oracle_ref = &oracle;
+    let scorer_ref = &scorer;
     let ag_ref = &ag;
     let device_ref = &device;
     let bars_ref = &bars;
@@ -212,8 +213,7 @@ pub fn run_warm_start(a: WarmStartArgs) -> CmdResult {
     for (i, spec) in specs.iter().enumerate() {
         jobs.push(Box::new(move || {
             let plan = EvalPlan {
-                env: env_ref,
-                oracle: oracle_ref,
+                scorer: scorer_ref,
                 test: std::slice::from_ref(spec),
                 every: c.eval_every,
                 episodes: c.episodes,
@@ -247,8 +247,7 @@ pub fn run_warm_start(a: WarmStartArgs) -> CmdResult {
         }));
     }
     let plan = EvalPlan {
-        env: &env,
-        oracle: &oracle,
+        scorer: &scorer,
         test: &specs,
         every: c.eval_every,
         episodes: c.episodes,
@@ -414,29 +413,26 @@ pub fn run_linear(a: LinearArgs) -> CmdResult {
     let bars = Bars::new();
     let run = &c.run;
     let world = World::load(run)?;
+    // The weighted scores need the navigation oracle's per-cell rewards.
+    let nav = world.nav()?.clone();
+    let oracle = Oracle::new(&nav);
     let combos = conjunctions(run.objectives);
     let mut t = run.train.clone();
     t.seed = run.seed;
     t.total_steps = run.steps;
     let (w, combos_ref, t_ref, device_ref, bars_ref) = (&world, &combos, &t, &device, &bars);
+    let (nav, oracle) = (&nav, &oracle);
     // Only the logic agent is saved: an agent file holds a logic agent (`query`, `policies`,
     // `encodings` and `warm-start` take one); the linear agent's scores are in metrics.csv.
     let logic_ck = dir.path("checkpoints/logic.ckpt");
-    let logic_meta = AgentMeta {
-        kind: "logic".into(),
-        label: "logic".into(),
-        map: w.env.map().rows(),
-        objectives: run.objectives,
-        vocab: w.vocab.clone(),
-        step: 0,
-    };
+    let logic_meta = AgentMeta::logic("logic", &w.env, &w.vocab);
     let logic_ck = &logic_ck;
     let score = |r: &Row| r.rec.normalised;
     // Both agents' policies are scored the same way (by the specs and by the weights).
     let score_at = |pol: &[Vec<usize>], agent: &str, step: usize| {
         score_both(
-            &w.env,
-            &w.oracle,
+            nav,
+            oracle,
             combos_ref,
             pol,
             agent,
@@ -448,7 +444,7 @@ pub fn run_linear(a: LinearArgs) -> CmdResult {
     let logic_job = move || -> Result<Vec<Row>, Failure> {
         let pb = bars_ref.bar(run.steps as u64, "logic");
         let t = training::evaluated(t_ref, run.eval_every);
-        let mut tr = Trainer::new(&w.env, Logic::new(&w.train, &w.vocab)?, &t, device_ref)?;
+        let mut tr = Trainer::new(nav, Logic::new(&w.train, &w.vocab)?, &t, device_ref)?;
         let specs: Vec<Spec> = combos_ref.iter().map(|c| c.0.clone()).collect();
         training::train_run(
             &mut tr,
@@ -457,7 +453,7 @@ pub fn run_linear(a: LinearArgs) -> CmdResult {
             Some((logic_ck.as_path(), logic_meta)),
             &[],
             &mut |tr: &LogicTrainer<NavEnv>| {
-                let ev = LogicEval::new(tr.model(), &w.env, &w.vocab, device_ref)?;
+                let ev = LogicEval::new(tr.model(), nav, &w.vocab, device_ref)?;
                 let pol = ev.policies(&specs)?;
                 score_at(&pol, "logic", tr.step())
             },
@@ -467,8 +463,8 @@ pub fn run_linear(a: LinearArgs) -> CmdResult {
     let linear_job = move || -> Result<Vec<Row>, Failure> {
         let pb = bars_ref.bar(run.steps as u64, "linear");
         let t = training::evaluated(t_ref, run.eval_every);
-        let k = w.env.n_objectives();
-        let mut tr = Trainer::new(&w.env, Linear::new(k), &t, device_ref)?;
+        let k = nav.n_objectives();
+        let mut tr = Trainer::new(nav, Linear::new(k), &t, device_ref)?;
         let weights: Vec<Vec<f32>> = combos_ref.iter().map(|c| c.1.clone()).collect();
         training::train_run(
             &mut tr,
@@ -477,7 +473,7 @@ pub fn run_linear(a: LinearArgs) -> CmdResult {
             None,
             &[],
             &mut |tr: &LinearTrainer<NavEnv>| {
-                let pol = eval::weight_policies(&tr.model(), &w.env, &weights, device_ref)?;
+                let pol = eval::weight_policies(&tr.model(), nav, &weights, device_ref)?;
                 score_at(&pol, "linear", tr.step())
             },
             score,

@@ -3,8 +3,9 @@
 use std::path::PathBuf;
 
 use clap::{Args, Subcommand};
-use morl_env::{NavEnv, Oracle, RewardTable, objective_name};
+use morl_env::{MoEnv, NavEnv, ObsKind, Oracle, RewardTable, TabularOracle, World, objective_name};
 use serde_json::json;
+use spec_lang::CompiledSpec;
 
 use crate::envs::EnvArgs;
 use crate::heatmaps;
@@ -145,7 +146,11 @@ fn dump(a: DumpArgs) -> CmdResult {
 
 /// Runs `oracle`.
 pub fn run_oracle(a: OracleArgs) -> CmdResult {
-    let env = a.env.load()?;
+    let world = a.env.load_world(ObsKind::OneHot)?;
+    let env = match world {
+        World::Nav(env) => env,
+        other => return tabular_oracle(&a, &other),
+    };
     let spec = specs::parse_spec(&a.spec, Some(env.n_objectives()))?;
     let oracle = Oracle::new(&env);
     let rewards = oracle.spec_rewards(&spec);
@@ -199,6 +204,59 @@ pub fn run_oracle(a: OracleArgs) -> CmdResult {
         println!("stationary optimal-at-t0 policy: {stationary:.4}");
         println!("optimal policy (t = 0):");
         print!("{arrows}");
+    }
+    Ok(())
+}
+
+/// `oracle` in a world without a grid to draw: the exact optimum and uniform-random value over
+/// the states reachable within the horizon.
+fn tabular_oracle(a: &OracleArgs, world: &World) -> CmdResult {
+    if a.plot.is_some() {
+        return Err(Failure::input(format!(
+            "error: --plot draws navigation grids; `{}` has none",
+            world.name()
+        )));
+    }
+    let spec = specs::parse_spec(&a.spec, Some(world.n_objectives()))?;
+    let start = std::time::Instant::now();
+    let oracle = TabularOracle::new(world).map_err(Failure::other)?;
+    let built = start.elapsed().as_secs_f64();
+    let compiled = CompiledSpec::new(&spec);
+    let optimum = oracle.optimum(&compiled);
+    let random = oracle.random(&compiled);
+    let solved = start.elapsed().as_secs_f64() - built;
+    let names = world.objective_names();
+    if a.json {
+        println!(
+            "{}",
+            json!({
+                "spec": spec.to_string(),
+                "env": world.name(),
+                "objectives": world.n_objectives(),
+                "objective_names": names,
+                "horizon": world.horizon(),
+                "optimum": optimum,
+                "random": random,
+                "reachable_states": oracle.n_reached(),
+                "build_seconds": built,
+                "solve_seconds": solved,
+            })
+        );
+    } else {
+        println!("spec:      {spec}");
+        println!(
+            "env:       {}, {} objectives ({}), horizon {}",
+            world.name(),
+            world.n_objectives(),
+            names.join(", "),
+            world.horizon()
+        );
+        println!("optimum:   {optimum:.4}");
+        println!("random:    {random:.4}");
+        println!(
+            "solved over {} reachable states ({built:.2} s to build, {solved:.2} s to solve)",
+            oracle.n_reached()
+        );
     }
     Ok(())
 }

@@ -28,6 +28,10 @@ pub struct ZeroShotArgs {
     /// Number of held-out test specs to evaluate.
     #[arg(long)]
     pub test_specs: Option<usize>,
+    /// A built-in world by name: nav-5x5, nav-12x12, nav-20x20, four-room or resource-gathering
+    /// (MO-Gymnasium's, 3 objectives).
+    #[arg(long)]
+    pub env: Option<String>,
 }
 
 /// The summary written as `summary.json`.
@@ -49,6 +53,9 @@ pub fn run(a: ZeroShotArgs) -> CmdResult {
     }
     if let Some(t) = a.test_specs {
         c.test_specs = t;
+    }
+    if a.env.is_some() {
+        c.env = a.env;
     }
     c.validate()
         .map_err(|e| Failure::input(format!("error: invalid zero-shot configuration: {e}")))?;

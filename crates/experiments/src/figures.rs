@@ -12,9 +12,12 @@ use crate::zero_shot::{GridConfig, ZeroShotConfig};
 
 /// The title of `zero-shot`'s figures.
 pub fn zero_shot_title(c: &ZeroShotConfig) -> String {
+    let world = match &c.env {
+        Some(name) => name.clone(),
+        None => format!("{n}x{n}", n = c.size),
+    };
     format!(
-        "Zero-shot: {n}x{n}, {k} objectives, {t} unseen test specs",
-        n = c.size,
+        "Zero-shot: {world}, {k} objectives, {t} unseen test specs",
         k = c.objectives,
         t = c.test_specs
     )

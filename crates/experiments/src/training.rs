@@ -4,11 +4,12 @@
 use std::path::{Path, PathBuf};
 
 use agent::config::TrainConfig;
-use agent::eval::{EvalRecord, LogicEval, evaluate_baselines};
+use agent::eval::EvalRecord;
+use agent::scoring::Scorer;
 use agent::train::{BaselineTrainer, Baselines, Conditioning, LogicTrainer, Progress, Trainer};
 use burn::tensor::Device;
 use indicatif::ProgressBar;
-use morl_env::{NavEnv, Oracle};
+use morl_env::{MoEnv, World};
 use spec_lang::{Spec, Vocab};
 
 use crate::agentfile::{self, AgentMeta};
@@ -19,10 +20,8 @@ use crate::{Failure, seeds};
 
 /// What an evaluated run needs besides the trainer.
 pub struct EvalPlan<'a> {
-    /// The environment.
-    pub env: &'a NavEnv,
-    /// Its oracle.
-    pub oracle: &'a Oracle,
+    /// The world's exact scorer.
+    pub scorer: &'a Scorer<World>,
     /// Specs to evaluate on.
     pub test: &'a [Spec],
     /// Evaluate every this many steps (and at 0 and at the end).
@@ -35,14 +34,16 @@ pub struct EvalPlan<'a> {
 
 fn eval_logic(
     plan: &EvalPlan<'_>,
-    trainer: &LogicTrainer<NavEnv>,
+    trainer: &LogicTrainer<World>,
     vocab: &Vocab,
     device: &Device,
 ) -> Result<Vec<EvalRecord>, Failure> {
-    let ev = LogicEval::new(trainer.model(), plan.env, vocab, device)?;
-    Ok(ev.evaluate(
+    let policies = plan
+        .scorer
+        .logic_policies(&trainer.model(), vocab, plan.test, device)?;
+    Ok(plan.scorer.score(
         plan.test,
-        plan.oracle,
+        &policies,
         trainer.step(),
         plan.episodes,
         plan.seed,
@@ -50,7 +51,7 @@ fn eval_logic(
 }
 
 /// An evaluation of a trainer at an evaluation point.
-pub type Evaluate<'a, C, R> = dyn FnMut(&Trainer<NavEnv, C>) -> Result<Vec<R>, Failure> + 'a;
+pub type Evaluate<'a, E, C, R> = dyn FnMut(&Trainer<E, C>) -> Result<Vec<R>, Failure> + 'a;
 
 /// Shows a trainer's progress on its bar (every 250 steps).
 fn show(pb: &ProgressBar, p: &Progress) {
@@ -73,24 +74,23 @@ fn show(pb: &ProgressBar, p: &Progress) {
 /// latest evaluation. `save` names an agent file to write at the end (and `save_at` extra steps
 /// at which to write `<stem>-<step>.ckpt` too).
 #[allow(clippy::too_many_arguments)]
-pub fn train_run<C: Conditioning, R>(
-    trainer: &mut Trainer<NavEnv, C>,
+pub fn train_run<E: MoEnv + Clone, C: Conditioning, R>(
+    trainer: &mut Trainer<E, C>,
     steps: usize,
     pb: &ProgressBar,
     save: Option<(&Path, AgentMeta)>,
     save_at: &[usize],
-    evaluate: &mut Evaluate<'_, C, R>,
+    evaluate: &mut Evaluate<'_, E, C, R>,
     score: fn(&R) -> f64,
 ) -> Result<Vec<R>, Failure> {
     let mut records = Vec::new();
-    let write =
-        |trainer: &Trainer<NavEnv, C>, path: &Path, meta: &AgentMeta| -> Result<(), Failure> {
-            let m = AgentMeta {
-                step: trainer.step(),
-                ..meta.clone()
-            };
-            agentfile::save(path, &m, &trainer.checkpoint(false)?)
+    let write = |trainer: &Trainer<E, C>, path: &Path, meta: &AgentMeta| -> Result<(), Failure> {
+        let m = AgentMeta {
+            step: trainer.step(),
+            ..meta.clone()
         };
+        agentfile::save(path, &m, &trainer.checkpoint(false)?)
+    };
     trainer.run_schedule(steps, save_at, &mut |p| show(pb, p), &mut |t, stop| {
         pb.set_position(stop.step as u64);
         if stop.evaluate {
@@ -118,7 +118,7 @@ pub fn train_run<C: Conditioning, R>(
 /// [`train_run`] for a logic agent evaluated on `plan.test`.
 #[allow(clippy::too_many_arguments)]
 pub fn logic_run(
-    trainer: &mut LogicTrainer<NavEnv>,
+    trainer: &mut LogicTrainer<World>,
     plan: &EvalPlan<'_>,
     vocab: &Vocab,
     device: &Device,
@@ -157,10 +157,11 @@ pub fn with_step(path: &Path, step: usize) -> PathBuf {
 /// Trains single-spec baselines (one batched network) for `steps`, evaluating each on its own
 /// spec at every evaluation point.
 pub fn baseline_run(
-    trainer: &mut BaselineTrainer<NavEnv>,
+    trainer: &mut BaselineTrainer<World>,
     plan: &EvalPlan<'_>,
     steps: usize,
     pb: &ProgressBar,
+    device: &Device,
 ) -> Result<Vec<EvalRecord>, Failure> {
     train_run(
         trainer,
@@ -169,12 +170,11 @@ pub fn baseline_run(
         None,
         &[],
         &mut |t| {
-            Ok(evaluate_baselines(
-                t,
-                plan.oracle,
-                plan.episodes,
-                plan.seed,
-            )?)
+            let policies = plan.scorer.batched_policies(&t.model(), device)?;
+            let specs = t.conditioning().specs();
+            Ok(plan
+                .scorer
+                .score(specs, &policies, t.step(), plan.episodes, plan.seed)?)
         },
         |r| r.normalised,
     )
@@ -184,7 +184,7 @@ pub fn baseline_run(
 /// Baselines for `specs`, trained in fixed chunks of `chunk` specs (the chunking, not the thread
 /// count, fixes the random streams), each chunk one job.
 pub fn baseline_jobs<'a>(
-    env: &'a NavEnv,
+    env: &'a World,
     plan: &'a EvalPlan<'a>,
     specs: &'a [Spec],
     cfg: &'a TrainConfig,
@@ -205,7 +205,7 @@ pub fn baseline_jobs<'a>(
                 };
                 let pb = bars.bar(steps as u64, &format!("baselines {}", i + 1));
                 let mut t = Trainer::new(env, Baselines::new(part)?, &c, device)?;
-                baseline_run(&mut t, plan, steps, &pb)
+                baseline_run(&mut t, plan, steps, &pb, device)
             };
             Box::new(job) as Box<dyn FnOnce() -> _ + Send + 'a>
         })

@@ -36,6 +36,9 @@ pub struct ZeroShotConfig {
     pub objectives: usize,
     /// A map file instead of the built-in map.
     pub map: Option<PathBuf>,
+    /// A built-in world by name instead (`four-room`, `resource-gathering`, `nav-12x12`, …);
+    /// `size` and `map` then do not apply, and `objectives` must be the world's.
+    pub env: Option<String>,
     /// Environment steps per agent.
     pub steps: usize,
     /// Evaluate every this many steps.
@@ -70,6 +73,7 @@ impl Default for ZeroShotConfig {
             size: 12,
             objectives: 3,
             map: None,
+            env: None,
             steps: 100_000,
             eval_every: 5_000,
             test_specs: 100,
@@ -172,6 +176,13 @@ fn check_common(c: &ZeroShotConfig) -> Result<(), String> {
             c.baselines, c.test_specs
         ));
     }
+    if let Some(name) = &c.env {
+        if c.map.is_some() {
+            return Err("give either env or map, not both".into());
+        }
+        morl_env::World::by_name(name, Some(c.objectives), c.train.obs)
+            .map_err(|e| format!("env: {e}"))?;
+    }
     if !c.curriculum && !c.no_curriculum && c.baselines == 0 {
         return Err("nothing to train: enable curriculum, no_curriculum or baselines".into());
     }
@@ -263,8 +274,7 @@ pub fn run_config(
 ) -> Result<ZeroShotResult, Failure> {
     let world = World::load(c)?;
     let plan = EvalPlan {
-        env: &world.env,
-        oracle: &world.oracle,
+        scorer: &world.scorer,
         test: &world.test,
         every: c.eval_every,
         episodes: c.episodes,
@@ -296,14 +306,7 @@ pub fn run_config(
         }
     }
     let ck_dir = dir.join("checkpoints");
-    let meta = |label: &str| AgentMeta {
-        kind: "logic".into(),
-        label: label.to_string(),
-        map: world.env.map().rows(),
-        objectives: c.objectives,
-        vocab: world.vocab.clone(),
-        step: 0,
-    };
+    let meta = |label: &str| AgentMeta::logic(label, &world.env, &world.vocab);
     let world_ref = &world;
     let plan_ref = &plan;
     let mut jobs: Vec<Job<'_, Vec<Row>>> = Vec::new();

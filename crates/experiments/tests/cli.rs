@@ -470,3 +470,61 @@ fn a_config_file_sets_fields_and_typos_are_errors() {
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("tset_specs"));
 }
+
+#[test]
+fn the_mo_gymnasium_worlds_run_by_name() {
+    // The exact oracle of the ports.
+    let v = json(&[
+        "oracle",
+        "--env",
+        "resource-gathering",
+        "--spec",
+        "o2 & o3",
+        "--json",
+    ]);
+    assert_eq!(v["env"], "resource-gathering");
+    assert_eq!(v["objectives"], 3);
+    assert_eq!(v["horizon"], 100);
+    let (opt, rnd) = (
+        v["optimum"].as_f64().unwrap(),
+        v["random"].as_f64().unwrap(),
+    );
+    assert!(opt > rnd && rnd > 0.0 && opt <= 1.0, "{v}");
+    // A zero-shot run end to end, with exact scores and figures.
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("zs-rg");
+    let d = dir.to_str().unwrap();
+    ok(&[
+        "zero-shot",
+        "--quick",
+        "--env",
+        "resource-gathering",
+        "--out",
+        d,
+    ]);
+    assert_run_folder(&dir);
+    let rows = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    assert!(rows.lines().count() > 3, "{rows}");
+    let cfg = std::fs::read_to_string(dir.join("config.json")).unwrap();
+    assert!(cfg.contains("\"resource-gathering\""), "{cfg}");
+    // Bad names and commands that only draw grids are input errors naming the problem.
+    for args in [
+        &["oracle", "--env", "mars", "--spec", "o1"][..],
+        &["env", "show", "--env", "four-room"],
+        &[
+            "zero-shot",
+            "--quick",
+            "--env",
+            "four-room",
+            "--config",
+            "/nonexistent",
+        ],
+    ] {
+        let out = run(args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("error"), "{args:?}: {err}");
+    }
+    let out = run(&["oracle", "--env", "mars", "--spec", "o1"]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("mars"));
+}
