@@ -5,7 +5,7 @@
 //! encodings (t-SNE, interpolation figures).
 
 use burn::tensor::{Device, Tensor, TensorData};
-use morl_env::{NavEnv, ObsKind, Oracle};
+use morl_env::{NavEnv, ObsKind, Oracle, Scores};
 use serde::{Deserialize, Serialize};
 use spec_lang::{Spec, Vocab};
 
@@ -99,6 +99,36 @@ pub fn summarise(records: &[EvalRecord]) -> Summary {
     }
 }
 
+/// One record per (spec, policy) pair at `step`, from `score`, which gives the oracle's scores
+/// and the sampled score of pair `i` (shared by every scoring path).
+pub(crate) fn records<P>(
+    specs: &[Spec],
+    policies: &[P],
+    step: usize,
+    mut score: impl FnMut(usize, &Spec, &P) -> Result<(Scores, f64)>,
+) -> Result<Vec<EvalRecord>> {
+    if specs.len() != policies.len() {
+        return Err(Error::Input("one policy per specification".into()));
+    }
+    specs
+        .iter()
+        .zip(policies)
+        .enumerate()
+        .map(|(i, (spec, policy))| {
+            let (s, sampled) = score(i, spec, policy)?;
+            Ok(EvalRecord {
+                step,
+                spec: spec.to_string(),
+                sampled,
+                exact: s.value,
+                normalised: s.normalised,
+                optimum: s.optimum,
+                random: s.random,
+            })
+        })
+        .collect()
+}
+
 /// Scores given greedy policies (one table cell → action per specification) with the oracle;
 /// `episodes` sampled episodes per spec (0 skips sampling: `sampled` is then NaN).
 pub fn score_policies(
@@ -110,11 +140,7 @@ pub fn score_policies(
     episodes: usize,
     seed: u64,
 ) -> Result<Vec<EvalRecord>> {
-    if specs.len() != policies.len() {
-        return Err(Error::Input("one policy per specification".into()));
-    }
-    let mut out = Vec::with_capacity(specs.len());
-    for (i, (spec, policy)) in specs.iter().zip(policies).enumerate() {
+    records(specs, policies, step, |i, spec, policy| {
         let s = oracle.try_scores(spec, policy)?;
         let sampled = if episodes == 0 {
             f64::NAN
@@ -122,17 +148,8 @@ pub fn score_policies(
             let rewards = oracle.spec_rewards(spec);
             morl_env::sample_score(env, &rewards, policy, episodes, seed.wrapping_add(i as u64))
         };
-        out.push(EvalRecord {
-            step,
-            spec: spec.to_string(),
-            sampled,
-            exact: s.value,
-            normalised: s.normalised,
-            optimum: s.optimum,
-            random: s.random,
-        });
-    }
-    Ok(out)
+        Ok((s, sampled))
+    })
 }
 
 /// The environment whose observation size matches a network's state input.

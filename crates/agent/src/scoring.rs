@@ -10,10 +10,10 @@ use std::collections::HashMap;
 use std::sync::Mutex;
 
 use burn::tensor::{Device, Tensor, TensorData};
-use morl_env::{ReachedPolicy, TabularModel, TabularOracle};
+use morl_env::{ReachedPolicy, Scores, TabularModel, TabularOracle};
 use spec_lang::{CompiledSpec, Spec, Vocab};
 
-use crate::eval::EvalRecord;
+use crate::eval::{EvalRecord, records};
 use crate::model::{BatchedQ, LogicQ, PlainQ, WeightQ};
 use crate::qnet::{argmax_rows, to_host};
 use crate::{Error, Result};
@@ -101,31 +101,25 @@ impl<M: TabularModel> Scorer<M> {
         episodes: usize,
         seed: u64,
     ) -> Result<Vec<EvalRecord>> {
-        if specs.len() != policies.len() {
-            return Err(Error::Input("one policy per specification".into()));
-        }
-        let mut out = Vec::with_capacity(specs.len());
-        for (i, (spec, policy)) in specs.iter().zip(policies).enumerate() {
+        records(specs, policies, step, |i, spec, policy| {
             let (optimum, random) = self.refs(spec)?;
             let c = CompiledSpec::new(spec);
-            let exact = self.oracle.evaluate(&c, policy);
+            let value = self.oracle.evaluate(&c, policy);
             let sampled = if episodes == 0 {
                 f64::NAN
             } else {
                 self.oracle
                     .sample(&c, policy, episodes, seed.wrapping_add(i as u64))
             };
-            out.push(EvalRecord {
-                step,
-                spec: spec.to_string(),
-                sampled,
-                exact,
-                normalised: morl_env::normalise(exact, optimum, random),
+            let normalised = morl_env::normalise(value, optimum, random);
+            let scores = Scores {
                 optimum,
                 random,
-            });
-        }
-        Ok(out)
+                value,
+                normalised,
+            };
+            Ok((scores, sampled))
+        })
     }
 
     /// Greedy policies of a logic agent under `specs`, on the states they reach.

@@ -625,7 +625,10 @@ impl<E: MoEnv> Actor<E> {
     /// episode ended.
     fn act(&mut self, action: usize, score: impl Fn(&EpisodeState, &[f32]) -> f32) -> Result<bool> {
         let (terminated, truncated) = self.env.step(action, &mut self.reward, &mut self.next_obs);
-        morl_env::check_reward(&self.env.name(), &self.reward)?;
+        if self.reward.iter().any(|r| !(0.0..=1.0).contains(r)) {
+            // The name is built only for the error (this is the per-step hot path).
+            morl_env::check_reward(&self.env.name(), &self.reward)?;
+        }
         self.replay.push(
             &self.obs,
             action,
