@@ -57,7 +57,7 @@ impl<M: TabularModel> Scorer<M> {
         }
         let c = CompiledSpec::new(spec);
         self.oracle.check_spec(&c)?;
-        let r = (self.oracle.optimum(&c), self.oracle.random(&c));
+        let r = self.oracle.optimum_and_random(&c);
         self.refs.lock().expect("refs lock").insert(key, r);
         Ok(r)
     }

@@ -222,8 +222,7 @@ fn tabular_oracle(a: &OracleArgs, world: &World) -> CmdResult {
     let oracle = TabularOracle::new(world).map_err(Failure::other)?;
     let built = start.elapsed().as_secs_f64();
     let compiled = CompiledSpec::new(&spec);
-    let optimum = oracle.optimum(&compiled);
-    let random = oracle.random(&compiled);
+    let (optimum, random) = oracle.optimum_and_random(&compiled);
     let solved = start.elapsed().as_secs_f64() - built;
     let names = world.objective_names();
     if a.json {

@@ -127,8 +127,12 @@ pub struct TabularOracle {
     n_actions: usize,
     n_objectives: usize,
     horizon: usize,
-    /// Model ids of the reached states, by reached index.
+    /// Model ids of the reached states, by reached index (breadth-first: by first-reach step).
     states: Vec<usize>,
+    /// `depth_ends[t]`: how many reached states are first reached at step `t` or earlier (so
+    /// states `..depth_ends[t]` are all that can be occupied at step `t`); one entry per step of
+    /// the horizon, the last ones repeating when the enumeration stops early.
+    depth_ends: Vec<u32>,
     index: StateIndex,
     /// The start distribution over reached indices (entries of probability 0 dropped).
     start: Vec<(u32, f64)>,
@@ -357,11 +361,13 @@ impl TabularOracle {
         // States `..layer_end` are at depth <= `depth`; those after it one deeper.
         let mut depth = 0usize;
         let mut layer_end = states.len();
+        let mut depth_ends = vec![layer_end as u32];
         let mut i = 0;
         while i < states.len() {
             if i == layer_end {
                 depth += 1;
                 layer_end = states.len();
+                depth_ends.push(layer_end as u32);
             }
             let s = states[i];
             let expand = depth + 1 < horizon;
@@ -408,12 +414,14 @@ impl TabularOracle {
                 t.next = end;
             }
         }
+        depth_ends.resize(horizon, end);
         Ok(TabularOracle {
             name,
             n_actions,
             n_objectives: k,
             horizon,
             states,
+            depth_ends,
             index,
             start,
             offsets,
@@ -530,19 +538,30 @@ impl TabularOracle {
         self.start.iter().map(|&(s, p)| p * v[s as usize]).sum()
     }
 
-    /// Backward induction with `value(state, v)` giving a state's new value from the old ones.
-    fn induct(&self, mut value: impl FnMut(usize, &[f64]) -> f64) -> f64 {
+    /// Backward induction of `N` value functions at once: at step `t` (from `horizon − 1` down to
+    /// 0) `value(state, v, out)` writes each function's new value of a state from the values at
+    /// step `t + 1` (`v[f]` for function `f`). Only the states that can be occupied at step `t`
+    /// (first reached by then) are computed; the others are never read at that step. Returns
+    /// each function's expected value from the start distribution.
+    fn induct<const N: usize>(
+        &self,
+        mut value: impl FnMut(usize, &[Vec<f64>; N], &mut [f64; N]),
+    ) -> [f64; N] {
         let n = self.states.len();
         // One extra slot, always 0: the value after a terminated (or final) outcome.
-        let mut v = vec![0.0; n + 1];
-        let mut nv = vec![0.0; n + 1];
-        for _ in 0..self.horizon {
-            for (s, out) in nv[..n].iter_mut().enumerate() {
-                *out = value(s, &v);
+        let mut v: [Vec<f64>; N] = std::array::from_fn(|_| vec![0.0; n + 1]);
+        let mut nv: [Vec<f64>; N] = std::array::from_fn(|_| vec![0.0; n + 1]);
+        let mut out = [0.0; N];
+        for t in (0..self.horizon).rev() {
+            for s in 0..self.depth_ends[t] as usize {
+                value(s, &v, &mut out);
+                for (f, &x) in out.iter().enumerate() {
+                    nv[f][s] = x;
+                }
             }
             std::mem::swap(&mut v, &mut nv);
         }
-        self.start_value(&v)
+        std::array::from_fn(|f| self.start_value(&v[f]))
     }
 
     /// The best expected episode score from the start distribution over `horizon` steps, by
@@ -554,17 +573,14 @@ impl TabularOracle {
     pub fn optimum(&self, spec: &CompiledSpec) -> f64 {
         let er = self.expected_rewards(spec);
         let na = self.n_actions;
-        self.induct(|s, v| {
-            let mut best = f64::NEG_INFINITY;
+        let [best] = self.induct(|s, [v], [out]| {
             let base = s * na;
+            *out = f64::NEG_INFINITY;
             for (a, &r) in er[base..base + na].iter().enumerate() {
-                let q = r + self.future(base + a, v);
-                if q > best {
-                    best = q;
-                }
+                *out = out.max(r + self.future(base + a, v));
             }
-            best
-        })
+        });
+        best
     }
 
     /// The expected episode score of the uniform-random policy from the start distribution.
@@ -575,11 +591,42 @@ impl TabularOracle {
         let er = self.expected_rewards(spec);
         let na = self.n_actions;
         let w = 1.0 / na as f64;
-        self.induct(|s, v| {
-            w * (s * na..(s + 1) * na)
-                .map(|sa| er[sa] + self.future(sa, v))
-                .sum::<f64>()
-        })
+        let [mean] = self.induct(|s, [v], [out]| {
+            *out = w
+                * (s * na..(s + 1) * na)
+                    .map(|sa| er[sa] + self.future(sa, v))
+                    .sum::<f64>();
+        });
+        mean
+    }
+
+    /// [`TabularOracle::optimum`] and [`TabularOracle::random`] in one sweep over the model
+    /// (the same numbers, for about the cost of one of them on large models).
+    ///
+    /// # Panics
+    /// As [`TabularOracle::optimum`].
+    pub fn optimum_and_random(&self, spec: &CompiledSpec) -> (f64, f64) {
+        let er = self.expected_rewards(spec);
+        let na = self.n_actions;
+        let w = 1.0 / na as f64;
+        let [best, mean] = self.induct(|s, [vo, vr], [best, mean]| {
+            let base = s * na;
+            *best = f64::NEG_INFINITY;
+            let mut sum = 0.0;
+            for a in 0..na {
+                let sa = base + a;
+                let mut fo = 0.0;
+                let mut fr = 0.0;
+                for t in &self.trans[self.range(sa)] {
+                    fo += t.prob * vo[t.next as usize];
+                    fr += t.prob * vr[t.next as usize];
+                }
+                *best = best.max(er[sa] + fo);
+                sum += er[sa] + fr;
+            }
+            *mean = w * sum;
+        });
+        (best, mean)
     }
 
     /// Breadth-first search from the start distribution under `n_policies` stationary policies
@@ -735,8 +782,7 @@ impl TabularOracle {
     /// # Panics
     /// As [`TabularOracle::evaluate`].
     pub fn scores(&self, spec: &CompiledSpec, policy: &ReachedPolicy) -> Scores {
-        let optimum = self.optimum(spec);
-        let random = self.random(spec);
+        let (optimum, random) = self.optimum_and_random(spec);
         let value = self.evaluate(spec, policy);
         Scores {
             optimum,
@@ -1021,6 +1067,48 @@ mod tests {
             o.evaluate(&spec("!o1"), &gamble),
             0.5 * (1.0 + 0.75 + 0.75)
         ));
+    }
+
+    /// Plain backward induction over every reached state at every step, for comparison with the
+    /// layered, fused solves.
+    fn full_induction(o: &TabularOracle, spec: &CompiledSpec, optimal: bool) -> f64 {
+        let er = o.expected_rewards(spec);
+        let (n, na) = (o.states.len(), o.n_actions);
+        let mut v = vec![0.0; n + 1];
+        for _ in 0..o.horizon {
+            let nv: Vec<f64> = (0..n)
+                .map(|s| {
+                    let q = (0..na).map(|a| er[s * na + a] + o.future(s * na + a, &v));
+                    if optimal {
+                        q.fold(f64::NEG_INFINITY, f64::max)
+                    } else {
+                        q.sum::<f64>() / na as f64
+                    }
+                })
+                .chain([0.0])
+                .collect();
+            v = nv;
+        }
+        o.start_value(&v)
+    }
+
+    #[test]
+    fn layered_and_fused_solves_equal_full_induction() {
+        let rg = crate::ResourceGathering::default();
+        let o = TabularOracle::new(&rg).unwrap();
+        assert!(o.depth_ends.windows(2).all(|w| w[0] <= w[1]));
+        assert!((o.depth_ends[0] as usize) < o.n_reached());
+        for src in ["o1", "o2 & !o1", "o3 >= 0.5 | o2", "o1 | o2 | o3"] {
+            let s = spec(src);
+            let (best, mean) = o.optimum_and_random(&s);
+            assert_eq!(best, o.optimum(&s), "{src}");
+            assert_eq!(mean, o.random(&s), "{src}");
+            assert!((best - full_induction(&o, &s, true)).abs() < 1e-12, "{src}");
+            assert!(
+                (mean - full_induction(&o, &s, false)).abs() < 1e-12,
+                "{src}"
+            );
+        }
     }
 
     #[test]
