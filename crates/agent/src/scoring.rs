@@ -10,7 +10,7 @@ use std::collections::HashMap;
 use std::sync::Mutex;
 
 use burn::tensor::{Device, Tensor, TensorData};
-use morl_env::{ReachedPolicy, Scores, TabularModel, TabularOracle};
+use morl_env::{ReachedPolicy, Scalarisation, Scores, TabularModel, TabularOracle, Weighted};
 use spec_lang::{CompiledSpec, Spec, Vocab};
 
 use crate::eval::{EvalRecord, records};
@@ -51,15 +51,61 @@ impl<M: TabularModel> Scorer<M> {
 
     /// `(optimum, random)` of a specification (computed once).
     pub fn refs(&self, spec: &Spec) -> Result<(f64, f64)> {
-        let key = spec.to_string();
+        self.refs_of(spec.to_string(), &CompiledSpec::new(spec))
+    }
+
+    /// `(optimum, random)` of the weighted sum `w · r` (computed once per weight vector).
+    ///
+    /// # Errors
+    /// [`Error::Input`] if `w` does not have one weight per objective.
+    pub fn weighted_refs(&self, w: &[f32]) -> Result<(f64, f64)> {
+        self.check_weights(w)?;
+        self.refs_of(format!("weights {w:?}"), &Weighted(w))
+    }
+
+    fn check_weights(&self, w: &[f32]) -> Result<()> {
+        let k = self.model.n_objectives();
+        if w.len() != k {
+            return Err(Error::Input(format!(
+                "a weight vector of {} values for {k} objectives",
+                w.len()
+            )));
+        }
+        Ok(())
+    }
+
+    fn refs_of<S: Scalarisation + ?Sized>(&self, key: String, s: &S) -> Result<(f64, f64)> {
         if let Some(&r) = self.refs.lock().expect("refs lock").get(&key) {
             return Ok(r);
         }
-        let c = CompiledSpec::new(spec);
-        self.oracle.check_spec(&c)?;
-        let r = self.oracle.optimum_and_random(&c);
+        self.oracle.check_spec(s)?;
+        let r = self.oracle.optimum_and_random(s);
         self.refs.lock().expect("refs lock").insert(key, r);
         Ok(r)
+    }
+
+    /// The scores of one policy under a scalarisation whose optimum and random value are `refs`.
+    fn scores_of<S: Scalarisation + ?Sized>(
+        &self,
+        s: &S,
+        (optimum, random): (f64, f64),
+        policy: &ReachedPolicy,
+        episodes: usize,
+        seed: u64,
+    ) -> (Scores, f64) {
+        let value = self.oracle.evaluate(s, policy);
+        let sampled = if episodes == 0 {
+            f64::NAN
+        } else {
+            self.oracle.sample(s, policy, episodes, seed)
+        };
+        let scores = Scores {
+            optimum,
+            random,
+            value,
+            normalised: morl_env::normalise(value, optimum, random),
+        };
+        (scores, sampled)
     }
 
     /// Greedy policies on the states they reach: `q` gives the Q-values `[P × U × A]` of all
@@ -102,23 +148,34 @@ impl<M: TabularModel> Scorer<M> {
         seed: u64,
     ) -> Result<Vec<EvalRecord>> {
         records(specs, policies, step, |i, spec, policy| {
-            let (optimum, random) = self.refs(spec)?;
+            let refs = self.refs(spec)?;
             let c = CompiledSpec::new(spec);
-            let value = self.oracle.evaluate(&c, policy);
-            let sampled = if episodes == 0 {
-                f64::NAN
-            } else {
-                self.oracle
-                    .sample(&c, policy, episodes, seed.wrapping_add(i as u64))
-            };
-            let normalised = morl_env::normalise(value, optimum, random);
-            let scores = Scores {
-                optimum,
-                random,
-                value,
-                normalised,
-            };
-            Ok((scores, sampled))
+            Ok(self.scores_of(&c, refs, policy, episodes, seed.wrapping_add(i as u64)))
+        })
+    }
+
+    /// As [`Scorer::score`], but each policy scored by the weighted sum `weights[i] · r` instead
+    /// of a specification's semantics; `labels[i]` names row `i` of the records.
+    ///
+    /// # Errors
+    /// [`Error::Input`] if the counts differ or a weight vector does not have one weight per
+    /// objective.
+    pub fn score_weighted(
+        &self,
+        labels: &[Spec],
+        weights: &[Vec<f32>],
+        policies: &[ReachedPolicy],
+        step: usize,
+        episodes: usize,
+        seed: u64,
+    ) -> Result<Vec<EvalRecord>> {
+        if weights.len() != labels.len() {
+            return Err(Error::Input("one weight vector per label".into()));
+        }
+        records(labels, policies, step, |i, _, policy| {
+            let refs = self.weighted_refs(&weights[i])?;
+            let w = Weighted(&weights[i]);
+            Ok(self.scores_of(&w, refs, policy, episodes, seed.wrapping_add(i as u64)))
         })
     }
 
@@ -152,8 +209,8 @@ impl<M: TabularModel> Scorer<M> {
         device: &Device,
     ) -> Result<Vec<ReachedPolicy>> {
         let k = self.model.n_objectives();
-        if weights.iter().any(|w| w.len() != k) {
-            return Err(Error::Input(format!("weight vectors must have {k} values")));
+        for w in weights {
+            self.check_weights(w)?;
         }
         let mut out = Vec::with_capacity(weights.len());
         for chunk in weights.chunks(CHUNK) {
@@ -229,5 +286,49 @@ mod tests {
         }
         // The cached references are reused.
         assert_eq!(scorer.refs(&specs[0]).unwrap().0, generic[0].optimum);
+    }
+
+    #[test]
+    fn weighted_scores_match_the_nav_oracle_on_cell_rewards() {
+        let env = NavEnv::new(GridMap::builtin(5).unwrap(), 2, ObsKind::OneHot).unwrap();
+        let dev = Device::flex();
+        let scorer = Scorer::new(env.clone()).unwrap();
+        let oracle = Oracle::new(&env);
+        let labels: Vec<Spec> = ["o1", "o1 & o2"]
+            .iter()
+            .map(|t| spec_lang::parse(t).unwrap())
+            .collect();
+        let weights = vec![vec![1.0, 0.0], vec![0.5, 0.5]];
+        // The always-up policy, asked for on the states it reaches.
+        let policies = scorer.reach(2, &mut |_, u| vec![0.0, 1.0, 0.0, 0.0].repeat(2 * u));
+        let policies = policies.unwrap();
+        let recs = scorer
+            .score_weighted(&labels, &weights, &policies, 3, 0, 0)
+            .unwrap();
+        for (r, w) in recs.iter().zip(&weights) {
+            let cells: Vec<f32> = env
+                .rewards()
+                .chunks(2)
+                .map(|x| x[0] * w[0] + x[1] * w[1])
+                .collect();
+            let table = vec![1usize; env.n_cells()];
+            assert!(
+                (r.optimum - oracle.optimum(&cells).value).abs() < 1e-9,
+                "{r:?}"
+            );
+            assert!((r.random - oracle.random(&cells)).abs() < 1e-9, "{r:?}");
+            assert!(
+                (r.exact - oracle.evaluate(&cells, &table)).abs() < 1e-9,
+                "{r:?}"
+            );
+        }
+        assert_eq!(recs[1].spec, "o1 & o2");
+        // A weight vector of the wrong length is an input error.
+        assert!(scorer.weighted_refs(&[1.0]).is_err());
+        assert!(
+            scorer
+                .score_weighted(&labels, &weights[..1], &policies, 3, 0, 0)
+                .is_err()
+        );
     }
 }

@@ -4,11 +4,11 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use agent::config::TrainConfig;
-use agent::eval::{self, EvalRecord, LogicEval};
+
 use agent::scoring::Scorer;
 use agent::train::{Linear, LinearTrainer, Logic, LogicTrainer, Trainer};
 use clap::Args;
-use morl_env::{NavEnv, Oracle};
+use morl_env::{MoEnv, ReachedPolicy};
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 use spec_lang::Spec;
@@ -319,10 +319,7 @@ impl ExperimentConfig for LinearConfig {
         if self.run.objectives < 1 {
             return Err("objectives must be >= 1".into());
         }
-        self.run
-            .train
-            .validate()
-            .map_err(|e| format!("run.train: {e}"))
+        self.run.validate().map_err(|e| format!("run: {e}"))
     }
 }
 
@@ -331,6 +328,9 @@ impl ExperimentConfig for LinearConfig {
 pub struct LinearArgs {
     #[command(flatten)]
     pub common: CommonArgs,
+    /// A built-in world by name: nav-5x5, nav-12x12, nav-20x20, four-room or resource-gathering.
+    #[arg(long)]
+    pub env: Option<String>,
 }
 
 /// The 2^k − 1 conjunctions of soft objectives and their weight vectors (normalised to sum 1, as
@@ -351,77 +351,49 @@ pub fn conjunctions(k: usize) -> Vec<(Spec, Vec<f32>)> {
         .collect()
 }
 
-/// Cell rewards `w · r` of a weight vector.
-fn linear_rewards(env: &NavEnv, w: &[f32]) -> Vec<f32> {
-    env.rewards()
-        .chunks(env.n_objectives())
-        .map(|r| r.iter().zip(w).map(|(a, b)| a * b).sum())
-        .collect()
-}
-
 /// Scores policies of the conjunctions under both scalarisations: the spec's semantics (min) and
 /// the weighted sum.
-#[allow(clippy::too_many_arguments)]
 fn score_both(
-    env: &NavEnv,
-    oracle: &Oracle,
+    scorer: &Scorer<morl_env::World>,
     combos: &[(Spec, Vec<f32>)],
-    policies: &[Vec<usize>],
+    policies: &[ReachedPolicy],
     agent: &str,
-    seed: u64,
-    step: usize,
-    episodes: usize,
+    (seed, step, episodes): (u64, usize, usize),
 ) -> Result<Vec<Row>, Failure> {
-    let specs: Vec<Spec> = combos.iter().map(|c| c.0.clone()).collect();
+    let (specs, weights): (Vec<Spec>, Vec<Vec<f32>>) = combos.iter().cloned().unzip();
     let mut rows = rows_of(
         &format!("{agent} (scored by logic)"),
         seed,
-        eval::score_policies(env, oracle, &specs, policies, step, episodes, seed)?,
+        scorer.score(&specs, policies, step, episodes, seed)?,
     );
-    for (i, ((spec, w), policy)) in combos.iter().zip(policies).enumerate() {
-        let r = linear_rewards(env, w);
-        let opt = oracle.optimum(&r);
-        let random = oracle.random(&r);
-        let exact = oracle.evaluate(&r, policy);
-        let sampled = if episodes == 0 {
-            f64::NAN
-        } else {
-            morl_env::sample_score(env, &r, policy, episodes, seed.wrapping_add(i as u64))
-        };
-        rows.push(Row {
-            agent: format!("{agent} (scored by weights)"),
-            seed,
-            rec: EvalRecord {
-                step,
-                spec: spec.to_string(),
-                sampled,
-                exact,
-                normalised: morl_env::normalise(exact, opt.value, random),
-                optimum: opt.value,
-                random,
-            },
-        });
-    }
+    rows.extend(rows_of(
+        &format!("{agent} (scored by weights)"),
+        seed,
+        scorer.score_weighted(&specs, &weights, policies, step, episodes, seed)?,
+    ));
     Ok(rows)
 }
 
 /// Runs `linear`.
 pub fn run_linear(a: LinearArgs) -> CmdResult {
-    let c: LinearConfig = settings::resolve(&a.common)?;
+    let mut c: LinearConfig = settings::resolve(&a.common)?;
+    if a.env.is_some() {
+        c.run.env = a.env;
+    }
+    c.validate()
+        .map_err(|e| Failure::input(format!("error: invalid linear configuration: {e}")))?;
     let (dir, device, threads) = settings::start_run(&a.common, "linear", &c)?;
     let start = Instant::now();
     let bars = Bars::new();
     let run = &c.run;
     let world = World::load(run)?;
-    // The weighted scores need the navigation oracle's per-cell rewards.
-    let nav = world.nav()?.clone();
-    let oracle = Oracle::new(&nav);
-    let combos = conjunctions(run.objectives);
+    let combos = conjunctions(world.env.n_objectives());
     let mut t = run.train.clone();
     t.seed = run.seed;
     t.total_steps = run.steps;
     let (w, combos_ref, t_ref, device_ref, bars_ref) = (&world, &combos, &t, &device, &bars);
-    let (nav, oracle) = (&nav, &oracle);
+    let env = &world.env;
+    let scorer = &world.scorer;
     // Only the logic agent is saved: an agent file holds a logic agent (`query`, `policies`,
     // `encodings` and `warm-start` take one); the linear agent's scores are in metrics.csv.
     let logic_ck = dir.path("checkpoints/logic.ckpt");
@@ -429,22 +401,11 @@ pub fn run_linear(a: LinearArgs) -> CmdResult {
     let logic_ck = &logic_ck;
     let score = |r: &Row| r.rec.normalised;
     // Both agents' policies are scored the same way (by the specs and by the weights).
-    let score_at = |pol: &[Vec<usize>], agent: &str, step: usize| {
-        score_both(
-            nav,
-            oracle,
-            combos_ref,
-            pol,
-            agent,
-            run.seed,
-            step,
-            run.episodes,
-        )
-    };
+    let at = |step: usize| (run.seed, step, run.episodes);
     let logic_job = move || -> Result<Vec<Row>, Failure> {
         let pb = bars_ref.bar(run.steps as u64, "logic");
         let t = training::evaluated(t_ref, run.eval_every);
-        let mut tr = Trainer::new(nav, Logic::new(&w.train, &w.vocab)?, &t, device_ref)?;
+        let mut tr = Trainer::new(env, Logic::new(&w.train, &w.vocab)?, &t, device_ref)?;
         let specs: Vec<Spec> = combos_ref.iter().map(|c| c.0.clone()).collect();
         training::train_run(
             &mut tr,
@@ -452,10 +413,9 @@ pub fn run_linear(a: LinearArgs) -> CmdResult {
             &pb,
             Some((logic_ck.as_path(), logic_meta)),
             &[],
-            &mut |tr: &LogicTrainer<NavEnv>| {
-                let ev = LogicEval::new(tr.model(), nav, &w.vocab, device_ref)?;
-                let pol = ev.policies(&specs)?;
-                score_at(&pol, "logic", tr.step())
+            &mut |tr: &LogicTrainer<morl_env::World>| {
+                let pol = scorer.logic_policies(&tr.model(), &w.vocab, &specs, device_ref)?;
+                score_both(scorer, combos_ref, &pol, "logic", at(tr.step()))
             },
             score,
         )
@@ -463,8 +423,8 @@ pub fn run_linear(a: LinearArgs) -> CmdResult {
     let linear_job = move || -> Result<Vec<Row>, Failure> {
         let pb = bars_ref.bar(run.steps as u64, "linear");
         let t = training::evaluated(t_ref, run.eval_every);
-        let k = nav.n_objectives();
-        let mut tr = Trainer::new(nav, Linear::new(k), &t, device_ref)?;
+        let k = env.n_objectives();
+        let mut tr = Trainer::new(env, Linear::new(k), &t, device_ref)?;
         let weights: Vec<Vec<f32>> = combos_ref.iter().map(|c| c.1.clone()).collect();
         training::train_run(
             &mut tr,
@@ -472,9 +432,9 @@ pub fn run_linear(a: LinearArgs) -> CmdResult {
             &pb,
             None,
             &[],
-            &mut |tr: &LinearTrainer<NavEnv>| {
-                let pol = eval::weight_policies(&tr.model(), nav, &weights, device_ref)?;
-                score_at(&pol, "linear", tr.step())
+            &mut |tr: &LinearTrainer<morl_env::World>| {
+                let pol = scorer.weight_policies(&tr.model(), &weights, device_ref)?;
+                score_both(scorer, combos_ref, &pol, "linear", at(tr.step()))
             },
             score,
         )
@@ -502,6 +462,7 @@ pub fn run_linear(a: LinearArgs) -> CmdResult {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use agent::eval;
 
     #[test]
     fn seven_conjunctions_of_three_objectives() {

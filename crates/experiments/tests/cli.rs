@@ -507,6 +507,20 @@ fn the_mo_gymnasium_worlds_run_by_name() {
     assert!(rows.lines().count() > 3, "{rows}");
     let cfg = std::fs::read_to_string(dir.join("config.json")).unwrap();
     assert!(cfg.contains("\"resource-gathering\""), "{cfg}");
+    // The linear agent against the logic agent, both scored exactly by the tabular oracle.
+    let lin = tmp.path().join("lin-rg");
+    ok(&[
+        "linear",
+        "--quick",
+        "--env",
+        "resource-gathering",
+        "--out",
+        lin.to_str().unwrap(),
+    ]);
+    assert_run_folder(&lin);
+    let rows = std::fs::read_to_string(lin.join("metrics.csv")).unwrap();
+    assert!(rows.contains("linear (scored by weights)"), "{rows}");
+    assert!(rows.contains("logic (scored by logic)"), "{rows}");
     // Bad names and commands that only draw grids are input errors naming the problem.
     for args in [
         &["oracle", "--env", "mars", "--spec", "o1"][..],

@@ -140,6 +140,8 @@ pub use rewards::{
     objective_name, reward_table,
 };
 pub use sampled::{sample_env_score, sample_env_scores};
-pub use tabular::{Outcome, PROB_TOLERANCE, ReachedPolicy, TabularModel, TabularOracle};
+pub use tabular::{
+    Outcome, PROB_TOLERANCE, ReachedPolicy, Scalarisation, TabularModel, TabularOracle, Weighted,
+};
 pub use vec_env::{VecNavEnv, VecStep, sub_seed};
 pub use world::{WORLD_NAMES, World};

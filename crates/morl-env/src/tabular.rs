@@ -11,6 +11,41 @@ use crate::env::MoEnv;
 use crate::error::{Error, Result};
 use crate::oracle::{Scores, normalise};
 
+/// What turns a reward vector into the scalar reward the oracle solves for: a compiled
+/// specification, or a weight vector ([`Weighted`], the linear scalarisation).
+pub trait Scalarisation {
+    /// The highest objective (1-based) it reads.
+    fn max_objective(&self) -> usize;
+    /// The scalar reward of each row of `rows` (row-major, `k` values per row) into `out`.
+    fn scalarise(&self, rows: &[f32], k: usize, out: &mut [f32]);
+}
+
+impl Scalarisation for CompiledSpec {
+    fn max_objective(&self) -> usize {
+        CompiledSpec::max_objective(self)
+    }
+
+    fn scalarise(&self, rows: &[f32], k: usize, out: &mut [f32]) {
+        self.eval_batch(rows, k, out);
+    }
+}
+
+/// The weighted sum `w · r` of a reward vector (weight `i` for objective `i + 1`).
+#[derive(Clone, Copy, Debug)]
+pub struct Weighted<'a>(pub &'a [f32]);
+
+impl Scalarisation for Weighted<'_> {
+    fn max_objective(&self) -> usize {
+        self.0.len()
+    }
+
+    fn scalarise(&self, rows: &[f32], k: usize, out: &mut [f32]) {
+        for (o, r) in out.iter_mut().zip(rows.chunks_exact(k)) {
+            *o = r.iter().zip(self.0).map(|(a, b)| a * b).sum();
+        }
+    }
+}
+
 /// One outcome of taking an action in a state of a [`TabularModel`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Outcome {
@@ -117,7 +152,7 @@ impl StateIndex {
 /// nothing after it.
 ///
 /// The solves ([`TabularOracle::optimum`], [`TabularOracle::random`],
-/// [`TabularOracle::evaluate`]) take a [`CompiledSpec`], turn every stored reward vector they need
+/// [`TabularOracle::evaluate`]) take a [`Scalarisation`] (a [`CompiledSpec`] or [`Weighted`]), turn every stored reward vector they need
 /// into its scalar reward once per solve, and run backward induction over the horizon with two
 /// value buffers. Policies are stationary tables found with [`TabularOracle::reach`], defined
 /// only on the states they reach.
@@ -477,7 +512,7 @@ impl TabularOracle {
     ///
     /// # Errors
     /// [`Error::SpecObjective`].
-    pub fn check_spec(&self, spec: &CompiledSpec) -> Result<()> {
+    pub fn check_spec<S: Scalarisation + ?Sized>(&self, spec: &S) -> Result<()> {
         if spec.max_objective() > self.n_objectives {
             return Err(Error::SpecObjective {
                 objective: spec.max_objective(),
@@ -487,7 +522,7 @@ impl TabularOracle {
         Ok(())
     }
 
-    fn assert_spec(&self, spec: &CompiledSpec) {
+    fn assert_spec<S: Scalarisation + ?Sized>(&self, spec: &S) {
         if let Err(e) = self.check_spec(spec) {
             panic!("{e}");
         }
@@ -518,10 +553,10 @@ impl TabularOracle {
     }
 
     /// The expected immediate scalar reward of every reached state-action pair.
-    fn expected_rewards(&self, spec: &CompiledSpec) -> Vec<f64> {
+    fn expected_rewards<S: Scalarisation + ?Sized>(&self, spec: &S) -> Vec<f64> {
         self.assert_spec(spec);
         let mut scalar = vec![0f32; self.trans.len()];
-        spec.eval_batch(&self.rewards, self.n_objectives, &mut scalar);
+        spec.scalarise(&self.rewards, self.n_objectives, &mut scalar);
         (0..self.offsets.len() - 1)
             .map(|sa| {
                 let r = self.range(sa);
@@ -570,7 +605,7 @@ impl TabularOracle {
     /// # Panics
     /// If `spec` reads an objective the model does not have (see
     /// [`TabularOracle::check_spec`]).
-    pub fn optimum(&self, spec: &CompiledSpec) -> f64 {
+    pub fn optimum<S: Scalarisation + ?Sized>(&self, spec: &S) -> f64 {
         let er = self.expected_rewards(spec);
         let na = self.n_actions;
         let [best] = self.induct(|s, [v], [out]| {
@@ -587,7 +622,7 @@ impl TabularOracle {
     ///
     /// # Panics
     /// As [`TabularOracle::optimum`].
-    pub fn random(&self, spec: &CompiledSpec) -> f64 {
+    pub fn random<S: Scalarisation + ?Sized>(&self, spec: &S) -> f64 {
         let er = self.expected_rewards(spec);
         let na = self.n_actions;
         let w = 1.0 / na as f64;
@@ -605,7 +640,7 @@ impl TabularOracle {
     ///
     /// # Panics
     /// As [`TabularOracle::optimum`].
-    pub fn optimum_and_random(&self, spec: &CompiledSpec) -> (f64, f64) {
+    pub fn optimum_and_random<S: Scalarisation + ?Sized>(&self, spec: &S) -> (f64, f64) {
         let er = self.expected_rewards(spec);
         let na = self.n_actions;
         let w = 1.0 / na as f64;
@@ -720,7 +755,11 @@ impl TabularOracle {
 
     /// The scalar reward of every outcome of the policy's state-action pairs, concatenated in
     /// the policy's order, and the offset of each pair's first outcome in it.
-    fn policy_rewards(&self, spec: &CompiledSpec, policy: &ReachedPolicy) -> (Vec<f32>, Vec<u32>) {
+    fn policy_rewards<S: Scalarisation + ?Sized>(
+        &self,
+        spec: &S,
+        policy: &ReachedPolicy,
+    ) -> (Vec<f32>, Vec<u32>) {
         self.assert_spec(spec);
         self.assert_policy(policy);
         let k = self.n_objectives;
@@ -733,7 +772,7 @@ impl TabularOracle {
         }
         starts.push((rows.len() / k) as u32);
         let mut scalar = vec![0f32; rows.len() / k];
-        spec.eval_batch(&rows, k, &mut scalar);
+        spec.scalarise(&rows, k, &mut scalar);
         (scalar, starts)
     }
 
@@ -743,7 +782,7 @@ impl TabularOracle {
     /// # Panics
     /// If `spec` reads an objective the model does not have, or `policy` was reached by
     /// another oracle.
-    pub fn evaluate(&self, spec: &CompiledSpec, policy: &ReachedPolicy) -> f64 {
+    pub fn evaluate<S: Scalarisation + ?Sized>(&self, spec: &S, policy: &ReachedPolicy) -> f64 {
         let (scalar, starts) = self.policy_rewards(spec, policy);
         let na = self.n_actions;
         let pairs: Vec<(usize, usize, f64)> = policy
@@ -781,7 +820,7 @@ impl TabularOracle {
     ///
     /// # Panics
     /// As [`TabularOracle::evaluate`].
-    pub fn scores(&self, spec: &CompiledSpec, policy: &ReachedPolicy) -> Scores {
+    pub fn scores<S: Scalarisation + ?Sized>(&self, spec: &S, policy: &ReachedPolicy) -> Scores {
         let (optimum, random) = self.optimum_and_random(spec);
         let value = self.evaluate(spec, policy);
         Scores {
@@ -798,9 +837,9 @@ impl TabularOracle {
     ///
     /// # Panics
     /// As [`TabularOracle::evaluate`].
-    pub fn sample_scores(
+    pub fn sample_scores<S: Scalarisation + ?Sized>(
         &self,
-        spec: &CompiledSpec,
+        spec: &S,
         policy: &ReachedPolicy,
         episodes: usize,
         seed: u64,
@@ -851,9 +890,9 @@ impl TabularOracle {
     ///
     /// # Panics
     /// As [`TabularOracle::evaluate`].
-    pub fn sample(
+    pub fn sample<S: Scalarisation + ?Sized>(
         &self,
-        spec: &CompiledSpec,
+        spec: &S,
         policy: &ReachedPolicy,
         episodes: usize,
         seed: u64,
@@ -1109,6 +1148,21 @@ mod tests {
                 "{src}"
             );
         }
+        // A one-hot weight vector is the spec naming that objective; the weighted sum of two is
+        // between their optima.
+        for j in 0..3 {
+            let mut w = [0.0f32; 3];
+            w[j] = 1.0;
+            let s = spec(&format!("o{}", j + 1));
+            assert_eq!(
+                o.optimum_and_random(&Weighted(&w)),
+                o.optimum_and_random(&s)
+            );
+        }
+        let half = o.optimum(&Weighted(&[0.5, 0.5, 0.0]));
+        let (a, b) = (o.optimum(&spec("o1")), o.optimum(&spec("o2")));
+        assert!(half <= 0.5 * (a + b) + 1e-9 && half >= 0.5 * a.min(b) - 1e-9);
+        assert!(o.check_spec(&Weighted(&[0.25; 4])).is_err());
     }
 
     #[test]
