@@ -590,8 +590,8 @@ impl TabularOracle {
         for t in (0..self.horizon).rev() {
             for s in 0..self.depth_ends[t] as usize {
                 value(s, &v, &mut out);
-                for (f, &x) in out.iter().enumerate() {
-                    nv[f][s] = x;
+                for (column, &x) in nv.iter_mut().zip(&out) {
+                    column[s] = x;
                 }
             }
             std::mem::swap(&mut v, &mut nv);
