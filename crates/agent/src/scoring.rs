@@ -291,7 +291,6 @@ mod tests {
     #[test]
     fn weighted_scores_match_the_nav_oracle_on_cell_rewards() {
         let env = NavEnv::new(GridMap::builtin(5).unwrap(), 2, ObsKind::OneHot).unwrap();
-        let dev = Device::flex();
         let scorer = Scorer::new(env.clone()).unwrap();
         let oracle = Oracle::new(&env);
         let labels: Vec<Spec> = ["o1", "o1 & o2"]
@@ -300,7 +299,7 @@ mod tests {
             .collect();
         let weights = vec![vec![1.0, 0.0], vec![0.5, 0.5]];
         // The always-up policy, asked for on the states it reaches.
-        let policies = scorer.reach(2, &mut |_, u| vec![0.0, 1.0, 0.0, 0.0].repeat(2 * u));
+        let policies = scorer.reach(2, &mut |_, u| [0.0, 1.0, 0.0, 0.0].repeat(2 * u));
         let policies = policies.unwrap();
         let recs = scorer
             .score_weighted(&labels, &weights, &policies, 3, 0, 0)
