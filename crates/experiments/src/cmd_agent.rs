@@ -144,7 +144,7 @@ fn obtain_agent(
     }
     let run = &c.train_run;
     let world = World::load(run)?;
-    let bars = Bars::new();
+    let bars = Bars::new().in_folder(dir.root());
     let mut t = run.train.clone();
     t.seed = run.seed;
     t.total_steps = run.steps;
@@ -174,6 +174,7 @@ fn obtain_agent(
         device,
         run.steps,
         &pb,
+        bars.events("training agent")?,
         Some((&path, meta)),
         &[],
     )?;

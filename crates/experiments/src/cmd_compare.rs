@@ -169,7 +169,7 @@ pub fn run_warm_start(a: WarmStartArgs) -> CmdResult {
         .map_err(|e| Failure::input(format!("error: invalid warm-start configuration: {e}")))?;
     let (dir, device, threads) = settings::start_run(&a.common, "warm-start", &c)?;
     let start = Instant::now();
-    let bars = Bars::new();
+    let bars = Bars::new().in_folder(dir.root());
     // The starting agent.
     let path = match &c.from {
         Some(p) => p.clone(),
@@ -232,7 +232,9 @@ pub fn run_warm_start(a: WarmStartArgs) -> CmdResult {
                 &cfg,
                 device_ref,
             )?;
-            let pb = bars_ref.bar(c.steps as u64, &format!("warm {}", i + 1));
+            let name = format!("warm {}", i + 1);
+            let pb = bars_ref.bar(c.steps as u64, &name);
+            let events = bars_ref.events(&name)?;
             let recs = training::logic_run(
                 &mut t,
                 &plan,
@@ -240,6 +242,7 @@ pub fn run_warm_start(a: WarmStartArgs) -> CmdResult {
                 device_ref,
                 c.steps,
                 &pb,
+                events,
                 None,
                 &[],
             )?;
@@ -384,7 +387,7 @@ pub fn run_linear(a: LinearArgs) -> CmdResult {
         .map_err(|e| Failure::input(format!("error: invalid linear configuration: {e}")))?;
     let (dir, device, threads) = settings::start_run(&a.common, "linear", &c)?;
     let start = Instant::now();
-    let bars = Bars::new();
+    let bars = Bars::new().in_folder(dir.root());
     let run = &c.run;
     let world = World::load(run)?;
     let combos = conjunctions(world.env.n_objectives());
@@ -399,11 +402,11 @@ pub fn run_linear(a: LinearArgs) -> CmdResult {
     let logic_ck = dir.path("checkpoints/logic.ckpt");
     let logic_meta = AgentMeta::logic("logic", &w.env, &w.vocab);
     let logic_ck = &logic_ck;
-    let score = |r: &Row| r.rec.normalised;
     // Both agents' policies are scored the same way (by the specs and by the weights).
     let at = |step: usize| (run.seed, step, run.episodes);
     let logic_job = move || -> Result<Vec<Row>, Failure> {
         let pb = bars_ref.bar(run.steps as u64, "logic");
+        let events = bars_ref.events("logic")?;
         let t = training::evaluated(t_ref, run.eval_every);
         let mut tr = Trainer::new(env, Logic::new(&w.train, &w.vocab)?, &t, device_ref)?;
         let specs: Vec<Spec> = combos_ref.iter().map(|c| c.0.clone()).collect();
@@ -411,17 +414,18 @@ pub fn run_linear(a: LinearArgs) -> CmdResult {
             &mut tr,
             run.steps,
             &pb,
+            events,
             Some((logic_ck.as_path(), logic_meta)),
             &[],
             &mut |tr: &LogicTrainer<morl_env::World>| {
                 let pol = scorer.logic_policies(&tr.model(), &w.vocab, &specs, device_ref)?;
                 score_both(scorer, combos_ref, &pol, "logic", at(tr.step()))
             },
-            score,
         )
     };
     let linear_job = move || -> Result<Vec<Row>, Failure> {
         let pb = bars_ref.bar(run.steps as u64, "linear");
+        let events = bars_ref.events("linear")?;
         let t = training::evaluated(t_ref, run.eval_every);
         let k = env.n_objectives();
         let mut tr = Trainer::new(env, Linear::new(k), &t, device_ref)?;
@@ -430,13 +434,13 @@ pub fn run_linear(a: LinearArgs) -> CmdResult {
             &mut tr,
             run.steps,
             &pb,
+            events,
             None,
             &[],
             &mut |tr: &LinearTrainer<morl_env::World>| {
                 let pol = scorer.weight_policies(&tr.model(), &weights, device_ref)?;
                 score_both(scorer, combos_ref, &pol, "linear", at(tr.step()))
             },
-            score,
         )
     };
     let jobs: Vec<Job<'_, Vec<Row>>> = vec![Box::new(logic_job), Box::new(linear_job)];

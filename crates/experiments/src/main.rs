@@ -29,6 +29,7 @@ mod seeds;
 mod settings;
 mod specs;
 mod stats;
+mod tensorboard;
 mod training;
 mod tsne;
 mod world;

@@ -1,6 +1,7 @@
 //! Evaluated training runs: the agent crate's loop on its evaluation schedule, evaluating with the
 //! exact oracle at each evaluation point and saving agent files.
 
+use std::cell::RefCell;
 use std::path::{Path, PathBuf};
 
 use agent::config::TrainConfig;
@@ -15,7 +16,8 @@ use spec_lang::{Spec, Vocab};
 use crate::agentfile::{self, AgentMeta};
 use crate::pool::Job;
 use crate::progress::Bars;
-use crate::stats::mean;
+use crate::stats::{mean, quantile};
+use crate::tensorboard::EventWriter;
 use crate::{Failure, seeds};
 
 /// What an evaluated run needs besides the trainer.
@@ -68,20 +70,100 @@ fn show(pb: &ProgressBar, p: &Progress) {
     }
 }
 
+/// Something an evaluation returns that has an exact and a normalised score.
+pub trait Scored {
+    /// The exact normalised score.
+    fn normalised(&self) -> f64;
+    /// The exact expected spec return.
+    fn exact(&self) -> f64;
+}
+
+impl Scored for EvalRecord {
+    fn normalised(&self) -> f64 {
+        self.normalised
+    }
+    fn exact(&self) -> f64 {
+        self.exact
+    }
+}
+
+impl Scored for crate::metrics::Row {
+    fn normalised(&self) -> f64 {
+        self.rec.normalised
+    }
+    fn exact(&self) -> f64 {
+        self.rec.exact
+    }
+}
+
+/// The TensorBoard view of one training run: CleanRL's scalar names where they apply, every
+/// 250 steps, plus the evaluations.
+struct Live {
+    events: Option<EventWriter>,
+    start: std::time::Instant,
+    episodes: usize,
+}
+
+impl Live {
+    fn step(&mut self, p: &Progress) -> Result<(), Failure> {
+        let Some(w) = &mut self.events else {
+            return Ok(());
+        };
+        if p.episodes != self.episodes {
+            self.episodes = p.episodes;
+            if let Some(r) = p.episode_score {
+                w.scalar("charts/episodic_return", p.step, r)?;
+            }
+        }
+        if p.step.is_multiple_of(250) {
+            if let Some(l) = p.loss {
+                w.scalar("losses/td_loss", p.step, f64::from(l))?;
+            }
+            w.scalar("charts/epsilon", p.step, p.epsilon)?;
+            w.scalar("charts/learning_rate", p.step, p.learning_rate)?;
+            let secs = self.start.elapsed().as_secs_f64();
+            if secs > 0.0 {
+                w.scalar("charts/SPS", p.step, p.step as f64 / secs)?;
+            }
+            if p.curriculum_len > 0 {
+                w.scalar("curriculum/max_len", p.step, p.curriculum_len as f64)?;
+            }
+        }
+        Ok(())
+    }
+
+    fn evaluation<R: Scored>(&mut self, step: usize, latest: &[R]) -> Result<(), Failure> {
+        let Some(w) = &mut self.events else {
+            return Ok(());
+        };
+        let mut norm: Vec<f64> = latest.iter().map(Scored::normalised).collect();
+        norm.sort_by(f64::total_cmp);
+        w.scalar("eval/normalised_mean", step, mean(norm.iter().copied()))?;
+        w.scalar("eval/normalised_median", step, quantile(&norm, 0.5))?;
+        w.scalar(
+            "eval/exact_mean",
+            step,
+            mean(latest.iter().map(Scored::exact)),
+        )?;
+        w.flush()
+    }
+}
+
 /// Trains `trainer` up to `steps` environment steps on the agent crate's evaluation schedule
 /// (the start, every `eval_every` steps of its configuration, the end), calling `evaluate` at
-/// each evaluation point; returns everything it returned. The bar shows the mean `score` of the
-/// latest evaluation. `save` names an agent file to write at the end (and `save_at` extra steps
-/// at which to write `<stem>-<step>.ckpt` too).
+/// each evaluation point; returns everything it returned. The bar shows the mean normalised score
+/// of the latest evaluation; `events`, if given, receives the TensorBoard view of the run. `save`
+/// names an agent file to write at the end (and `save_at` extra steps at which to write
+/// `<stem>-<step>.ckpt` too).
 #[allow(clippy::too_many_arguments)]
-pub fn train_run<E: MoEnv + Clone, C: Conditioning, R>(
+pub fn train_run<E: MoEnv + Clone, C: Conditioning, R: Scored>(
     trainer: &mut Trainer<E, C>,
     steps: usize,
     pb: &ProgressBar,
+    events: Option<EventWriter>,
     save: Option<(&Path, AgentMeta)>,
     save_at: &[usize],
     evaluate: &mut Evaluate<'_, E, C, R>,
-    score: fn(&R) -> f64,
 ) -> Result<Vec<R>, Failure> {
     let mut records = Vec::new();
     let write = |trainer: &Trainer<E, C>, path: &Path, meta: &AgentMeta| -> Result<(), Failure> {
@@ -91,23 +173,45 @@ pub fn train_run<E: MoEnv + Clone, C: Conditioning, R>(
         };
         agentfile::save(path, &m, &trainer.checkpoint(false)?)
     };
-    trainer.run_schedule(steps, save_at, &mut |p| show(pb, p), &mut |t, stop| {
-        pb.set_position(stop.step as u64);
-        if stop.evaluate {
-            let latest = evaluate(t)?;
-            if stop.step > 0 {
-                let mean = mean(latest.iter().map(score));
-                pb.set_message(format!("normalised {mean:.3}"));
+    let live = RefCell::new(Live {
+        events,
+        start: std::time::Instant::now(),
+        episodes: 0,
+    });
+    // The step hook cannot fail; the first event-file error is kept and returned at the next stop.
+    let mut log_error: Option<Failure> = None;
+    let log_error = RefCell::new(&mut log_error);
+    trainer.run_schedule(
+        steps,
+        save_at,
+        &mut |p| {
+            show(pb, p);
+            if let Err(e) = live.borrow_mut().step(p) {
+                log_error.borrow_mut().get_or_insert(e);
             }
-            records.extend(latest);
-        }
-        if let Some((path, meta)) = &save
-            && save_at.contains(&stop.step)
-        {
-            write(t, &with_step(path, stop.step), meta)?;
-        }
-        Ok::<(), Failure>(())
-    })?;
+        },
+        &mut |t, stop| {
+            if let Some(e) = log_error.borrow_mut().take() {
+                return Err(e);
+            }
+            pb.set_position(stop.step as u64);
+            if stop.evaluate {
+                let latest = evaluate(t)?;
+                if stop.step > 0 {
+                    let mean = mean(latest.iter().map(Scored::normalised));
+                    pb.set_message(format!("normalised {mean:.3}"));
+                }
+                live.borrow_mut().evaluation(stop.step, &latest)?;
+                records.extend(latest);
+            }
+            if let Some((path, meta)) = &save
+                && save_at.contains(&stop.step)
+            {
+                write(t, &with_step(path, stop.step), meta)?;
+            }
+            Ok::<(), Failure>(())
+        },
+    )?;
     if let Some((path, meta)) = &save {
         write(trainer, path, meta)?;
     }
@@ -124,18 +228,13 @@ pub fn logic_run(
     device: &Device,
     steps: usize,
     pb: &ProgressBar,
+    events: Option<EventWriter>,
     save: Option<(&Path, AgentMeta)>,
     save_at: &[usize],
 ) -> Result<Vec<EvalRecord>, Failure> {
-    train_run(
-        trainer,
-        steps,
-        pb,
-        save,
-        save_at,
-        &mut |t| eval_logic(plan, t, vocab, device),
-        |r| r.normalised,
-    )
+    train_run(trainer, steps, pb, events, save, save_at, &mut |t| {
+        eval_logic(plan, t, vocab, device)
+    })
 }
 
 /// A trainer configuration that evaluates every `every` steps.
@@ -161,23 +260,16 @@ pub fn baseline_run(
     plan: &EvalPlan<'_>,
     steps: usize,
     pb: &ProgressBar,
+    events: Option<EventWriter>,
     device: &Device,
 ) -> Result<Vec<EvalRecord>, Failure> {
-    train_run(
-        trainer,
-        steps,
-        pb,
-        None,
-        &[],
-        &mut |t| {
-            let policies = plan.scorer.batched_policies(&t.model(), device)?;
-            let specs = t.conditioning().specs();
-            Ok(plan
-                .scorer
-                .score(specs, &policies, t.step(), plan.episodes, plan.seed)?)
-        },
-        |r| r.normalised,
-    )
+    train_run(trainer, steps, pb, events, None, &[], &mut |t| {
+        let policies = plan.scorer.batched_policies(&t.model(), device)?;
+        let specs = t.conditioning().specs();
+        Ok(plan
+            .scorer
+            .score(specs, &policies, t.step(), plan.episodes, plan.seed)?)
+    })
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -203,9 +295,11 @@ pub fn baseline_jobs<'a>(
                     eval_every: plan.every,
                     ..cfg.clone()
                 };
-                let pb = bars.bar(steps as u64, &format!("baselines {}", i + 1));
+                let label = format!("baselines {}", i + 1);
+                let pb = bars.bar(steps as u64, &label);
+                let events = bars.events(&format!("{label} s{}", cfg.seed))?;
                 let mut t = Trainer::new(env, Baselines::new(part)?, &c, device)?;
-                baseline_run(&mut t, plan, steps, &pb, device)
+                baseline_run(&mut t, plan, steps, &pb, events, device)
             };
             Box::new(job) as Box<dyn FnOnce() -> _ + Send + 'a>
         })

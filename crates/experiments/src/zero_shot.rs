@@ -273,6 +273,7 @@ pub fn run_config(
     label_prefix: &str,
 ) -> Result<ZeroShotResult, Failure> {
     let world = World::load(c)?;
+    let bars = &bars.in_folder(dir);
     let plan = EvalPlan {
         scorer: &world.scorer,
         test: &world.test,
@@ -323,7 +324,9 @@ pub fn run_config(
             vec![]
         };
         jobs.push(Box::new(move || {
-            let pb = bars.bar(c.steps as u64, &format!("{label_prefix}{label} s{seed}"));
+            let name = format!("{label_prefix}{label} s{seed}");
+            let pb = bars.bar(c.steps as u64, &name);
+            let events = bars.events(&name)?;
             let logic = Logic::new(&world_ref.train, &world_ref.vocab)?;
             let t = training::evaluated(t, c.eval_every);
             let mut trainer = Trainer::new(&world_ref.env, logic, &t, device)?;
@@ -334,6 +337,7 @@ pub fn run_config(
                 device,
                 c.steps,
                 &pb,
+                events,
                 Some((&file, m)),
                 &save_at,
             )?;
