@@ -3,12 +3,15 @@
 //!
 //! No file I/O here: the `experiments` binary writes the blob atomically (temporary file + rename).
 //!
-//! Format (little endian): the magic `MORLCKPT`, a `u32` version (3), then sections, each a `u64`
-//! length and its bytes: the JSON header ([`CheckpointHeader`]), the online model record, the
-//! target model record, the optimiser record, the replay buffers (empty when not saved: else a
-//! `u64` count and each buffer as a section), and the cached encodings ([`CachedEncodings`]).
-//! Versions 1 and 2 (one navigation environment, cells in the replay buffer) are refused with a
-//! message naming their version.
+//! Format v4 (little endian): the magic `MORLCKPT`, a `u32` version (4), a `u64` body length, the
+//! body, then a `u32` CRC-32 (IEEE) of every byte before it. The body is a sequence of sections,
+//! each a `u64` length and its bytes: the JSON header ([`CheckpointHeader`]), the online model
+//! record, the target model record, the optimiser record, the replay buffers (empty when not saved:
+//! else a `u64` count and each buffer as a section), and the cached encodings ([`CachedEncodings`]).
+//! A short file is refused as "truncated", a checksum mismatch as "corrupt", bytes past the
+//! checksum as trailing bytes. Versions 1 to 3 are refused with a message naming their version:
+//! v3 (the v4 body with no length or checksum) could be parsed, but a bit flip in its weights
+//! would load silently, which is the failure the checksum exists to prevent.
 
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -17,7 +20,12 @@ use crate::replay::Replay;
 use crate::{Error, Result};
 
 const MAGIC: &[u8; 8] = b"MORLCKPT";
-const VERSION: u32 = 3;
+/// The format version written and read.
+pub const VERSION: u32 = 4;
+/// Magic, version and body length.
+const PREAMBLE: usize = 8 + 4 + 8;
+/// The trailing CRC-32.
+const CRC_LEN: usize = 4;
 
 /// The exact position of a ChaCha8 stream (seed, stream id, word position).
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -233,32 +241,84 @@ impl Checkpoint {
                 put(&mut replay, &r.to_bytes());
             }
         }
-        let mut out = Vec::with_capacity(
+        let mut body = Vec::with_capacity(
             64 + header.len() + self.model.len() * 2 + self.optimizer.len() + replay.len(),
         );
+        put(&mut body, &header);
+        put(&mut body, &self.model);
+        put(&mut body, &self.target);
+        put(&mut body, &self.optimizer);
+        put(&mut body, &replay);
+        put(&mut body, &self.encodings.to_bytes());
+        let mut out = Vec::with_capacity(PREAMBLE + body.len() + CRC_LEN);
         out.extend_from_slice(MAGIC);
         out.extend_from_slice(&VERSION.to_le_bytes());
-        put(&mut out, &header);
-        put(&mut out, &self.model);
-        put(&mut out, &self.target);
-        put(&mut out, &self.optimizer);
-        put(&mut out, &replay);
-        put(&mut out, &self.encodings.to_bytes());
+        out.extend_from_slice(&(body.len() as u64).to_le_bytes());
+        out.extend_from_slice(&body);
+        let crc = crc32fast::hash(&out);
+        out.extend_from_slice(&crc.to_le_bytes());
         Ok(out)
     }
 
-    /// Reads a blob written by [`Checkpoint::to_bytes`].
-    pub fn from_bytes(bytes: &[u8]) -> Result<Checkpoint> {
+    /// Checks the framing of a blob (magic, version, length, checksum) and returns its body.
+    fn verified_body(bytes: &[u8]) -> Result<&[u8]> {
         if bytes.len() < 12 || &bytes[..8] != MAGIC {
+            if bytes.len() < 12 && MAGIC.starts_with(&bytes[..bytes.len().min(8)]) {
+                return Err(Error::Checkpoint(format!(
+                    "truncated: {} bytes, shorter than the header",
+                    bytes.len()
+                )));
+            }
             return Err(Error::Checkpoint("not a checkpoint (bad magic)".into()));
         }
         let version = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes"));
         if version != VERSION {
+            let why = if version < VERSION {
+                "an older format without a checksum, which cannot be verified"
+            } else {
+                "a newer format"
+            };
             return Err(Error::Checkpoint(format!(
-                "checkpoint format v{version}; this build reads v{VERSION} only (retrain, or use the build that wrote it)"
+                "checkpoint format v{version} ({why}); this build reads format v{VERSION} only \
+                 (retrain, or use the build that wrote it)"
             )));
         }
-        let mut rest = &bytes[12..];
+        if bytes.len() < PREAMBLE + CRC_LEN {
+            return Err(Error::Checkpoint(format!(
+                "truncated: {} bytes, shorter than the format v{VERSION} framing",
+                bytes.len()
+            )));
+        }
+        let declared = u64::from_le_bytes(bytes[12..PREAMBLE].try_into().expect("8 bytes"));
+        let available = (bytes.len() - PREAMBLE - CRC_LEN) as u64;
+        if declared > available {
+            return Err(Error::Checkpoint(format!(
+                "truncated: the body should be {declared} bytes, the file holds {available} \
+                 (or the length field is corrupt)"
+            )));
+        }
+        let end = PREAMBLE + declared as usize;
+        let stored = u32::from_le_bytes(bytes[end..end + CRC_LEN].try_into().expect("4 bytes"));
+        let actual = crc32fast::hash(&bytes[..end]);
+        if declared < available {
+            // A checksum that matches with bytes after it: the file was appended to.
+            return Err(Error::Checkpoint(if stored == actual {
+                format!("{} trailing bytes after the checksum", available - declared)
+            } else {
+                "corrupt: the length field or the checksum does not match the content".into()
+            }));
+        }
+        if stored != actual {
+            return Err(Error::Checkpoint(format!(
+                "corrupt: checksum mismatch (stored {stored:08x}, content {actual:08x})"
+            )));
+        }
+        Ok(&bytes[PREAMBLE..end])
+    }
+
+    /// Reads a blob written by [`Checkpoint::to_bytes`].
+    pub fn from_bytes(bytes: &[u8]) -> Result<Checkpoint> {
+        let mut rest = Self::verified_body(bytes)?;
         let header: CheckpointHeader = serde_json::from_slice(take(&mut rest)?)
             .map_err(|e| Error::Checkpoint(e.to_string()))?;
         let model = take(&mut rest)?.to_vec();
@@ -303,7 +363,7 @@ impl Checkpoint {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
 
@@ -383,15 +443,14 @@ mod tests {
         assert_eq!(back, no_cache);
     }
 
-    #[test]
-    fn older_formats_and_trailing_bytes_are_refused_by_name() {
-        let mut v2 = Vec::new();
-        v2.extend_from_slice(MAGIC);
-        v2.extend_from_slice(&2u32.to_le_bytes());
-        put(&mut v2, b"{}");
-        let e = Checkpoint::from_bytes(&v2).unwrap_err().to_string();
-        assert!(e.contains("format v2") && e.contains("v3"), "{e}");
-        let ck = Checkpoint {
+    /// A small checkpoint with every section filled.
+    pub(crate) fn small_checkpoint() -> Checkpoint {
+        let mut replay = Replay::new(4, 2, 2);
+        for t in 0..5 {
+            let (s, n) = ([t as f32, 1.0], [(t + 1) as f32, 1.0]);
+            replay.push(&s, t % 4, &n, &[0.5, t as f32], false, t % 3 == 2);
+        }
+        Checkpoint {
             header: CheckpointHeader {
                 kind: "dqn".into(),
                 config_json: crate::config::TrainConfig::default().to_json(),
@@ -401,15 +460,86 @@ mod tests {
                 actors: vec![],
                 last_loss: None,
             },
-            model: vec![7],
+            model: (0..64).collect(),
             target: vec![],
-            optimizer: vec![],
-            replays: None,
-            encodings: CachedEncodings::default(),
-        };
+            optimizer: vec![3; 16],
+            replays: Some(vec![replay]),
+            encodings: CachedEncodings {
+                target: vec![(vec![1, 2], vec![0.5])],
+                episode: None,
+            },
+        }
+    }
+
+    #[test]
+    fn older_formats_and_trailing_bytes_are_refused_by_name() {
+        for old in [2u32, 3] {
+            let mut blob = Vec::new();
+            blob.extend_from_slice(MAGIC);
+            blob.extend_from_slice(&old.to_le_bytes());
+            put(&mut blob, b"{}");
+            let e = Checkpoint::from_bytes(&blob).unwrap_err().to_string();
+            assert!(
+                e.contains(&format!("format v{old}")) && e.contains("format v4"),
+                "{e}"
+            );
+        }
+        let ck = small_checkpoint();
         let mut bytes = ck.to_bytes().unwrap();
         assert_eq!(Checkpoint::from_bytes(&bytes).unwrap(), ck);
         bytes.push(0);
-        assert!(Checkpoint::from_bytes(&bytes).is_err());
+        let e = Checkpoint::from_bytes(&bytes).unwrap_err().to_string();
+        assert!(e.contains("trailing bytes"), "{e}");
+    }
+
+    #[test]
+    fn corruption_is_refused_by_name() {
+        let ck = small_checkpoint();
+        let bytes = ck.to_bytes().unwrap();
+        let msg = |b: &[u8]| Checkpoint::from_bytes(b).unwrap_err().to_string();
+        // 16 bytes of 0xFF in the middle.
+        let mut ff = bytes.clone();
+        let mid = bytes.len() / 2;
+        ff[mid..mid + 16].fill(0xFF);
+        assert!(msg(&ff).contains("corrupt"), "{}", msg(&ff));
+        // One bit of the model record.
+        let model_at = bytes
+            .windows(64)
+            .position(|w| w == ck.model.as_slice())
+            .unwrap();
+        let mut flip = bytes.clone();
+        flip[model_at + 10] ^= 0x08;
+        assert!(msg(&flip).contains("corrupt"), "{}", msg(&flip));
+        // An edited step count, same length.
+        let at = bytes.windows(9).position(|w| w == b"\"step\":1,").unwrap();
+        let mut edited = bytes.clone();
+        edited[at + 7] = b'9';
+        assert!(msg(&edited).contains("corrupt"), "{}", msg(&edited));
+        // Cut short, anywhere.
+        for cut in [0, 5, 11, 12, 23, bytes.len() / 2, bytes.len() - 1] {
+            let m = msg(&bytes[..cut]);
+            assert!(m.contains("truncated") || cut == 0, "cut at {cut}: {m}");
+        }
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(256))]
+
+        /// Any truncation or bit flip of a checkpoint is an error, never a panic.
+        #[test]
+        fn truncations_and_flips_are_errors(cut in 0.0f64..1.0, at in 0.0f64..1.0, bit in 0u8..8, flips in 1usize..4) {
+            let bytes = small_checkpoint().to_bytes().unwrap();
+            let n = ((bytes.len() as f64) * cut) as usize;
+            proptest::prop_assert!(Checkpoint::from_bytes(&bytes[..n]).is_err());
+            let mut bad = bytes.clone();
+            let i = ((bytes.len() as f64) * at) as usize;
+            for k in 0..flips {
+                bad[(i + 7 * k) % bytes.len()] ^= 1 << bit;
+            }
+            proptest::prop_assert!(Checkpoint::from_bytes(&bad).is_err());
+            let mut longer = bytes.clone();
+            longer.insert(i, bytes[i]);
+            proptest::prop_assert!(Checkpoint::from_bytes(&longer).is_err());
+        }
     }
 }

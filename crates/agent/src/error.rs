@@ -18,6 +18,13 @@ pub enum Error {
     /// A checkpoint blob is malformed or does not match the trainer.
     #[error("checkpoint: {0}")]
     Checkpoint(String),
+    /// An agent file is unreadable, malformed, corrupt or of another format (the message names
+    /// the path when the file was read from one).
+    #[error("{0}")]
+    AgentFile(String),
+    /// A file could not be written (the message names the path and the cause).
+    #[error("{0}")]
+    Io(String),
     /// A Burn record could not be (de)serialised.
     #[error("model record: {0}")]
     Record(String),

@@ -42,17 +42,20 @@ impl From<plot::PlotError> for Failure {
     }
 }
 
-/// The agent crate's errors: a bad configuration, input, specification, environment or
-/// checkpoint is the user's to fix (exit code 2); a model record that cannot be (de)serialised is
-/// an internal failure (exit code 1).
+/// The agent crate's errors: a bad configuration, input, specification, environment, checkpoint
+/// or agent file is the user's to fix (exit code 2); a model record that cannot be (de)serialised
+/// or a file that cannot be written is another failure (exit code 1).
 impl From<agent::Error> for Failure {
     fn from(e: agent::Error) -> Self {
         use agent::Error as E;
         match e {
-            E::Config(_) | E::Input(_) | E::Spec(_) | E::Env(_) | E::Checkpoint(_) => {
-                Failure::Input(format!("error: {e}"))
-            }
-            E::Record(_) => Failure::Other(e.to_string()),
+            E::Config(_)
+            | E::Input(_)
+            | E::Spec(_)
+            | E::Env(_)
+            | E::Checkpoint(_)
+            | E::AgentFile(_) => Failure::Input(format!("error: {e}")),
+            E::Record(_) | E::Io(_) => Failure::Other(e.to_string()),
         }
     }
 }
@@ -70,6 +73,7 @@ mod tests {
             agent::Error::Config("gamma".into()),
             agent::Error::Input("no specs".into()),
             agent::Error::Checkpoint("truncated".into()),
+            agent::Error::AgentFile("a.ckpt: corrupt".into()),
         ];
         for e in input {
             let f = Failure::from(e);
@@ -78,6 +82,10 @@ mod tests {
         }
         assert_eq!(
             Failure::from(agent::Error::Record("x".into())).exit_code(),
+            1
+        );
+        assert_eq!(
+            Failure::from(agent::Error::Io("cannot write a.ckpt: denied".into())).exit_code(),
             1
         );
     }

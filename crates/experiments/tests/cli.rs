@@ -253,17 +253,35 @@ fn every_experiment_runs_at_quick_scale() {
     assert!(String::from_utf8_lossy(&bad.stderr).contains('^'));
     let bad = run(&["query", "--agent", s("zs/config.json").as_str(), "o1"]);
     assert_eq!(bad.status.code(), Some(2));
-    // A corrupt agent file (cut short, or the start of its checkpoint overwritten) is bad input:
-    // exit code 2 with a message naming the file, never a panic.
+    // A corrupt agent file (cut short, 16 bytes of 0xFF in the middle, one bit flipped in the
+    // weights, a trailing byte, an edited step count) is bad input: exit code 2 with a message
+    // naming the file and the problem, never a panic.
     let bytes = std::fs::read(&ckpt).unwrap();
-    let meta_end = 16 + u64::from_le_bytes(bytes[8..16].try_into().unwrap()) as usize;
-    let mut garbled = bytes.clone();
-    garbled[meta_end..meta_end + 16]
-        .iter_mut()
-        .for_each(|b| *b = !*b);
-    for (name, body) in [
-        ("truncated.ckpt", bytes[..bytes.len() / 2].to_vec()),
-        ("garbled.ckpt", garbled),
+    let mid = bytes.len() / 2;
+    let mut ff = bytes.clone();
+    ff[mid..mid + 16].fill(0xFF);
+    let mut flipped = bytes.clone();
+    flipped[mid] ^= 0x10;
+    let mut longer = bytes.clone();
+    longer.push(0);
+    let (mut meta, ck) = agent::agentfile::from_bytes(&bytes).unwrap();
+    let step = format!("\"step\":{}", meta.step);
+    let at = bytes
+        .windows(step.len())
+        .position(|w| w == step.as_bytes())
+        .unwrap();
+    let mut edited = bytes.clone();
+    edited[at + step.len() - 1] = if edited[at + step.len() - 1] == b'1' {
+        b'2'
+    } else {
+        b'1'
+    };
+    for (name, body, why) in [
+        ("truncated.ckpt", bytes[..mid].to_vec(), "truncated"),
+        ("ff.ckpt", ff, "corrupt"),
+        ("flipped.ckpt", flipped, "corrupt"),
+        ("longer.ckpt", longer, "trailing"),
+        ("edited.ckpt", edited, "corrupt"),
     ] {
         let path = p("zs").join(name);
         std::fs::write(&path, body).unwrap();
@@ -271,8 +289,21 @@ fn every_experiment_runs_at_quick_scale() {
         let err = String::from_utf8_lossy(&bad.stderr);
         assert_eq!(bad.status.code(), Some(2), "{name}: {err}");
         assert!(err.contains(path.to_str().unwrap()), "{name}: {err}");
+        assert!(err.contains(why), "{name}: {err}");
         assert!(!err.contains("panicked"), "{name}: {err}");
     }
+    // An agent file of another kind, well formed, is refused by name.
+    meta.kind = "linear".into();
+    let foreign_ckpt = p("zs").join("foreign.ckpt");
+    std::fs::write(
+        &foreign_ckpt,
+        agent::agentfile::to_bytes(&meta, &ck).unwrap(),
+    )
+    .unwrap();
+    let bad = run(&["query", "--agent", foreign_ckpt.to_str().unwrap(), "o1"]);
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert_eq!(bad.status.code(), Some(2), "{err}");
+    assert!(err.contains("not a logic agent"), "{err}");
 
     ok(&[
         "warm-start",
@@ -298,25 +329,10 @@ fn every_experiment_runs_at_quick_scale() {
     ] {
         assert!(metrics.contains(agent), "{agent}");
     }
-    // Only the logic agent is saved (an agent file holds a logic agent); one of another kind is
-    // refused by name.
+    // Only the logic agent is saved (an agent file holds a logic agent).
     let logic_ckpt = p("lin").join("checkpoints/logic.ckpt");
     assert!(logic_ckpt.is_file());
     assert!(!p("lin").join("checkpoints/linear.ckpt").exists());
-    let bytes = std::fs::read(&logic_ckpt).unwrap();
-    let n = u64::from_le_bytes(bytes[8..16].try_into().unwrap()) as usize;
-    let meta = String::from_utf8(bytes[16..16 + n].to_vec()).unwrap();
-    let meta = meta.replacen("\"kind\":\"logic\"", "\"kind\":\"linear\"", 1);
-    let mut foreign = bytes[..8].to_vec();
-    foreign.extend_from_slice(&(meta.len() as u64).to_le_bytes());
-    foreign.extend_from_slice(meta.as_bytes());
-    foreign.extend_from_slice(&bytes[16 + n..]);
-    let foreign_ckpt = p("lin").join("foreign.ckpt");
-    std::fs::write(&foreign_ckpt, foreign).unwrap();
-    let bad = run(&["query", "--agent", foreign_ckpt.to_str().unwrap(), "o1"]);
-    let err = String::from_utf8_lossy(&bad.stderr);
-    assert_eq!(bad.status.code(), Some(2), "{err}");
-    assert!(err.contains("not a logic agent"), "{err}");
 
     ok(&["grid", "--quick", "--out", &s("grid")]);
     assert_run_folder(&p("grid"));

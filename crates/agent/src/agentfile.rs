@@ -1,0 +1,361 @@
+//! Trained-agent files (`*.ckpt`): a [`Checkpoint`] plus what is needed to use the agent on its
+//! own — the environment (map rows, objectives), the vocabulary and the training configuration.
+//! Only logic agents are written. [`save`] writes atomically (temporary file + rename); [`load`]
+//! rebuilds the model ready to act.
+//!
+//! Format v2 (little endian): the 8 magic bytes `MORLAGNT`, a `u32` version (2), a `u64` length
+//! and that many bytes of JSON metadata ([`AgentMeta`]), a `u64` length and that many bytes of
+//! checkpoint blob ([`Checkpoint::to_bytes`], itself checksummed), then a `u32` CRC-32 (IEEE) of
+//! every byte before it. Short files are refused as "truncated", checksum mismatches as "corrupt",
+//! bytes past the checksum as trailing bytes. Format v1 (no version, no checksum: the magic, then
+//! the metadata length directly) is refused by name.
+
+use std::io::Write;
+use std::path::Path;
+
+use burn::tensor::Device;
+use morl_env::{GridMap, NavEnv};
+use serde::{Deserialize, Serialize};
+use spec_lang::Vocab;
+
+use crate::checkpoint::Checkpoint;
+use crate::config::TrainConfig;
+use crate::model::LogicQ;
+use crate::{Error, Result};
+
+const MAGIC: &[u8; 8] = b"MORLAGNT";
+/// The format version written and read.
+pub const VERSION: u32 = 2;
+/// Magic and version.
+const PREAMBLE: usize = 8 + 4;
+const CRC_LEN: usize = 4;
+/// A v1 file has the metadata length where v2 has its version; v1 metadata (kind, label, map,
+/// vocabulary) is always longer than this, and no v2 successor will reach it.
+const V1_MIN_META: u32 = 64;
+
+/// Metadata stored beside the checkpoint.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AgentMeta {
+    /// Which agent: `"logic"`.
+    pub kind: String,
+    /// A label such as `curriculum`.
+    pub label: String,
+    /// The built-in world it was trained in, when that is not a navigation grid (`four-room`,
+    /// `resource-gathering`); `None` for a navigation world, whose map is `map`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub env: Option<String>,
+    /// The map rows (`.`, `#`, `H`) of a navigation world.
+    pub map: Vec<String>,
+    /// Number of objectives.
+    pub objectives: usize,
+    /// The vocabulary the encoder was trained with.
+    pub vocab: Vocab,
+    /// Environment steps trained.
+    pub step: usize,
+}
+
+/// A loaded logic agent, ready to act.
+pub struct LoadedAgent {
+    /// Its metadata.
+    pub meta: AgentMeta,
+    /// Its training configuration.
+    pub config: TrainConfig,
+    /// The environment it was trained in.
+    pub env: NavEnv,
+    /// The model (no autodiff).
+    pub model: LogicQ,
+}
+
+impl AgentMeta {
+    /// The metadata of a logic agent trained in `world`.
+    pub fn logic(label: &str, world: &morl_env::World, vocab: &Vocab) -> AgentMeta {
+        let (env, map) = match world.as_nav() {
+            Some(nav) => (None, nav.map().rows()),
+            None => (Some(morl_env::MoEnv::name(world)), Vec::new()),
+        };
+        AgentMeta {
+            kind: "logic".into(),
+            label: label.into(),
+            env,
+            map,
+            objectives: morl_env::MoEnv::n_objectives(world),
+            vocab: vocab.clone(),
+            step: 0,
+        }
+    }
+}
+
+fn bad(why: impl std::fmt::Display) -> Error {
+    Error::AgentFile(why.to_string())
+}
+
+fn put(out: &mut Vec<u8>, bytes: &[u8]) {
+    out.extend_from_slice(&(bytes.len() as u64).to_le_bytes());
+    out.extend_from_slice(bytes);
+}
+
+fn take<'a>(bytes: &mut &'a [u8], what: &str) -> Result<&'a [u8]> {
+    if bytes.len() < 8 {
+        return Err(bad(format!("truncated {what} length")));
+    }
+    let n = u64::from_le_bytes(bytes[..8].try_into().expect("8 bytes"));
+    let rest = &bytes[8..];
+    if (rest.len() as u64) < n {
+        return Err(bad(format!(
+            "truncated {what}: {n} bytes announced, {} left",
+            rest.len()
+        )));
+    }
+    let (a, b) = rest.split_at(n as usize);
+    *bytes = b;
+    Ok(a)
+}
+
+/// The bytes of an agent file.
+pub fn to_bytes(meta: &AgentMeta, ck: &Checkpoint) -> Result<Vec<u8>> {
+    let meta_json = serde_json::to_vec(meta).map_err(|e| Error::AgentFile(e.to_string()))?;
+    let body = ck.to_bytes()?;
+    let mut out = Vec::with_capacity(PREAMBLE + 16 + meta_json.len() + body.len() + CRC_LEN);
+    out.extend_from_slice(MAGIC);
+    out.extend_from_slice(&VERSION.to_le_bytes());
+    put(&mut out, &meta_json);
+    put(&mut out, &body);
+    let crc = crc32fast::hash(&out);
+    out.extend_from_slice(&crc.to_le_bytes());
+    Ok(out)
+}
+
+/// Reads the bytes of an agent file: framing, checksum, metadata and checkpoint, each checked.
+/// The model record itself is only checked by [`load_bytes`].
+pub fn from_bytes(bytes: &[u8]) -> Result<(AgentMeta, Checkpoint)> {
+    if bytes.len() < PREAMBLE || &bytes[..8] != MAGIC {
+        if bytes.len() < PREAMBLE && MAGIC.starts_with(&bytes[..bytes.len().min(8)]) {
+            return Err(bad(format!(
+                "truncated: {} bytes, shorter than the header",
+                bytes.len()
+            )));
+        }
+        return Err(bad(
+            "not a morl-logic agent file (expected a .ckpt written by zero-shot, grid, linear, \
+             policies or encodings)",
+        ));
+    }
+    let version = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes"));
+    if version != VERSION {
+        let (v, why) = if version >= V1_MIN_META || version == 0 {
+            (1, "unversioned, without a checksum")
+        } else if version < VERSION {
+            (version, "an older format")
+        } else {
+            (version, "a newer format")
+        };
+        return Err(bad(format!(
+            "agent file format v{v} ({why}); this build reads format v{VERSION} only (retrain, \
+             or use the build that wrote it)"
+        )));
+    }
+    if bytes.len() < PREAMBLE + 16 + CRC_LEN {
+        return Err(bad(format!(
+            "truncated: {} bytes, shorter than the format v{VERSION} framing",
+            bytes.len()
+        )));
+    }
+    let content = &bytes[..bytes.len() - CRC_LEN];
+    let mut rest = &content[PREAMBLE..];
+    // Lengths first: a short file is "truncated", even though its checksum cannot match either.
+    let meta_json = take(&mut rest, "metadata")?;
+    let blob = match take(&mut rest, "checkpoint") {
+        Ok(b) => b,
+        Err(e) => {
+            // The file may be whole with a corrupt length: tell the two apart by the checksum.
+            let stored = u32::from_le_bytes(bytes[content.len()..].try_into().expect("4 bytes"));
+            return Err(if stored == crc32fast::hash(content) {
+                e
+            } else {
+                bad(format!("{e} (or the file is corrupt)"))
+            });
+        }
+    };
+    let end = bytes.len() - rest.len() - CRC_LEN;
+    let stored = u32::from_le_bytes(bytes[end..end + CRC_LEN].try_into().expect("4 bytes"));
+    let actual = crc32fast::hash(&bytes[..end]);
+    if !rest.is_empty() {
+        return Err(bad(if stored == actual {
+            format!("{} trailing bytes after the checksum", rest.len())
+        } else {
+            "corrupt: a length field or the checksum does not match the content".into()
+        }));
+    }
+    if stored != actual {
+        return Err(bad(format!(
+            "corrupt: checksum mismatch (stored {stored:08x}, content {actual:08x})"
+        )));
+    }
+    let meta: AgentMeta =
+        serde_json::from_slice(meta_json).map_err(|e| bad(format!("bad metadata: {e}")))?;
+    let checkpoint = Checkpoint::from_bytes(blob)?;
+    Ok((meta, checkpoint))
+}
+
+/// Builds the agent of an agent file's bytes on `device`.
+pub fn load_bytes(bytes: &[u8], device: &Device) -> Result<LoadedAgent> {
+    let (meta, checkpoint) = from_bytes(bytes)?;
+    if meta.kind != "logic" {
+        return Err(bad(format!("a `{}` agent, not a logic agent", meta.kind)));
+    }
+    if let Some(world) = &meta.env {
+        return Err(bad(format!(
+            "an agent trained in `{world}`; query, policies, encodings and warm-start load \
+             navigation-grid agents only"
+        )));
+    }
+    let config = checkpoint.config()?;
+    let text: String = meta.map.iter().map(|r| format!("{r}\n")).collect();
+    let map = GridMap::parse(&text).map_err(|e| bad(format!("bad map: {e}")))?;
+    let env = NavEnv::new(map, meta.objectives, config.obs)
+        .map_err(|e| bad(format!("bad environment: {e}")))?;
+    let fresh = config
+        .logic_model(meta.vocab.len(), env.obs_size(), env.n_actions())
+        .init(device);
+    let model = crate::train::load_module(fresh, &checkpoint.model)
+        .map_err(|e| bad(format!("cannot load the model: {e}")))?;
+    Ok(LoadedAgent {
+        meta,
+        config,
+        env,
+        model,
+    })
+}
+
+/// Writes an agent file atomically (a sibling temporary file, fsync, rename); an I/O error names
+/// the path.
+pub fn save(path: &Path, meta: &AgentMeta, ck: &Checkpoint) -> Result<()> {
+    let bytes = to_bytes(meta, ck)?;
+    write_atomic(path, &bytes)
+        .map_err(|e| Error::Io(format!("cannot write {}: {e}", path.display())))
+}
+
+/// Reads an agent file; any failure is an [`Error::AgentFile`] naming the path.
+pub fn load(path: &Path, device: &Device) -> Result<LoadedAgent> {
+    let named = |e: Error| {
+        let why = match e {
+            Error::AgentFile(m) => m,
+            other => other.to_string(),
+        };
+        Error::AgentFile(format!("{}: {why}", path.display()))
+    };
+    let bytes =
+        std::fs::read(path).map_err(|e| named(bad(format!("cannot read agent file: {e}"))))?;
+    load_bytes(&bytes, device).map_err(named)
+}
+
+fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => std::path::PathBuf::from("."),
+    };
+    std::fs::create_dir_all(&dir)?;
+    let name = path
+        .file_name()
+        .ok_or_else(|| std::io::Error::other("path has no file name"))?
+        .to_string_lossy()
+        .into_owned();
+    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::checkpoint::tests::small_checkpoint;
+
+    fn meta() -> AgentMeta {
+        AgentMeta {
+            kind: "logic".into(),
+            label: "curriculum".into(),
+            env: None,
+            map: vec!["..#".into(), ".H.".into(), "...".into()],
+            objectives: 2,
+            vocab: Vocab::new(2),
+            step: 7,
+        }
+    }
+
+    fn err(b: &[u8]) -> String {
+        from_bytes(b).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn round_trips_and_names_each_failure() {
+        let (m, ck) = (meta(), small_checkpoint());
+        let bytes = to_bytes(&m, &ck).unwrap();
+        assert_eq!(from_bytes(&bytes).unwrap(), (m.clone(), ck.clone()));
+        let mut ff = bytes.clone();
+        let mid = bytes.len() / 2;
+        ff[mid..mid + 16].fill(0xFF);
+        assert!(err(&ff).contains("corrupt"), "{}", err(&ff));
+        let mut longer = bytes.clone();
+        longer.push(0);
+        assert!(err(&longer).contains("trailing"), "{}", err(&longer));
+        assert!(err(&bytes[..bytes.len() - 1]).contains("truncated"));
+        assert!(err(&bytes[..bytes.len() / 2]).contains("truncated"));
+        assert!(err(&bytes[..5]).contains("truncated"));
+        assert!(err(b"hello, world").contains("not a morl-logic agent file"));
+        // An edited step count in the metadata.
+        let at = bytes.windows(8).position(|w| w == b"\"step\":7").unwrap();
+        let mut edited = bytes.clone();
+        edited[at + 7] = b'8';
+        assert!(err(&edited).contains("corrupt"), "{}", err(&edited));
+        // Format v1: the metadata length where the version now is.
+        let json = serde_json::to_vec(&m).unwrap();
+        let mut v1 = MAGIC.to_vec();
+        v1.extend_from_slice(&(json.len() as u64).to_le_bytes());
+        v1.extend_from_slice(&json);
+        v1.extend_from_slice(&ck.to_bytes().unwrap());
+        assert!(err(&v1).contains("format v1"), "{}", err(&v1));
+        let mut v9 = bytes.clone();
+        v9[8..12].copy_from_slice(&9u32.to_le_bytes());
+        assert!(err(&v9).contains("format v9"), "{}", err(&v9));
+    }
+
+    #[test]
+    fn save_writes_atomically_and_load_names_the_path() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("sub/a.ckpt");
+        save(&p, &meta(), &small_checkpoint()).unwrap();
+        let (m, _) = from_bytes(&std::fs::read(&p).unwrap()).unwrap();
+        assert_eq!(m, meta());
+        assert_eq!(std::fs::read_dir(p.parent().unwrap()).unwrap().count(), 1);
+        let device = Device::flex();
+        let missing = dir.path().join("none.ckpt");
+        let e = load(&missing, &device).err().unwrap().to_string();
+        assert!(e.contains("none.ckpt") && e.contains("cannot read"), "{e}");
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(256))]
+
+        /// Any truncation or bit flip of an agent file is an error, never a panic.
+        #[test]
+        fn truncations_and_flips_are_errors(cut in 0.0f64..1.0, at in 0.0f64..1.0, bit in 0u8..8) {
+            let bytes = to_bytes(&meta(), &small_checkpoint()).unwrap();
+            let n = ((bytes.len() as f64) * cut) as usize;
+            proptest::prop_assert!(from_bytes(&bytes[..n]).is_err());
+            let mut bad = bytes.clone();
+            let i = ((bytes.len() as f64) * at) as usize;
+            bad[i] ^= 1 << bit;
+            proptest::prop_assert!(from_bytes(&bad).is_err());
+            proptest::prop_assert!(load_bytes(&bad, &Device::flex()).is_err());
+        }
+    }
+}
