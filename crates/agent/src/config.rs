@@ -118,6 +118,9 @@ pub struct TrainConfig {
     pub q_layers: usize,
     /// Environment steps between two evaluations (0 = never); used by the callers' hooks.
     pub eval_every: usize,
+    /// Environment steps between two saved states of a run that can be resumed (0 = never); used
+    /// by the callers that keep such states (the experiments' `--resume`).
+    pub checkpoint_every: usize,
 }
 
 impl Default for TrainConfig {
@@ -149,6 +152,7 @@ impl Default for TrainConfig {
             q_hidden: 128,
             q_layers: 4,
             eval_every: 10_000,
+            checkpoint_every: 10_000,
         }
     }
 }

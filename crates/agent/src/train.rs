@@ -957,6 +957,34 @@ impl<E: MoEnv + Clone, C: Conditioning> Trainer<E, C> {
         }
         let cfg = ck.config()?;
         let mut t = Self::new(env, cond, &cfg, device)?;
+        t.restore(ck)?;
+        Ok(t)
+    }
+
+    /// Puts this run in the state of a checkpoint written by [`Trainer::checkpoint`] of a run of
+    /// the same environment, conditioning and configuration (so the run continues as the
+    /// checkpointed one did): the in-place form of [`Trainer::resume`], for runs built in ways
+    /// `resume` cannot rebuild (a warm start).
+    ///
+    /// # Errors
+    /// [`Error::Checkpoint`] if the checkpoint is of another kind or configuration, or does not
+    /// fit this run's actors, environment or conditioning.
+    pub fn restore(&mut self, ck: &Checkpoint) -> Result<()> {
+        if ck.header.kind != C::KIND {
+            return Err(Error::Checkpoint(format!(
+                "a `{}` checkpoint, not a {} one",
+                ck.header.kind,
+                C::KIND
+            )));
+        }
+        let cfg = ck.config()?;
+        if cfg.to_json() != self.cfg.to_json() {
+            return Err(Error::Checkpoint(
+                "the checkpoint was written by a run of another configuration".into(),
+            ));
+        }
+        let device = &self.device.clone();
+        let t = self;
         let h = &ck.header;
         if h.actors.len() != t.actors.len() {
             return Err(Error::Checkpoint(format!(
@@ -992,7 +1020,7 @@ impl<E: MoEnv + Clone, C: Conditioning> Trainer<E, C> {
                 ));
             }
             for (a, r) in t.actors.iter_mut().zip(replays) {
-                if r.obs_dim() != env.obs_dim() || r.n_objectives() != env.n_objectives() {
+                if r.obs_dim() != a.env.obs_dim() || r.n_objectives() != a.env.n_objectives() {
                     return Err(Error::Checkpoint(
                         "the saved replay buffer does not fit the environment".into(),
                     ));
@@ -1015,7 +1043,8 @@ impl<E: MoEnv + Clone, C: Conditioning> Trainer<E, C> {
         let model = t.learner.model();
         let cache = t.cond.restore_caches(&ck.encodings, &model, device)?;
         t.learner.set_cache(cache);
-        Ok(t)
+        t.acting = None;
+        Ok(())
     }
 }
 

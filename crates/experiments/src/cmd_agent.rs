@@ -174,7 +174,7 @@ fn obtain_agent(
         device,
         run.steps,
         &pb,
-        bars.events("training agent")?,
+        bars.outputs("training agent", t.checkpoint_every),
         Some((&path, meta)),
         &[],
     )?;

@@ -234,7 +234,7 @@ pub fn run_warm_start(a: WarmStartArgs) -> CmdResult {
             )?;
             let name = format!("warm {}", i + 1);
             let pb = bars_ref.bar(c.steps as u64, &name);
-            let events = bars_ref.events(&name)?;
+            let out = bars_ref.outputs(&name, warm_cfg_ref.checkpoint_every);
             let recs = training::logic_run(
                 &mut t,
                 &plan,
@@ -242,7 +242,7 @@ pub fn run_warm_start(a: WarmStartArgs) -> CmdResult {
                 device_ref,
                 c.steps,
                 &pb,
-                events,
+                out,
                 None,
                 &[],
             )?;
@@ -406,7 +406,7 @@ pub fn run_linear(a: LinearArgs) -> CmdResult {
     let at = |step: usize| (run.seed, step, run.episodes);
     let logic_job = move || -> Result<Vec<Row>, Failure> {
         let pb = bars_ref.bar(run.steps as u64, "logic");
-        let events = bars_ref.events("logic")?;
+        let out = bars_ref.outputs("logic", t_ref.checkpoint_every);
         let t = training::evaluated(t_ref, run.eval_every);
         let mut tr = Trainer::new(env, Logic::new(&w.train, &w.vocab)?, &t, device_ref)?;
         let specs: Vec<Spec> = combos_ref.iter().map(|c| c.0.clone()).collect();
@@ -414,7 +414,7 @@ pub fn run_linear(a: LinearArgs) -> CmdResult {
             &mut tr,
             run.steps,
             &pb,
-            events,
+            out,
             Some((logic_ck.as_path(), logic_meta)),
             &[],
             &mut |tr: &LogicTrainer<morl_env::World>| {
@@ -425,7 +425,7 @@ pub fn run_linear(a: LinearArgs) -> CmdResult {
     };
     let linear_job = move || -> Result<Vec<Row>, Failure> {
         let pb = bars_ref.bar(run.steps as u64, "linear");
-        let events = bars_ref.events("linear")?;
+        let out = bars_ref.outputs("linear", t_ref.checkpoint_every);
         let t = training::evaluated(t_ref, run.eval_every);
         let k = env.n_objectives();
         let mut tr = Trainer::new(env, Linear::new(k), &t, device_ref)?;
@@ -434,7 +434,7 @@ pub fn run_linear(a: LinearArgs) -> CmdResult {
             &mut tr,
             run.steps,
             &pb,
-            events,
+            out,
             None,
             &[],
             &mut |tr: &LinearTrainer<morl_env::World>| {

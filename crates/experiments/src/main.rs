@@ -20,6 +20,7 @@ mod envs;
 mod failure;
 mod figures;
 mod heatmaps;
+mod jobs;
 mod metrics;
 mod plot;
 mod pool;

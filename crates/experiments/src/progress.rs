@@ -5,13 +5,34 @@ use std::path::{Path, PathBuf};
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::Failure;
+use crate::jobs::{JobDir, safe_name};
 use crate::tensorboard::EventWriter;
+
+/// Where one job of a run writes besides its results.
+#[derive(Clone, Debug, Default)]
+pub struct JobOutputs {
+    /// The folder of its TensorBoard event file.
+    pub events: Option<PathBuf>,
+    /// Its resumable state.
+    pub job: Option<JobDir>,
+}
+
+impl JobOutputs {
+    /// A new event file in [`JobOutputs::events`], if any.
+    ///
+    /// # Errors
+    /// An I/O failure naming the path.
+    pub fn event_writer(&self) -> Result<Option<EventWriter>, Failure> {
+        self.events.as_deref().map(EventWriter::create).transpose()
+    }
+}
 
 /// Progress bars for a run (hidden when stderr is not a terminal), and where its jobs' live
 /// TensorBoard event files go.
 pub struct Bars {
     multi: MultiProgress,
     events: Option<PathBuf>,
+    jobs: Option<PathBuf>,
 }
 
 impl Bars {
@@ -20,39 +41,32 @@ impl Bars {
         Bars {
             multi: MultiProgress::with_draw_target(ProgressDrawTarget::stderr()),
             events: None,
+            jobs: None,
         }
     }
 
     /// The same bars, with the jobs' live TensorBoard event files in `folder/events/<job>/`
-    /// (`tensorboard --logdir <run folder>` shows them while the run goes).
+    /// (`tensorboard --logdir <run folder>` shows them while the run goes) and their resumable
+    /// state in `folder/jobs/<job>/`.
     pub fn in_folder(&self, folder: &Path) -> Bars {
         Bars {
             multi: self.multi.clone(),
             events: Some(folder.join("events")),
+            jobs: Some(folder.join("jobs")),
         }
     }
 
-    /// A new event file for the job `label` (spaces and other characters outside
-    /// `[A-Za-z0-9._-]` become `-`), or `None` when the bars have no run folder.
-    ///
-    /// # Errors
-    /// An I/O failure naming the path.
-    pub fn events(&self, label: &str) -> Result<Option<EventWriter>, Failure> {
-        let Some(root) = &self.events else {
-            return Ok(None);
-        };
-        let name: String = label
-            .trim()
-            .chars()
-            .map(|c| {
-                if c.is_ascii_alphanumeric() || "._-".contains(c) {
-                    c
-                } else {
-                    '-'
-                }
-            })
-            .collect();
-        EventWriter::create(&root.join(name)).map(Some)
+    /// Where the job `label` writes its event files and keeps its state (checkpointing every
+    /// `every` steps); nothing when the bars have no run folder. Spaces and other characters
+    /// outside `[A-Za-z0-9._-]` in `label` become `-`.
+    pub fn outputs(&self, label: &str, every: usize) -> JobOutputs {
+        JobOutputs {
+            events: self.events.as_ref().map(|root| root.join(safe_name(label))),
+            job: self
+                .jobs
+                .as_ref()
+                .map(|root| JobDir::new(root, label, every)),
+        }
     }
 
     /// A new bar of `len` steps.

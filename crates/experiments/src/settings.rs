@@ -31,6 +31,11 @@ pub struct CommonArgs {
     /// Worker threads for independent agents (default: all cores); results do not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Continue the run in `--out` (killed or interrupted) with the same configuration: finished
+    /// jobs are kept, unfinished ones continue from their last saved state, and the result is the
+    /// one an uninterrupted run gives. On an empty folder it starts a new run.
+    #[arg(long)]
+    pub resume: bool,
 }
 
 /// An experiment's configuration: its defaults, its quick scale, and the common flags.
@@ -129,6 +134,28 @@ pub fn start_run<C: Serialize>(
     let (device, backend_name) = crate::backend::device().map_err(Failure::other)?;
     let threads = crate::pool::threads(args.threads);
     let out = out_dir(&args.out, name);
+    if args.resume {
+        check_resumable(&out, name, config)?;
+    } else {
+        // Saved job states and event files of an earlier run in this folder are not this run's.
+        for stale in ["jobs", "events"] {
+            let p = out.join(stale);
+            if p.exists() {
+                std::fs::remove_dir_all(&p)
+                    .map_err(|e| Failure::other(format!("cannot remove {}: {e}", p.display())))?;
+            }
+        }
+    }
+    let shown = out.display().to_string();
+    // Every saved file is written atomically, so stopping at any moment loses at most the work
+    // since each job's last saved state. A second handler (a nested run) is not needed.
+    let _ = ctrlc::set_handler(move || {
+        eprintln!(
+            "\ninterrupted: finished jobs and the last saved state of each unfinished one are in {shown}; \
+             run the same command with --resume to continue"
+        );
+        std::process::exit(130);
+    });
     let dir = crate::runfs::RunDir::create(
         &out,
         &RunRecord {
@@ -141,6 +168,71 @@ pub fn start_run<C: Serialize>(
         },
     )?;
     Ok((dir, device, threads))
+}
+
+/// With `--resume`: the run recorded in `out/config.json` (if any) must be the same experiment
+/// with the same configuration; otherwise an input error names the differing fields.
+fn check_resumable<C: Serialize>(out: &Path, name: &str, config: &C) -> Result<(), Failure> {
+    let path = out.join("config.json");
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => {
+            return Err(Failure::input(format!(
+                "error: cannot read {}: {e}",
+                path.display()
+            )));
+        }
+    };
+    let old: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| Failure::input(format!("error: {}: {e}", path.display())))?;
+    let new = serde_json::to_value(config).map_err(Failure::other)?;
+    let was = old["experiment"].as_str().unwrap_or("?");
+    if was != name {
+        return Err(Failure::input(format!(
+            "error: --resume: {} holds a `{was}` run, not `{name}`",
+            out.display()
+        )));
+    }
+    let mut diffs = Vec::new();
+    differing_fields(&old["config"], &new, "", &mut diffs);
+    if !diffs.is_empty() {
+        return Err(Failure::input(format!(
+            "error: --resume: the run in {} has another configuration (differing: {}); resume it with the same flags and --config, or choose another --out",
+            out.display(),
+            diffs.join(", ")
+        )));
+    }
+    Ok(())
+}
+
+/// The dotted paths at which two JSON values differ.
+fn differing_fields(a: &serde_json::Value, b: &serde_json::Value, at: &str, out: &mut Vec<String>) {
+    use serde_json::Value;
+    match (a, b) {
+        (Value::Object(x), Value::Object(y)) => {
+            let mut keys: Vec<&String> = x.keys().chain(y.keys()).collect();
+            keys.sort();
+            keys.dedup();
+            for k in keys {
+                let path = if at.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{at}.{k}")
+                };
+                match (x.get(k), y.get(k)) {
+                    (Some(p), Some(q)) => differing_fields(p, q, &path, out),
+                    _ => out.push(path),
+                }
+            }
+        }
+        _ if a != b => out.push(if at.is_empty() {
+            "config".into()
+        } else {
+            at.into()
+        }),
+        _ => {}
+    }
 }
 
 /// The run folder: `--out` if given, else `runs/<name>`.

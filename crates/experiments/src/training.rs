@@ -14,8 +14,10 @@ use morl_env::{MoEnv, World};
 use spec_lang::{Spec, Vocab};
 
 use crate::agentfile::{self, AgentMeta};
+use crate::jobs::Durable;
 use crate::pool::Job;
 use crate::progress::Bars;
+use crate::progress::JobOutputs;
 use crate::stats::{mean, quantile};
 use crate::tensorboard::EventWriter;
 use crate::{Failure, seeds};
@@ -152,20 +154,40 @@ impl Live {
 /// Trains `trainer` up to `steps` environment steps on the agent crate's evaluation schedule
 /// (the start, every `eval_every` steps of its configuration, the end), calling `evaluate` at
 /// each evaluation point; returns everything it returned. The bar shows the mean normalised score
-/// of the latest evaluation; `events`, if given, receives the TensorBoard view of the run. `save`
-/// names an agent file to write at the end (and `save_at` extra steps at which to write
-/// `<stem>-<step>.ckpt` too).
+/// of the latest evaluation. `out` says where the TensorBoard view of the run goes and where the
+/// job keeps its resumable state: a finished job returns its saved rows without training, an
+/// unfinished one continues from its last saved state (every `checkpoint_every` steps) to the
+/// same result as an uninterrupted run. `save` names an agent file to write at the end (and
+/// `save_at` extra steps at which to write `<stem>-<step>.ckpt` too).
 #[allow(clippy::too_many_arguments)]
-pub fn train_run<E: MoEnv + Clone, C: Conditioning, R: Scored>(
+pub fn train_run<E: MoEnv + Clone, C: Conditioning, R: Scored + Durable>(
     trainer: &mut Trainer<E, C>,
     steps: usize,
     pb: &ProgressBar,
-    events: Option<EventWriter>,
+    out: JobOutputs,
     save: Option<(&Path, AgentMeta)>,
     save_at: &[usize],
     evaluate: &mut Evaluate<'_, E, C, R>,
 ) -> Result<Vec<R>, Failure> {
+    let job = out.job.as_ref();
     let mut records = Vec::new();
+    let mut resumed_at = None;
+    if let Some(job) = job {
+        if let Some(rows) = job.done::<R>()? {
+            pb.finish_with_message("done (resumed)");
+            return Ok(rows);
+        }
+        if let Some(saved) = job.saved::<R>()? {
+            trainer.restore(&saved.checkpoint)?;
+            records = saved.rows;
+            resumed_at = Some(trainer.step());
+        }
+    }
+    let mut stops = save_at.to_vec();
+    if let Some(job) = job {
+        stops.extend(job.stops(trainer.step(), steps));
+    }
+    let events = out.event_writer()?;
     let write = |trainer: &Trainer<E, C>, path: &Path, meta: &AgentMeta| -> Result<(), Failure> {
         let m = AgentMeta {
             step: trainer.step(),
@@ -183,7 +205,7 @@ pub fn train_run<E: MoEnv + Clone, C: Conditioning, R: Scored>(
     let log_error = RefCell::new(&mut log_error);
     trainer.run_schedule(
         steps,
-        save_at,
+        &stops,
         &mut |p| {
             show(pb, p);
             if let Err(e) = live.borrow_mut().step(p) {
@@ -195,6 +217,10 @@ pub fn train_run<E: MoEnv + Clone, C: Conditioning, R: Scored>(
                 return Err(e);
             }
             pb.set_position(stop.step as u64);
+            // A resumed run starts at its saved stop, whose work is in the saved state already.
+            if resumed_at == Some(stop.step) {
+                return Ok(());
+            }
             if stop.evaluate {
                 let latest = evaluate(t)?;
                 if stop.step > 0 {
@@ -209,11 +235,20 @@ pub fn train_run<E: MoEnv + Clone, C: Conditioning, R: Scored>(
             {
                 write(t, &with_step(path, stop.step), meta)?;
             }
+            if let Some(job) = job
+                && job.due(stop.step)
+                && stop.step < steps
+            {
+                job.save(&t.checkpoint(true)?, &records)?;
+            }
             Ok::<(), Failure>(())
         },
     )?;
     if let Some((path, meta)) = &save {
         write(trainer, path, meta)?;
+    }
+    if let Some(job) = job {
+        job.finish(&records)?;
     }
     pb.finish();
     Ok(records)
@@ -228,11 +263,11 @@ pub fn logic_run(
     device: &Device,
     steps: usize,
     pb: &ProgressBar,
-    events: Option<EventWriter>,
+    out: JobOutputs,
     save: Option<(&Path, AgentMeta)>,
     save_at: &[usize],
 ) -> Result<Vec<EvalRecord>, Failure> {
-    train_run(trainer, steps, pb, events, save, save_at, &mut |t| {
+    train_run(trainer, steps, pb, out, save, save_at, &mut |t| {
         eval_logic(plan, t, vocab, device)
     })
 }
@@ -260,10 +295,10 @@ pub fn baseline_run(
     plan: &EvalPlan<'_>,
     steps: usize,
     pb: &ProgressBar,
-    events: Option<EventWriter>,
+    out: JobOutputs,
     device: &Device,
 ) -> Result<Vec<EvalRecord>, Failure> {
-    train_run(trainer, steps, pb, events, None, &[], &mut |t| {
+    train_run(trainer, steps, pb, out, None, &[], &mut |t| {
         let policies = plan.scorer.batched_policies(&t.model(), device)?;
         let specs = t.conditioning().specs();
         Ok(plan
@@ -297,9 +332,9 @@ pub fn baseline_jobs<'a>(
                 };
                 let label = format!("baselines {}", i + 1);
                 let pb = bars.bar(steps as u64, &label);
-                let events = bars.events(&format!("{label} s{}", cfg.seed))?;
+                let out = bars.outputs(&format!("{label} s{}", cfg.seed), c.checkpoint_every);
                 let mut t = Trainer::new(env, Baselines::new(part)?, &c, device)?;
-                baseline_run(&mut t, plan, steps, &pb, events, device)
+                baseline_run(&mut t, plan, steps, &pb, out, device)
             };
             Box::new(job) as Box<dyn FnOnce() -> _ + Send + 'a>
         })

@@ -326,7 +326,7 @@ pub fn run_config(
         jobs.push(Box::new(move || {
             let name = format!("{label_prefix}{label} s{seed}");
             let pb = bars.bar(c.steps as u64, &name);
-            let events = bars.events(&name)?;
+            let out = bars.outputs(&name, t.checkpoint_every);
             let logic = Logic::new(&world_ref.train, &world_ref.vocab)?;
             let t = training::evaluated(t, c.eval_every);
             let mut trainer = Trainer::new(&world_ref.env, logic, &t, device)?;
@@ -337,7 +337,7 @@ pub fn run_config(
                 device,
                 c.steps,
                 &pb,
-                events,
+                out,
                 Some((&file, m)),
                 &save_at,
             )?;
