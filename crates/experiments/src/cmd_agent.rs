@@ -19,7 +19,7 @@ use crate::metrics::{self, rows_of};
 use crate::plot::{self, GridPanel, PointGroup};
 use crate::progress::Bars;
 use crate::runfs::RunDir;
-use crate::settings::{self, CommonArgs, ExperimentConfig};
+use crate::settings::{self, CommonArgs, ExperimentConfig, MAX_EPISODES};
 use crate::training::{self, EvalPlan};
 use crate::world::World;
 use crate::zero_shot::ZeroShotConfig;
@@ -109,10 +109,18 @@ impl ExperimentConfig for AgentStudyConfig {
         }
     }
 
+    fn reads_record_of(experiment: &str) -> bool {
+        matches!(experiment, "policies" | "encodings")
+    }
+
     fn validate(&self) -> Result<(), String> {
         if self.tsne_per_bucket == 0 || self.interpolation_steps < 2 {
             return Err("tsne_per_bucket must be >= 1 and interpolation_steps >= 2".into());
         }
+        settings::bounded("tsne_per_bucket", self.tsne_per_bucket)?;
+        settings::bounded("tsne_epochs", self.tsne_epochs)?;
+        settings::bounded("interpolation_steps", self.interpolation_steps)?;
+        check_episodes("episodes", self.episodes)?;
         self.train_run
             .train
             .validate()
@@ -129,19 +137,31 @@ pub struct StudyArgs {
     #[arg(long)]
     pub agent: Option<PathBuf>,
     /// Specs to draw (`policies`; default: the paper's three).
-    #[arg(long = "spec")]
+    #[arg(long = "spec", allow_hyphen_values = true)]
     pub specs: Vec<String>,
 }
 
-/// The agent of a study: loaded from `--agent`, or trained now (and saved in the run folder).
-fn obtain_agent(
+/// Checks a count of sampled episodes: at least 1, at most [`MAX_EPISODES`].
+pub fn check_episodes(name: &str, n: usize) -> Result<(), String> {
+    if n == 0 {
+        return Err(format!(
+            "{name} must be >= 1 (the sampled score is a mean over episodes)"
+        ));
+    }
+    if n > MAX_EPISODES {
+        return Err(format!(
+            "{name} = {n} is more than the {MAX_EPISODES} allowed"
+        ));
+    }
+    Ok(())
+}
+
+/// Trains the agent of a study when none was given (and saves it in the run folder).
+fn train_agent(
     c: &AgentStudyConfig,
     dir: &RunDir,
     device: &Device,
 ) -> Result<LoadedAgent, Failure> {
-    if let Some(path) = &c.agent {
-        return agentfile::load(path, device);
-    }
     let run = &c.train_run;
     let world = World::load(run)?;
     let bars = Bars::new();
@@ -184,7 +204,13 @@ fn obtain_agent(
     agentfile::load(&path, device)
 }
 
-fn study_setup(a: &StudyArgs, name: &str) -> Result<(AgentStudyConfig, RunDir, Device), Failure> {
+/// A study's configuration, agent, specs and run folder. Every input (flags, configuration,
+/// agent file, specs, world) is checked before the run folder is touched; the agent is trained
+/// afterwards when none is given.
+fn study_setup(
+    a: &StudyArgs,
+    name: &str,
+) -> Result<(AgentStudyConfig, RunDir, Device, LoadedAgent, Vec<Spec>), Failure> {
     let mut c: AgentStudyConfig = settings::resolve(&a.common)?;
     if a.agent.is_some() {
         c.agent = a.agent.clone();
@@ -192,32 +218,74 @@ fn study_setup(a: &StudyArgs, name: &str) -> Result<(AgentStudyConfig, RunDir, D
     if !a.specs.is_empty() {
         c.specs = a.specs.clone();
     }
+    settings::check_out(&a.common, name)?;
+    let (device, _) = backend::device().map_err(Failure::other)?;
+    let given = c
+        .agent
+        .as_ref()
+        .map(|p| agentfile::load(p, &device))
+        .transpose()?;
+    // The objectives and vocabulary the specs are checked against: the given agent's, or those
+    // the agent to be trained will have.
+    let (objectives, vocab) = match &given {
+        Some(ag) => (ag.meta.objectives, ag.meta.vocab.clone()),
+        None => {
+            let run = &c.train_run;
+            let world = crate::envs::world(
+                run.env.as_deref(),
+                run.objectives,
+                run.map.is_some(),
+                run.train.obs,
+                || {
+                    crate::envs::EnvArgs {
+                        env: None,
+                        size: run.size,
+                        objectives: run.objectives,
+                        map: run.map.clone(),
+                    }
+                    .load_with_obs(run.train.obs)
+                },
+            )?;
+            if world.as_nav().is_none() {
+                return Err(crate::envs::not_nav(&morl_env::MoEnv::name(&world)));
+            }
+            let k = morl_env::MoEnv::n_objectives(&world);
+            (k, spec_lang::Vocab::new(k))
+        }
+    };
+    let specs: Vec<Spec> = c
+        .specs
+        .iter()
+        .map(|s| spec_for(s, objectives, &vocab))
+        .collect::<Result<_, _>>()?;
     let (dir, device, _) = settings::start_run(&a.common, name, &c)?;
-    Ok((c, dir, device))
+    let ag = match given {
+        Some(ag) => ag,
+        None => train_agent(&c, &dir, &device)?,
+    };
+    Ok((c, dir, device, ag, specs))
 }
 
-/// Parses a user's spec for an agent: syntax and objectives, then the vocabulary, each error with
-/// a caret under the offending text.
-pub fn spec_for_agent(src: &str, agent: &LoadedAgent) -> Result<Spec, Failure> {
-    let spec = specs::parse_spec(src, Some(agent.meta.objectives))?;
-    agent
-        .meta
-        .vocab
+/// Parses a user's spec for `objectives` and `vocab`: syntax and objectives, then the
+/// vocabulary, each error with a caret under the offending text.
+fn spec_for(src: &str, objectives: usize, vocab: &spec_lang::Vocab) -> Result<Spec, Failure> {
+    let spec = specs::parse_spec(src, Some(objectives))?;
+    vocab
         .encode(src)
         .map_err(|e| Failure::Input(diag::render(src, &e)))?;
     Ok(spec)
 }
 
+/// Parses a user's spec for an agent: syntax and objectives, then the vocabulary, each error with
+/// a caret under the offending text.
+pub fn spec_for_agent(src: &str, agent: &LoadedAgent) -> Result<Spec, Failure> {
+    spec_for(src, agent.meta.objectives, &agent.meta.vocab)
+}
+
 /// Runs `policies`.
 pub fn run_policies(a: StudyArgs) -> CmdResult {
     let start = Instant::now();
-    let (c, dir, device) = study_setup(&a, "policies")?;
-    let ag = obtain_agent(&c, &dir, &device)?;
-    let specs: Vec<Spec> = c
-        .specs
-        .iter()
-        .map(|s| spec_for_agent(s, &ag))
-        .collect::<Result<_, _>>()?;
+    let (c, dir, device, ag, specs) = study_setup(&a, "policies")?;
     let oracle = Oracle::new(&ag.env);
     let ev = LogicEval::new(ag.model.clone(), &ag.env, &ag.meta.vocab, &device)?;
     let records = ev.evaluate(&specs, &oracle, ag.meta.step, c.episodes, c.seed)?;
@@ -280,8 +348,7 @@ pub fn run_policies(a: StudyArgs) -> CmdResult {
 /// Runs `encodings`.
 pub fn run_encodings(a: StudyArgs) -> CmdResult {
     let start = Instant::now();
-    let (c, dir, device) = study_setup(&a, "encodings")?;
-    let ag = obtain_agent(&c, &dir, &device)?;
+    let (c, dir, device, ag, _) = study_setup(&a, "encodings")?;
     let ev = LogicEval::new(ag.model.clone(), &ag.env, &ag.meta.vocab, &device)?;
     let mut files = Vec::new();
 
@@ -449,7 +516,8 @@ pub struct QueryArgs {
     /// The trained agent (`checkpoints/*.ckpt` of a zero-shot or grid run).
     #[arg(long)]
     pub agent: PathBuf,
-    /// The specification, e.g. "o1 >= .8 & o3 <= .6".
+    /// The specification, e.g. "o1 >= .8 & o3 <= .6" (a leading `-` is negation: `-o3`).
+    #[arg(allow_hyphen_values = true)]
     pub spec: String,
     /// Draw the spec's reward map with the agent's and the optimal policy into this folder.
     #[arg(long)]
@@ -467,6 +535,7 @@ pub struct QueryArgs {
 
 /// Runs `query`.
 pub fn run_query(a: QueryArgs) -> CmdResult {
+    check_episodes("--episodes", a.episodes).map_err(|e| Failure::input(format!("error: {e}")))?;
     let (device, _) = backend::device().map_err(Failure::other)?;
     let ag = agentfile::load(&a.agent, &device)?;
     let spec = spec_for_agent(&a.spec, &ag)?;

@@ -24,7 +24,7 @@ use crate::stats::{self, print_summary};
 use crate::training::{self, EvalPlan};
 use crate::world::World;
 use crate::zero_shot::{self, ZeroShotConfig, quick_train};
-use crate::{CmdResult, Failure, seeds, specs};
+use crate::{CmdResult, Failure, backend, seeds, specs};
 
 fn finish(
     dir: &RunDir,
@@ -167,12 +167,22 @@ pub fn run_warm_start(a: WarmStartArgs) -> CmdResult {
     }
     c.validate()
         .map_err(|e| Failure::input(format!("error: invalid warm-start configuration: {e}")))?;
+    // The starting agent, when given, is read before the run folder is written.
+    let given = match &c.from {
+        Some(p) => Some(agentfile::load(
+            p,
+            &backend::device().map_err(Failure::other)?.0,
+        )?),
+        None => {
+            settings::check_zero_shot(&c.pretrain)?;
+            None
+        }
+    };
     let (dir, device, threads) = settings::start_run(&a.common, "warm-start", &c)?;
     let start = Instant::now();
     let bars = Bars::new();
-    // The starting agent.
-    let path = match &c.from {
-        Some(p) => p.clone(),
+    let ag = match given {
+        Some(ag) => ag,
         None => {
             let pre = ZeroShotConfig {
                 seed: c.seed,
@@ -182,10 +192,9 @@ pub fn run_warm_start(a: WarmStartArgs) -> CmdResult {
                 ..c.pretrain.clone()
             };
             zero_shot::run_config(&pre, dir.root(), &device, threads, &bars, "pretrain ")?;
-            dir.path("checkpoints/curriculum.ckpt")
+            agentfile::load(&dir.path("checkpoints/curriculum.ckpt"), &device)?
         }
     };
-    let ag = agentfile::load(&path, &device)?;
     let env = morl_env::World::Nav(ag.env.clone());
     let scorer = Scorer::new(env.clone())?;
     let (_, test) = specs::load_spec_set(ag.meta.objectives)?;
@@ -271,7 +280,10 @@ pub fn run_warm_start(a: WarmStartArgs) -> CmdResult {
         ),
         &rows,
         start,
-        json!({ "from": path, "from_step": ag.meta.step }),
+        json!({
+            "from": c.from.clone().unwrap_or_else(|| dir.path("checkpoints/curriculum.ckpt")),
+            "from_step": ag.meta.step,
+        }),
     )
 }
 
@@ -408,6 +420,15 @@ fn score_both(
 /// Runs `linear`.
 pub fn run_linear(a: LinearArgs) -> CmdResult {
     let c: LinearConfig = settings::resolve(&a.common)?;
+    settings::check_zero_shot(&c.run)?;
+    if let Some(name) = &c.run.env
+        && morl_env::World::by_name(name, Some(c.run.objectives), c.run.train.obs)
+            .map_err(|e| Failure::input(format!("error: --env: {e}")))?
+            .as_nav()
+            .is_none()
+    {
+        return Err(crate::envs::not_nav(name));
+    }
     let (dir, device, threads) = settings::start_run(&a.common, "linear", &c)?;
     let start = Instant::now();
     let bars = Bars::new();

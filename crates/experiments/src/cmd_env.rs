@@ -49,8 +49,8 @@ pub struct DumpArgs {
 pub struct OracleArgs {
     #[command(flatten)]
     pub env: EnvArgs,
-    /// The specification, e.g. "o2 >= 1 & o3".
-    #[arg(long)]
+    /// The specification, e.g. "o2 >= 1 & o3" (a leading `-` is negation: `-o3`).
+    #[arg(long, allow_hyphen_values = true)]
     pub spec: String,
     /// Print one JSON object `{"spec", "optimum", "random", "policy", ...}` on stdout.
     #[arg(long)]
@@ -136,7 +136,7 @@ fn dump(a: DumpArgs) -> CmdResult {
     };
     match a.out {
         Some(path) => {
-            runfs::write_atomic(&path, text.as_bytes())?;
+            runfs::write_file(&path, text.as_bytes())?;
             eprintln!("wrote {}", path.display());
         }
         None => print!("{text}"),

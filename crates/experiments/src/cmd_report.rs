@@ -25,6 +25,9 @@ pub struct ReportArgs {
 
 /// Runs `report`.
 pub fn run(a: ReportArgs) -> CmdResult {
+    // Every input (config.json, each metrics file) is read and checked before anything is
+    // written: a bad row fails here, before `--replot` could redraw figures from it.
+    render(&a.dir)?;
     if a.replot {
         for f in replot(&a.dir)? {
             println!("wrote {}", f.display());
@@ -32,14 +35,24 @@ pub fn run(a: ReportArgs) -> CmdResult {
     }
     let text = render(&a.dir)?;
     let path = a.dir.join("report.md");
-    runfs::write_atomic(&path, text.as_bytes())?;
+    runfs::write_file(&path, text.as_bytes())?;
+    if !a.dir.join("summary.json").is_file() {
+        println!(
+            "note: the run is incomplete (no summary.json: it stopped, or is still running); the report shows what it wrote"
+        );
+    }
     println!("wrote {}", path.display());
     Ok(())
 }
 
 fn read_json(path: &Path) -> Result<serde_json::Value, Failure> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| Failure::input(format!("error: cannot read {}: {e}", path.display())))?;
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        Failure::input(format!(
+            "error: cannot read {}: {}",
+            path.display(),
+            runfs::cause(&e)
+        ))
+    })?;
     serde_json::from_str(&text)
         .map_err(|e| Failure::input(format!("error: {}: {e}", path.display())))
 }
@@ -120,11 +133,18 @@ pub fn render(dir: &std::path::Path) -> Result<String, Failure> {
             md.push_str(&format!("- {key}: `{v}`\n"));
         }
     }
-    if let Ok(s) = std::fs::read_to_string(dir.join("summary.json"))
-        && let Ok(v) = serde_json::from_str::<serde_json::Value>(&s)
-        && let Some(w) = v.get("wall_seconds").and_then(|w| w.as_f64())
-    {
-        md.push_str(&format!("- wall time: {w:.0} s\n"));
+    match std::fs::read_to_string(dir.join("summary.json")) {
+        Ok(s) => {
+            if let Ok(v) = serde_json::from_str::<serde_json::Value>(&s)
+                && let Some(w) = v.get("wall_seconds").and_then(|w| w.as_f64())
+            {
+                md.push_str(&format!("- wall time: {w:.0} s\n"));
+            }
+        }
+        Err(_) => md.push_str(
+            "- status: **incomplete** (no `summary.json`: the run stopped or is still running; \
+             the scores below are those it wrote)\n",
+        ),
     }
     md.push('\n');
     for name in ["metrics.csv", "training-metrics.csv"] {
@@ -151,7 +171,8 @@ pub fn render(dir: &std::path::Path) -> Result<String, Failure> {
             md.push('\n');
         }
     }
-    let mut figures: Vec<String> = std::fs::read_dir(dir)?
+    let mut figures: Vec<String> = std::fs::read_dir(dir)
+        .map_err(|e| runfs::io_failure("read", dir, &e))?
         .filter_map(|e| e.ok())
         .map(|e| e.file_name().to_string_lossy().into_owned())
         .filter(|n| n.ends_with(".png"))

@@ -24,7 +24,8 @@ pub enum SpecCmd {
 /// `spec check`.
 #[derive(Args, Debug)]
 pub struct CheckArgs {
-    /// The specification, e.g. "o2 >= 1 & (o1 | !o3)".
+    /// The specification, e.g. "o2 >= 1 & (o1 | !o3)" (a leading `-` is negation: `-o3`).
+    #[arg(allow_hyphen_values = true)]
     pub spec: String,
     /// Number of objectives of the environment: objectives beyond it are errors.
     #[arg(long)]
@@ -37,14 +38,15 @@ pub struct CheckArgs {
 /// `spec eval`.
 #[derive(Args, Debug)]
 pub struct EvalArgs {
-    /// The specification.
+    /// The specification (a leading `-` is negation: `-o3`).
+    #[arg(allow_hyphen_values = true)]
     pub spec: String,
     /// The reward vector, comma-separated, each component in [0, 1]: `--reward 0.2,0.9,1`.
     #[arg(
         long,
         value_delimiter = ',',
         required = true,
-        allow_negative_numbers = true
+        allow_hyphen_values = true
     )]
     pub reward: Vec<f32>,
     /// Print one JSON object `{"spec": ..., "value": x}` on stdout.
@@ -127,7 +129,25 @@ fn eval(a: EvalArgs) -> CmdResult {
             i + 1
         )));
     }
-    let spec = specs::parse_spec(&a.spec, Some(a.reward.len()))?;
+    let n = a.reward.len();
+    let spec = spec_lang::parse_for(&a.spec, n).map_err(|e| {
+        // The objectives available are the reward vector's components, not an environment's.
+        let env_has = format!("the environment has {n} objective");
+        let reward_has = format!("the reward vector has {n} value");
+        let fix = |ds: &[spec_lang::Diagnostic]| -> Vec<spec_lang::Diagnostic> {
+            ds.iter()
+                .map(|d| spec_lang::Diagnostic {
+                    message: d.message.replace(&env_has, &reward_has),
+                    ..d.clone()
+                })
+                .collect()
+        };
+        let e = match e {
+            spec_lang::Error::Syntax(d) => spec_lang::Error::Syntax(fix(&d)),
+            spec_lang::Error::Unencodable(d) => spec_lang::Error::Unencodable(fix(&d)),
+        };
+        Failure::Input(crate::diag::render(&a.spec, &e))
+    })?;
     let value = spec_lang::eval(&spec, &a.reward);
     if a.json {
         println!("{}", json!({ "spec": spec.to_string(), "value": value }));
@@ -145,7 +165,17 @@ pub fn run_specs(cmd: SpecsCmd) -> CmdResult {
     }
 }
 
+/// Most specs `specs generate --count` makes (the generator keeps them all in memory).
+pub const MAX_GENERATE: usize = 10_000_000;
+
 fn selected(a: &GenerateArgs) -> Result<Vec<SpecSetDef>, Failure> {
+    if let Some(n) = a.count
+        && !(1..=MAX_GENERATE).contains(&n)
+    {
+        return Err(Failure::input(format!(
+            "error: --count {n}: between 1 and {MAX_GENERATE} specs"
+        )));
+    }
     match a.objectives {
         None => Ok(SPEC_SETS.to_vec()),
         Some(n) => {
@@ -195,7 +225,7 @@ fn generate(a: GenerateArgs) -> CmdResult {
         }
         for (split, specs) in [("train", &set.train), ("test", &set.test)] {
             let path = out.join(def.file_name(split));
-            runfs::write_atomic(&path, split_text(specs).as_bytes())?;
+            runfs::write_file(&path, split_text(specs).as_bytes())?;
             println!("wrote {} ({} specs)", path.display(), specs.len());
         }
     }

@@ -59,6 +59,7 @@ pub fn run(a: ZeroShotArgs) -> CmdResult {
     }
     c.validate()
         .map_err(|e| Failure::input(format!("error: invalid zero-shot configuration: {e}")))?;
+    settings::check_zero_shot(&c)?;
     let (dir, device, threads) = settings::start_run(&a.common, "zero-shot", &c)?;
     let start = Instant::now();
     let bars = Bars::new();
@@ -114,6 +115,15 @@ pub fn run_grid(a: GridArgs) -> CmdResult {
     }
     c.validate()
         .map_err(|e| Failure::input(format!("error: invalid grid configuration: {e}")))?;
+    for &k in &c.objectives {
+        for &n in &c.sizes {
+            settings::check_zero_shot(&ZeroShotConfig {
+                size: n,
+                objectives: k,
+                ..c.panel.clone()
+            })?;
+        }
+    }
     let (dir, device, threads) = settings::start_run(&a.common, "grid", &c)?;
     let start = Instant::now();
     let bars = Bars::new();

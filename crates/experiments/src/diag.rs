@@ -58,7 +58,30 @@ fn render_one(src: &str, d: &Diagnostic) -> String {
             d.message, d.span.start, d.span.end
         );
     }
-    String::from_utf8_lossy(&out).into_owned()
+    let rendered = String::from_utf8_lossy(&out).into_owned();
+    // ariadne counts the line and column inside the window it was shown; give those of the input.
+    let (line, col) = line_col(src, d.span.start);
+    let (wline, wcol) = line_col(&text, start);
+    rendered.replacen(
+        &format!("{id}:{wline}:{wcol}"),
+        &format!("{id}:{line}:{col}"),
+        1,
+    )
+}
+
+/// The 1-based line and column (in characters) of byte `at` of `src`.
+fn line_col(src: &str, at: usize) -> (usize, usize) {
+    let at = at.min(src.len());
+    let mut at = at;
+    while !src.is_char_boundary(at) {
+        at -= 1;
+    }
+    let before = &src[..at];
+    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+    (
+        before.matches('\n').count() + 1,
+        before[line_start..].chars().count() + 1,
+    )
 }
 
 /// A window of at most about `WINDOW` bytes of `src` around `start..end`, on char boundaries and
@@ -93,6 +116,20 @@ mod tests {
         let text = render(src, &err);
         assert!(text.contains("o1 & & o2"), "{text}");
         assert!(text.contains('^'), "{text}");
+    }
+
+    #[test]
+    fn the_column_of_a_windowed_error_is_the_inputs() {
+        let src = vec!["o1"; 1003].join(" & ");
+        let err = spec_lang::parse(&src).unwrap_err();
+        let at = err.diagnostics()[0].span.start;
+        let text = render(&src, &err);
+        assert!(text.contains(&format!("spec:1:{}", at + 1)), "{text}");
+        assert!(text.contains("chain of more than 1000"), "{text}");
+        let src = format!("o1 &\n{}$", "o2 & ".repeat(40));
+        let err = spec_lang::parse(&src).unwrap_err();
+        let text = render(&src, &err);
+        assert!(text.contains("spec:2:201"), "{text}");
     }
 
     #[test]

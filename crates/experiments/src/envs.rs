@@ -32,12 +32,9 @@ impl EnvArgs {
     pub fn load_map(&self) -> Result<GridMap, Failure> {
         match &self.map {
             Some(path) => load_map_file(path),
-            None => GridMap::builtin(self.size).map_err(|e| {
-                Failure::input(format!(
-                    "error: no built-in map of size {}: {e} (built-in sizes: 5, 12, 20; or pass --map FILE)",
-                    self.size
-                ))
-            }),
+            // The error names the size and the built-in sizes itself.
+            None => GridMap::builtin(self.size)
+                .map_err(|e| Failure::input(format!("error: --size: {e}; or pass --map FILE"))),
         }
     }
 
@@ -73,9 +70,32 @@ impl EnvArgs {
 
 /// Reads and parses a map file; errors name the file, line and column.
 pub fn load_map_file(path: &Path) -> Result<GridMap, Failure> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| Failure::input(format!("error: cannot read map {}: {e}", path.display())))?;
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        Failure::input(format!(
+            "error: cannot read map {}: {}",
+            path.display(),
+            crate::runfs::cause(&e)
+        ))
+    })?;
     GridMap::parse(&text).map_err(|e| Failure::input(format!("error: {}: {e}", path.display())))
+}
+
+/// Checks, before a run folder is written, that the navigation world a configuration names can
+/// be built (its map file reads and parses, its size is a built-in one).
+pub fn check_nav(
+    size: usize,
+    objectives: usize,
+    map: &Option<PathBuf>,
+    obs: ObsKind,
+) -> Result<(), Failure> {
+    EnvArgs {
+        env: None,
+        size,
+        objectives,
+        map: map.clone(),
+    }
+    .load_with_obs(obs)
+    .map(|_| ())
 }
 
 /// The failure of a command that needs a navigation grid given another world.

@@ -30,12 +30,6 @@ impl Failure {
     }
 }
 
-impl From<std::io::Error> for Failure {
-    fn from(e: std::io::Error) -> Self {
-        Failure::Other(format!("I/O error: {e}"))
-    }
-}
-
 impl From<plot::PlotError> for Failure {
     fn from(e: plot::PlotError) -> Self {
         Failure::Other(e.to_string())

@@ -10,6 +10,38 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
+use crate::Failure;
+
+/// An I/O error that names the path and the cause (an input error for a file the user gave that
+/// cannot be read, otherwise a failure of this machine).
+pub fn io_failure(action: &str, path: &Path, e: &io::Error) -> Failure {
+    Failure::other(format!("cannot {action} {}: {}", path.display(), cause(e)))
+}
+
+/// The cause of an I/O error in words, without Rust's "(os error N)" suffix.
+pub fn cause(e: &io::Error) -> String {
+    let text = e.to_string();
+    match text.find(" (os error ") {
+        Some(i) => text[..i].to_string(),
+        None => text,
+    }
+}
+
+/// Writes `bytes` to `path` atomically; an error names the path and the cause.
+pub fn write_file(path: &Path, bytes: &[u8]) -> Result<(), Failure> {
+    write_atomic(path, bytes).map_err(|e| {
+        // "File exists" from creating the folder means a file stands where a folder is needed.
+        if let Some(file) = path.ancestors().skip(1).find(|a| a.is_file()) {
+            return Failure::other(format!(
+                "cannot write {}: {} is a file, not a folder",
+                path.display(),
+                file.display()
+            ));
+        }
+        io_failure("write", path, &e)
+    })
+}
+
 /// Writes `bytes` to `path` atomically: a sibling temporary file, fsync, then rename.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
     let dir = match path.parent() {
@@ -48,17 +80,110 @@ pub struct RunDir {
     root: PathBuf,
 }
 
-impl RunDir {
-    /// Creates the folder (and parents) and records the run's full configuration in `config.json`.
-    pub fn create<C: Serialize>(root: &Path, config: &C) -> io::Result<RunDir> {
-        fs::create_dir_all(root)?;
-        let dir = RunDir {
-            root: root.to_path_buf(),
-        };
-        write_json(&dir.path("config.json"), config)?;
+/// What is at a run's `--out` before it starts.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Existing {
+    /// Nothing, or an empty folder.
+    Empty,
+    /// A run folder: its `config.json` names this experiment.
+    Run(String),
+    /// A non-empty folder (or a file) that is not a run folder.
+    Other,
+}
+
+/// What is at `root`: nothing, a run folder (and its experiment), or something else.
+pub fn existing(root: &Path) -> Result<Existing, Failure> {
+    if !root.exists() {
+        return Ok(Existing::Empty);
+    }
+    if !root.is_dir() {
+        return Ok(Existing::Other);
+    }
+    let mut entries = fs::read_dir(root).map_err(|e| io_failure("read", root, &e))?;
+    if entries.next().is_none() {
+        return Ok(Existing::Empty);
+    }
+    let experiment = fs::read_to_string(root.join("config.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .filter(|v| v.get("config").is_some())
+        .and_then(|v| v.get("experiment")?.as_str().map(str::to_string));
+    Ok(experiment.map_or(Existing::Other, Existing::Run))
+}
+
+/// The permission to write a run into a folder, checked before anything is written (see
+/// [`claim`]); [`Claim::create`] then writes it.
+#[derive(Debug)]
+pub struct Claim {
+    root: PathBuf,
+    /// The folder holds an earlier run that `--force` replaces: its entries are removed first.
+    replace: bool,
+}
+
+/// Checks that a run may write into `root`, writing nothing: a new or empty folder is fine; a
+/// non-empty one is refused unless `force` and it is a run folder (then [`Claim::create`]
+/// empties it); a non-empty folder that is not a run folder is never emptied.
+///
+/// `--resume` (same configuration, continue in place) belongs here too: a run folder whose
+/// `config.json` matches the new configuration is claimed without emptying it.
+pub fn claim(root: &Path, experiment: &str, force: bool) -> Result<Claim, Failure> {
+    let replace = match existing(root)? {
+        Existing::Empty => false,
+        Existing::Run(_) if force => true,
+        Existing::Run(other) => {
+            let same = if other == experiment {
+                format!("an earlier `{experiment}` run")
+            } else {
+                format!("a `{other}` run")
+            };
+            return Err(Failure::input(format!(
+                "error: --out {} already holds {same}; pass --force to replace it (its files are \
+                 deleted first) or choose another folder",
+                root.display()
+            )));
+        }
+        Existing::Other => {
+            return Err(Failure::input(format!(
+                "error: --out {} is not empty and is not a run folder (no config.json of a run); \
+                 choose a new or empty folder",
+                root.display()
+            )));
+        }
+    };
+    Ok(Claim {
+        root: root.to_path_buf(),
+        replace,
+    })
+}
+
+impl Claim {
+    /// Creates the folder (and parents), removes the earlier run's entries when replacing one,
+    /// and records the run's full configuration in `config.json`.
+    pub fn create<C: Serialize>(self, config: &C) -> Result<RunDir, Failure> {
+        fs::create_dir_all(&self.root).map_err(|e| io_failure("create", &self.root, &e))?;
+        if self.replace {
+            let entries =
+                fs::read_dir(&self.root).map_err(|e| io_failure("read", &self.root, &e))?;
+            for entry in entries {
+                let p = entry
+                    .map_err(|e| io_failure("read", &self.root, &e))?
+                    .path();
+                let removed = if p.is_dir() && !p.is_symlink() {
+                    fs::remove_dir_all(&p)
+                } else {
+                    fs::remove_file(&p)
+                };
+                removed.map_err(|e| io_failure("remove", &p, &e))?;
+            }
+        }
+        let dir = RunDir { root: self.root };
+        let p = dir.path("config.json");
+        write_json(&p, config).map_err(|e| io_failure("write", &p, &e))?;
         Ok(dir)
     }
+}
 
+impl RunDir {
     /// The folder.
     pub fn root(&self) -> &Path {
         &self.root
@@ -69,10 +194,14 @@ impl RunDir {
         self.root.join(name)
     }
 
-    /// Writes JSON inside the folder atomically.
-    pub fn write_json<T: Serialize + ?Sized>(&self, name: &str, value: &T) -> io::Result<PathBuf> {
+    /// Writes JSON inside the folder atomically; an error names the file.
+    pub fn write_json<T: Serialize + ?Sized>(
+        &self,
+        name: &str,
+        value: &T,
+    ) -> Result<PathBuf, Failure> {
         let p = self.path(name);
-        write_json(&p, value)?;
+        write_json(&p, value).map_err(|e| io_failure("write", &p, &e))?;
         Ok(p)
     }
 }
@@ -115,9 +244,9 @@ impl Csv {
         s
     }
 
-    /// Writes the table atomically.
-    pub fn write(&self, path: &Path) -> io::Result<()> {
-        write_atomic(path, self.to_text().as_bytes())
+    /// Writes the table atomically; an error names the file.
+    pub fn write(&self, path: &Path) -> Result<(), Failure> {
+        write_file(path, self.to_text().as_bytes())
     }
 }
 
@@ -167,6 +296,65 @@ mod tests {
         write_atomic(&p, b"two").unwrap();
         assert_eq!(fs::read(&p).unwrap(), b"two");
         assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn a_non_empty_folder_is_claimed_only_with_force_and_only_if_a_run() {
+        let dir = tempfile::tempdir().unwrap();
+        let root = dir.path().join("run");
+        let c = claim(&root, "zero-shot", false).unwrap();
+        let run = c
+            .create(&serde_json::json!({"experiment": "zero-shot", "config": {}}))
+            .unwrap();
+        write_atomic(&run.path("old.png"), b"x").unwrap();
+        let Err(Failure::Input(m)) = claim(&root, "zero-shot", false) else {
+            panic!("a second run into the same folder is refused")
+        };
+        assert!(
+            m.contains("earlier `zero-shot` run") && m.contains("--force"),
+            "{m}"
+        );
+        let Err(Failure::Input(m)) = claim(&root, "linear", false) else {
+            panic!("another experiment's folder is refused")
+        };
+        assert!(m.contains("a `zero-shot` run"), "{m}");
+        // Refusing wrote nothing.
+        assert!(run.path("old.png").exists());
+        let run = claim(&root, "linear", true)
+            .unwrap()
+            .create(&serde_json::json!({"experiment": "linear", "config": {}}))
+            .unwrap();
+        assert!(
+            !run.path("old.png").exists(),
+            "--force replaces the old run"
+        );
+        assert_eq!(existing(&root).unwrap(), Existing::Run("linear".into()));
+        // A folder that is not a run folder is never emptied.
+        let other = dir.path().join("mine");
+        fs::create_dir_all(&other).unwrap();
+        fs::write(other.join("notes.txt"), "keep").unwrap();
+        assert!(
+            matches!(claim(&other, "linear", true), Err(Failure::Input(m)) if m.contains("not a run folder"))
+        );
+        assert!(other.join("notes.txt").exists());
+    }
+
+    #[test]
+    fn io_errors_name_the_path_and_the_cause() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("plain");
+        fs::write(&file, "x").unwrap();
+        let inside = file.join("a.json");
+        let Err(Failure::Other(m)) = write_file(&inside, b"{}") else {
+            panic!("writing under a file fails")
+        };
+        assert!(m.contains(inside.to_str().unwrap()), "{m}");
+        assert!(m.contains("is a file, not a folder"), "{m}");
+        let e = io::Error::from_raw_os_error(13);
+        let Failure::Other(m) = io_failure("write", &inside, &e) else {
+            panic!("an I/O failure is not an input error")
+        };
+        assert!(m.ends_with("a.json: Permission denied"), "{m}");
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! The flags every experiment takes (`--seed`, `--out`, `--steps`, `--config`, `--quick`,
 //! `--threads`) and how a run's configuration is resolved: defaults (the paper's scale), then
-//! `--quick`, then the `--config` file (TOML or JSON, any subset of the fields), then the flags.
+//! `--quick`, then the `--config` file (TOML or JSON, any subset of the fields, or a run's own
+//! `config.json`), then the flags. Unknown keys, at any depth, and duplicate keys are errors.
 
 use std::path::{Path, PathBuf};
 
@@ -31,6 +32,10 @@ pub struct CommonArgs {
     /// Worker threads for independent agents (default: all cores); results do not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Replace the run already in a non-empty `--out` folder (its files are deleted first, once
+    /// every input has been checked).
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// An experiment's configuration: its defaults, its quick scale, and the common flags.
@@ -43,34 +48,229 @@ pub trait ExperimentConfig: Serialize + DeserializeOwned + Default + Clone {
     fn apply(&mut self, seed: Option<u64>, steps: Option<usize>);
     /// Checks the values; an error names the field.
     fn validate(&self) -> Result<(), String>;
+    /// Whether a run folder's `config.json` of `experiment` holds this configuration.
+    fn reads_record_of(experiment: &str) -> bool {
+        experiment == Self::NAME
+    }
 }
 
-/// Merges a TOML/JSON document over `base`: fields present in the file replace those of `base`.
-fn merge<T: Serialize + DeserializeOwned>(base: &T, path: &Path) -> Result<T, Failure> {
+/// Largest count (of steps, specs, agents, buffer entries, ...) any configuration field may hold:
+/// far above any real run, low enough that a size computed from it cannot overflow. Seeds are
+/// exempt; counts whose memory grows faster have tighter bounds of their own.
+pub const MAX_COUNT: usize = 1_000_000_000;
+
+/// Most sampled episodes per spec and evaluation (`episodes` of every configuration).
+pub const MAX_EPISODES: usize = 1_000_000;
+
+/// Checks every integer of a configuration (as JSON) against [`MAX_COUNT`], and fields named
+/// `episodes` against [`MAX_EPISODES`]; the error names the field by its dotted path.
+pub fn check_counts(v: &serde_json::Value, prefix: &str) -> Result<(), String> {
+    match v {
+        serde_json::Value::Object(m) => {
+            for (k, x) in m {
+                if k == "seed" {
+                    continue;
+                }
+                let path = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                if k == "episodes"
+                    && let Some(n) = x.as_u64()
+                    && n > MAX_EPISODES as u64
+                {
+                    return Err(format!(
+                        "{path} = {n} is more than the {MAX_EPISODES} allowed"
+                    ));
+                }
+                check_counts(x, &path)?;
+            }
+            Ok(())
+        }
+        serde_json::Value::Array(a) => a.iter().try_for_each(|x| check_counts(x, prefix)),
+        serde_json::Value::Number(n) => match n.as_u64() {
+            Some(n) if n > MAX_COUNT as u64 => Err(format!(
+                "{prefix} = {n} is more than the {MAX_COUNT} allowed"
+            )),
+            _ => Ok(()),
+        },
+        _ => Ok(()),
+    }
+}
+
+/// Checks a count against [`MAX_COUNT`]; the error names the field.
+pub fn bounded(name: &str, value: usize) -> Result<(), String> {
+    if value > MAX_COUNT {
+        return Err(format!(
+            "{name} = {value} is more than the {MAX_COUNT} allowed"
+        ));
+    }
+    Ok(())
+}
+
+/// A JSON document read with duplicate keys refused (serde_json's own `Value` keeps the last).
+struct StrictJson(serde_json::Value);
+
+impl<'de> serde::Deserialize<'de> for StrictJson {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        d.deserialize_any(StrictVisitor).map(StrictJson)
+    }
+}
+
+struct StrictVisitor;
+
+impl<'de> serde::de::Visitor<'de> for StrictVisitor {
+    type Value = serde_json::Value;
+
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str("a JSON value")
+    }
+    fn visit_bool<E>(self, v: bool) -> Result<Self::Value, E> {
+        Ok(v.into())
+    }
+    fn visit_i64<E>(self, v: i64) -> Result<Self::Value, E> {
+        Ok(v.into())
+    }
+    fn visit_u64<E>(self, v: u64) -> Result<Self::Value, E> {
+        Ok(v.into())
+    }
+    fn visit_f64<E>(self, v: f64) -> Result<Self::Value, E> {
+        Ok(serde_json::Number::from_f64(v).map_or(serde_json::Value::Null, Into::into))
+    }
+    fn visit_str<E>(self, v: &str) -> Result<Self::Value, E> {
+        Ok(v.into())
+    }
+    fn visit_string<E>(self, v: String) -> Result<Self::Value, E> {
+        Ok(v.into())
+    }
+    fn visit_unit<E>(self) -> Result<Self::Value, E> {
+        Ok(serde_json::Value::Null)
+    }
+    fn visit_none<E>(self) -> Result<Self::Value, E> {
+        Ok(serde_json::Value::Null)
+    }
+    fn visit_some<D: serde::Deserializer<'de>>(self, d: D) -> Result<Self::Value, D::Error> {
+        serde::Deserialize::deserialize(d).map(|StrictJson(v)| v)
+    }
+    fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+        let mut out = Vec::new();
+        while let Some(StrictJson(v)) = seq.next_element()? {
+            out.push(v);
+        }
+        Ok(serde_json::Value::Array(out))
+    }
+    fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<Self::Value, A::Error> {
+        let mut out = serde_json::Map::new();
+        while let Some(key) = map.next_key::<String>()? {
+            if out.contains_key(&key) {
+                return Err(serde::de::Error::custom(format!("duplicate key `{key}`")));
+            }
+            let StrictJson(v) = map.next_value()?;
+            out.insert(key, v);
+        }
+        Ok(serde_json::Value::Object(out))
+    }
+}
+
+/// Reads a TOML or JSON configuration file as JSON; syntax errors and duplicate keys name the
+/// file (and, for JSON, the line and column).
+fn read_document(path: &Path) -> Result<serde_json::Value, Failure> {
     let text = std::fs::read_to_string(path).map_err(|e| {
-        Failure::input(format!("error: cannot read config {}: {e}", path.display()))
+        Failure::input(format!(
+            "error: cannot read config {}: {}",
+            path.display(),
+            crate::runfs::cause(&e)
+        ))
     })?;
     let is_toml = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("toml"));
-    let overlay: serde_json::Value = if is_toml {
+    if is_toml {
+        // The toml crate refuses duplicate keys and tables itself.
         let v: toml::Value = toml::from_str(&text)
             .map_err(|e| Failure::input(format!("error: {}: {e}", path.display())))?;
-        serde_json::to_value(v).map_err(Failure::other)?
+        serde_json::to_value(v).map_err(Failure::other)
     } else {
-        serde_json::from_str(&text).map_err(|e| {
+        let mut de = serde_json::Deserializer::from_str(&text);
+        let parsed = <StrictJson as serde::Deserialize>::deserialize(&mut de).and_then(|v| {
+            de.end()?;
+            Ok(v.0)
+        });
+        parsed.map_err(|e| {
             Failure::input(format!(
                 "error: {}:{}:{}: {e}",
                 path.display(),
                 e.line(),
                 e.column()
             ))
-        })?
+        })
+    }
+}
+
+/// Keys of `over` (dotted paths) that `kept` lacks: fields a configuration ignored. Null values
+/// are skipped (an absent optional field reads as null).
+fn ignored_keys(
+    over: &serde_json::Value,
+    kept: &serde_json::Value,
+    prefix: &str,
+    out: &mut Vec<String>,
+) {
+    let (Some(o), Some(k)) = (over.as_object(), kept.as_object()) else {
+        return;
     };
+    for (key, v) in o {
+        let path = if prefix.is_empty() {
+            key.clone()
+        } else {
+            format!("{prefix}.{key}")
+        };
+        match k.get(key) {
+            None if !v.is_null() => out.push(path),
+            Some(kv) => ignored_keys(v, kv, &path, out),
+            None => {}
+        }
+    }
+}
+
+/// Merges a TOML/JSON document over `base`: fields present in the file replace those of `base`.
+/// A run folder's `config.json` (the experiment, how it was run, and its `config`) gives its
+/// `config`, if it is of this experiment. A key the configuration does not know, at any depth,
+/// is an error naming it.
+fn merge<C: ExperimentConfig>(base: &C, path: &Path) -> Result<C, Failure> {
+    let mut overlay = read_document(path)?;
+    if let Some(experiment) = overlay.get("experiment").and_then(|e| e.as_str())
+        && overlay.get("config").is_some_and(|c| c.is_object())
+    {
+        if !C::reads_record_of(experiment) {
+            return Err(Failure::input(format!(
+                "error: {}: the configuration of a `{experiment}` run, not of {}",
+                path.display(),
+                C::NAME
+            )));
+        }
+        overlay = overlay["config"].take();
+    }
     let mut merged = serde_json::to_value(base).map_err(Failure::other)?;
-    overlay_json(&mut merged, overlay);
-    serde_json::from_value(merged)
-        .map_err(|e| Failure::input(format!("error: {}: {e}", path.display())))
+    overlay_json(&mut merged, overlay.clone());
+    let cfg: C = serde_json::from_value(merged)
+        .map_err(|e| Failure::input(format!("error: {}: {e}", path.display())))?;
+    let kept = serde_json::to_value(&cfg).map_err(Failure::other)?;
+    let mut ignored = Vec::new();
+    ignored_keys(&overlay, &kept, "", &mut ignored);
+    if !ignored.is_empty() {
+        return Err(Failure::input(format!(
+            "error: {}: unknown field{} {}",
+            path.display(),
+            if ignored.len() > 1 { "s" } else { "" },
+            ignored
+                .iter()
+                .map(|k| format!("`{k}`"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        )));
+    }
+    Ok(cfg)
 }
 
 fn overlay_json(base: &mut serde_json::Value, over: serde_json::Value) {
@@ -96,6 +296,9 @@ pub fn resolve<C: ExperimentConfig>(args: &CommonArgs) -> Result<C, Failure> {
         cfg = merge(&cfg, path)?;
     }
     cfg.apply(args.seed, args.steps);
+    let value = serde_json::to_value(&cfg).map_err(Failure::other)?;
+    check_counts(&value, "")
+        .map_err(|e| Failure::input(format!("error: invalid {} configuration: {e}", C::NAME)))?;
     cfg.validate()
         .map_err(|e| Failure::input(format!("error: invalid {} configuration: {e}", C::NAME)))?;
     Ok(cfg)
@@ -119,28 +322,75 @@ pub struct RunRecord<'a, C: Serialize> {
     pub config: &'a C,
 }
 
-/// Opens a run: the compute device, the worker-thread count, and the run folder with its
-/// `config.json` (the experiment, the resolved configuration and how it was run).
+/// Checks, writing nothing, that a run of `name` may use its `--out` folder (see
+/// [`crate::runfs::claim`]). Call it before the checks of a run's other inputs, then
+/// [`start_run`] once they all passed.
+pub fn check_out(args: &CommonArgs, name: &str) -> Result<crate::runfs::Claim, Failure> {
+    crate::runfs::claim(&out_dir(&args.out, name), name, args.force)
+}
+
+/// Opens a run once every input has been checked: the compute device, the worker-thread count,
+/// and the run folder (claimed by [`check_out`]: refused if it holds another run and `--force`
+/// was not given) with its `config.json` (the experiment, the resolved configuration and how it
+/// was run).
 pub fn start_run<C: Serialize>(
     args: &CommonArgs,
     name: &str,
     config: &C,
 ) -> Result<(crate::runfs::RunDir, burn::tensor::Device, usize), Failure> {
+    let value = serde_json::to_value(config).map_err(Failure::other)?;
+    check_counts(&value, "")
+        .map_err(|e| Failure::input(format!("error: invalid {name} configuration: {e}")))?;
+    let claim = check_out(args, name)?;
     let (device, backend_name) = crate::backend::device().map_err(Failure::other)?;
+    if args.threads == Some(0) {
+        return Err(Failure::input("error: --threads must be >= 1"));
+    }
     let threads = crate::pool::threads(args.threads);
-    let out = out_dir(&args.out, name);
-    let dir = crate::runfs::RunDir::create(
-        &out,
-        &RunRecord {
-            experiment: name,
-            version: env!("CARGO_PKG_VERSION"),
-            backend: backend_name,
-            threads,
-            quick: args.quick,
-            config,
-        },
-    )?;
+    let dir = claim.create(&RunRecord {
+        experiment: name,
+        version: env!("CARGO_PKG_VERSION"),
+        backend: backend_name,
+        threads,
+        quick: args.quick,
+        config,
+    })?;
     Ok((dir, device, threads))
+}
+
+/// Checks a zero-shot configuration's inputs that its `validate` does not read, so that they fail
+/// before a run folder is written: the navigation world builds (map file, size), the shipped spec
+/// set over its objectives exists and holds as many train and test specs as asked for.
+pub fn check_zero_shot(c: &crate::zero_shot::ZeroShotConfig) -> Result<(), Failure> {
+    let k = match &c.env {
+        Some(name) => morl_env::MoEnv::n_objectives(
+            &morl_env::World::by_name(name, Some(c.objectives), c.train.obs)
+                .map_err(|e| Failure::input(format!("error: --env: {e}")))?,
+        ),
+        None => {
+            crate::envs::check_nav(c.size, c.objectives, &c.map, c.train.obs)?;
+            c.objectives
+        }
+    };
+    let def = crate::specs::SpecSetDef::for_objectives(k).ok_or_else(|| {
+        Failure::input(format!(
+            "error: no shipped spec set for {k} objectives (there are sets for 2, 3, 4 and 6)"
+        ))
+    })?;
+    let (train, test) = (def.train_count(), def.test_count());
+    if c.test_specs > test {
+        return Err(Failure::input(format!(
+            "error: test_specs = {}: the spec set over {k} objectives has {test} test specs",
+            c.test_specs
+        )));
+    }
+    if c.train_specs > train {
+        return Err(Failure::input(format!(
+            "error: train_specs = {}: the spec set over {k} objectives has {train} training specs",
+            c.train_specs
+        )));
+    }
+    Ok(())
 }
 
 /// The run folder: `--out` if given, else `runs/<name>`.
@@ -166,6 +416,132 @@ mod tests {
     struct Cfg {
         seed: u64,
         inner: Inner,
+    }
+
+    impl ExperimentConfig for Cfg {
+        const NAME: &'static str = "test";
+        fn quick() -> Self {
+            Cfg::default()
+        }
+        fn apply(&mut self, _: Option<u64>, _: Option<usize>) {}
+        fn validate(&self) -> Result<(), String> {
+            Ok(())
+        }
+    }
+
+    /// A field of a nested struct that does not deny unknown fields (as `train` does not).
+    #[derive(Serialize, Deserialize, Default, Clone, Debug, PartialEq)]
+    #[serde(default)]
+    struct Lax {
+        batch_size: u32,
+    }
+
+    #[derive(Serialize, Deserialize, Default, Clone, Debug, PartialEq)]
+    #[serde(default, deny_unknown_fields)]
+    struct Outer {
+        train: Lax,
+        #[serde(skip_serializing_if = "Option::is_none")]
+        env: Option<String>,
+    }
+
+    impl ExperimentConfig for Outer {
+        const NAME: &'static str = "outer";
+        fn quick() -> Self {
+            Outer::default()
+        }
+        fn apply(&mut self, _: Option<u64>, _: Option<usize>) {}
+        fn validate(&self) -> Result<(), String> {
+            Ok(())
+        }
+    }
+
+    fn input_error<C: ExperimentConfig + std::fmt::Debug>(path: &Path) -> String {
+        match merge(&C::default(), path) {
+            Err(Failure::Input(m)) => m,
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn unknown_nested_keys_and_duplicate_keys_are_errors() {
+        let dir = tempfile::tempdir().unwrap();
+        let t = dir.path().join("c.toml");
+        std::fs::write(&t, "[train]\nbatchsize = 64\n").unwrap();
+        assert!(input_error::<Outer>(&t).contains("`train.batchsize`"));
+        std::fs::write(&t, "[train]\nbatch_size = 64\nbatch_size = 32\n").unwrap();
+        assert!(input_error::<Outer>(&t).contains("duplicate"));
+        let j = dir.path().join("c.json");
+        std::fs::write(&j, r#"{"train": {"batch_size": 1, "batch_size": 2}}"#).unwrap();
+        let m = input_error::<Outer>(&j);
+        assert!(
+            m.contains("duplicate key `batch_size`") && m.contains(":1:"),
+            "{m}"
+        );
+        std::fs::write(&j, r#"{"train": {"batchsize": 1}}"#).unwrap();
+        assert!(input_error::<Outer>(&j).contains("`train.batchsize`"));
+        // Known keys, an optional field set and one left null, pass.
+        std::fs::write(&j, r#"{"train": {"batch_size": 3}, "env": "four-room"}"#).unwrap();
+        let got: Outer = merge(&Outer::default(), &j).unwrap();
+        assert_eq!(got.train.batch_size, 3);
+        std::fs::write(&j, r#"{"env": null}"#).unwrap();
+        assert!(merge(&Outer::default(), &j).is_ok());
+    }
+
+    #[test]
+    fn counts_are_bounded_by_field() {
+        let v = serde_json::json!({"seed": u64::MAX, "steps": 5, "train": {"episodes": 2, "buffer": [1, 2]}});
+        assert!(check_counts(&v, "").is_ok());
+        let v = serde_json::json!({"train": {"episodes": 100_000_000_000u64}});
+        let e = check_counts(&v, "").unwrap_err();
+        assert!(e.starts_with("train.episodes = 100000000000"), "{e}");
+        let v = serde_json::json!({"steps": u64::MAX});
+        assert!(check_counts(&v, "").unwrap_err().starts_with("steps = "));
+    }
+
+    /// A zero-shot check of the world and spec set, before any folder is written.
+    #[test]
+    fn zero_shot_inputs_are_checked_up_front() {
+        let mut c = crate::zero_shot::ZeroShotConfig::quick();
+        assert!(check_zero_shot(&c).is_ok());
+        c.test_specs = 100_000;
+        let Err(Failure::Input(m)) = check_zero_shot(&c) else {
+            panic!("too many test specs")
+        };
+        assert!(
+            m.contains("100000") && m.contains("10000 test specs"),
+            "{m}"
+        );
+        c.test_specs = 2;
+        c.map = Some("/nonexistent/map.txt".into());
+        assert!(
+            matches!(check_zero_shot(&c), Err(Failure::Input(m)) if m.contains("/nonexistent/map.txt"))
+        );
+    }
+
+    #[test]
+    fn a_run_record_gives_its_configuration() {
+        let dir = tempfile::tempdir().unwrap();
+        let j = dir.path().join("config.json");
+        let cfg = Cfg {
+            seed: 5,
+            inner: Inner { a: 2, b: 3 },
+        };
+        let rec = RunRecord {
+            experiment: "test",
+            version: "0",
+            backend: "flex",
+            threads: 2,
+            quick: true,
+            config: &cfg,
+        };
+        std::fs::write(&j, serde_json::to_string_pretty(&rec).unwrap()).unwrap();
+        assert_eq!(merge(&Cfg::default(), &j).unwrap(), cfg);
+        let rec = RunRecord {
+            experiment: "grid",
+            ..rec
+        };
+        std::fs::write(&j, serde_json::to_string_pretty(&rec).unwrap()).unwrap();
+        assert!(input_error::<Cfg>(&j).contains("a `grid` run"));
     }
 
     #[test]

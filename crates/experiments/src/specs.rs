@@ -62,6 +62,16 @@ impl SpecSetDef {
             .find(|d| d.objectives == objectives)
     }
 
+    /// Number of training specs (the first 80 %, as [`spec_lang::spec_set`] splits them).
+    pub fn train_count(&self) -> usize {
+        self.count * 4 / 5
+    }
+
+    /// Number of test specs (the last 20 %).
+    pub fn test_count(&self) -> usize {
+        self.count - self.train_count()
+    }
+
     /// File name of a split (`"train"` or `"test"`).
     pub fn file_name(&self, split: &str) -> String {
         format!("o{}-{}.{split}.txt", self.objectives, self.count)

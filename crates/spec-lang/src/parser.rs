@@ -7,9 +7,10 @@
 //! Errors: value problems (`o0`, objectives beyond `n_objectives`, constants outside [0, 1]) are
 //! all collected; a structural problem stops parsing at the first one. Lexical errors are all
 //! reported (up to [`crate::lexer::MAX_LEX_DIAGNOSTICS`]) and stop parsing.
-//! The resulting tree may be at most [`MAX_DEPTH`] levels deep (parentheses alone do not count:
-//! `((((o1))))` is one level), so that the recursive `Drop`, `Clone` and `Debug` of [`Spec`]
-//! stay safe on any thread.
+//! The resulting tree may hold at most [`MAX_DEPTH`] operators on any path from its root to an
+//! atom (parentheses alone do not count: `((((o1))))` is an atom), so that the recursive `Drop`,
+//! `Clone` and `Debug` of [`Spec`] stay safe on any thread. A flat chain `o1 & o1 & …` counts
+//! every operator (left associativity), so 1000 operators (1001 terms) is its limit too.
 
 use std::ops::Range;
 
@@ -17,7 +18,8 @@ use crate::ast::Spec;
 use crate::error::{Diagnostic, Error, Result};
 use crate::lexer::{Token, TokenKind, lex};
 
-/// The deepest tree the parser builds (a chain `o1 & o1 & …` of 1000 operators is the limit).
+/// The most operators on one root-to-atom path of a parsed tree (a chain `o1 & o1 & …` of 1000
+/// operators, 1001 terms, is the longest accepted).
 pub const MAX_DEPTH: usize = 1000;
 
 /// Parses a specification (any objective number from 1 up).
@@ -547,14 +549,21 @@ fn reduce_one(
     };
     let r = operands.pop().expect("right operand");
     let l = operands.pop().expect("left operand");
+    // `depth` counts atoms as 1, so a path of MAX_DEPTH operators has depth MAX_DEPTH + 1.
     let depth = l.depth.max(r.depth) + 1;
-    if depth > MAX_DEPTH {
-        return Err(Diagnostic::new(
-            format!("specification nested too deeply (more than {MAX_DEPTH} levels)"),
-            op_span,
-            "nesting limit reached here",
-        )
-        .with_help("split it into smaller specifications"));
+    if depth > MAX_DEPTH + 1 {
+        // A flat chain `o1 & o1 & …` builds a tree one level deeper per operator (left
+        // associativity), so it meets the same limit; say so rather than call it nesting.
+        let message = if r.depth == 1 {
+            format!(
+                "specification too long: a chain of more than {MAX_DEPTH} `&` / `|` operators \
+                 (each adds a level to the tree)"
+            )
+        } else {
+            format!("specification nested too deeply (more than {MAX_DEPTH} levels of operators)")
+        };
+        return Err(Diagnostic::new(message, op_span, "limit reached here")
+            .with_help("split it into smaller specifications"));
     }
     let (ls, rs) = (Box::new(l.spec), Box::new(r.spec));
     let spec = match op {

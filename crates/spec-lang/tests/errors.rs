@@ -268,7 +268,20 @@ fn hundred_kilobyte_inputs() {
     let d = quickly(|| diags(&chain, None));
     assert_eq!(
         d[0].message,
-        "specification nested too deeply (more than 1000 levels)"
+        "specification too long: a chain of more than 1000 `&` / `|` operators (each adds a level to the tree)"
+    );
+    assert_eq!(
+        d[0].span.start,
+        chain.match_indices('&').nth(1000).unwrap().0
+    );
+    // A chain of exactly 1000 operators (1001 terms) is the limit and parses.
+    let at_limit = vec!["o1"; 1001].join(" & ");
+    assert_eq!(quickly(|| parse(&at_limit)).unwrap().depth(), 1001);
+    let over = vec!["o1"; 1002].join(" | ");
+    assert!(
+        quickly(|| diags(&over, None))[0]
+            .message
+            .contains("chain of more than 1000")
     );
     assert_eq!(&chain[d[0].span.clone()], "&");
     // 100 kB of garbage: a bounded number of diagnostics.
@@ -300,11 +313,13 @@ fn ten_thousand_nested_parentheses_in_a_default_thread() {
         let nested = format!("{}o1{}", "o1 & (".repeat(n), ")".repeat(n));
         assert_eq!(
             diags(&nested, None)[0].message,
-            "specification nested too deeply (more than 1000 levels)"
+            "specification nested too deeply (more than 1000 levels of operators)"
         );
-        let ok = format!("{}o1{}", "o1 & (".repeat(999), ")".repeat(999));
+        let ok = format!("{}o1{}", "o1 & (".repeat(1000), ")".repeat(1000));
         let spec = parse(&ok).unwrap();
-        assert_eq!(spec.depth(), 1000);
+        assert_eq!(spec.depth(), 1001);
+        let over = format!("{}o1{}", "o1 & (".repeat(1001), ")".repeat(1001));
+        assert!(diags(&over, None)[0].message.contains("nested too deeply"));
         assert_eq!(spec_lang::eval(&spec, &[0.5]), 0.5);
         assert_eq!(parse(&spec.to_string()), Ok(spec.clone()));
         drop(spec);

@@ -1,0 +1,414 @@
+//! The `experiments` binary on the inputs a new user gets wrong: run folders that already hold a
+//! run, commands that fail on their inputs, cut or empty `metrics.csv` files, absurd counts, a
+//! run's own `config.json` fed back, specs that start with `-`, and the wording of errors.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+
+fn run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_experiments"))
+        .args(args)
+        .output()
+        .expect("the experiments binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn ok(args: &[&str]) -> String {
+    let out = run(args);
+    assert!(
+        out.status.success(),
+        "{args:?} failed: {}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        stderr(&out)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+/// Runs `args`, expects exit code 2 without a panic, and returns stderr.
+fn input_error(args: &[&str]) -> String {
+    let out = run(args);
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+    assert!(!err.contains("panicked"), "{args:?}: {err}");
+    err
+}
+
+/// One `zero-shot --quick` run shared by the tests (in cargo's per-target scratch folder); tests
+/// copy it before changing anything.
+fn base_run() -> &'static Path {
+    static BASE: OnceLock<PathBuf> = OnceLock::new();
+    BASE.get_or_init(|| {
+        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("robust-base-run");
+        ok(&[
+            "zero-shot",
+            "--quick",
+            "--force",
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+        dir
+    })
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let target = to.join(e.file_name());
+        if e.file_type().unwrap().is_dir() {
+            copy_dir(&e.path(), &target);
+        } else {
+            std::fs::copy(e.path(), target).unwrap();
+        }
+    }
+}
+
+/// Every file under `dir` with its bytes, sorted by path.
+fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                let bytes = std::fs::read(&p).unwrap();
+                out.push((p, bytes));
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn a_failing_command_never_touches_an_existing_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let zs = tmp.path().join("zs");
+    copy_dir(base_run(), &zs);
+    let before = snapshot(&zs);
+    let agent = zs.join("checkpoints/curriculum.ckpt");
+    // A bad spec, with and without --force: refused before anything is written or deleted.
+    for force in [false, true] {
+        let mut args = vec!["policies", "--quick", "--spec", "o1 & &", "--out", s(&zs)];
+        if force {
+            args.push("--force");
+        }
+        input_error(&args);
+        args.extend(["--agent", s(&agent)]);
+        input_error(&args);
+        assert_eq!(snapshot(&zs), before, "force = {force}");
+    }
+    // Other inputs that fail: a config typo, a missing agent file, a missing map, too many specs.
+    let bad_cfg = tmp.path().join("bad.toml");
+    std::fs::write(&bad_cfg, "[train]\nbatchsize = 64\n").unwrap();
+    let missing = tmp.path().join("none.ckpt");
+    let missing_map = tmp.path().join("none.txt");
+    let cfg_arg = ["zero-shot", "--quick", "--force", "--config", s(&bad_cfg)];
+    for args in [
+        &[&cfg_arg[..], &["--out", s(&zs)]].concat()[..],
+        &[
+            "warm-start",
+            "--quick",
+            "--force",
+            "--from",
+            s(&missing),
+            "--out",
+            s(&zs),
+        ],
+        &["query", "--agent", s(&missing), "o1"],
+        &[
+            "zero-shot",
+            "--quick",
+            "--force",
+            "--test-specs",
+            "100000",
+            "--out",
+            s(&zs),
+        ],
+    ] {
+        input_error(args);
+        assert_eq!(snapshot(&zs), before, "{args:?}");
+    }
+    let map_cfg = tmp.path().join("map.toml");
+    std::fs::write(&map_cfg, format!("[run]\nmap = {:?}\n", s(&missing_map))).unwrap();
+    let err = input_error(&[
+        "linear",
+        "--quick",
+        "--force",
+        "--config",
+        s(&map_cfg),
+        "--out",
+        s(&zs),
+    ]);
+    assert!(err.contains(s(&missing_map)), "{err}");
+    assert_eq!(snapshot(&zs), before);
+    // A new folder is not created by a failing command either.
+    let fresh = tmp.path().join("fresh");
+    input_error(&[
+        "policies",
+        "--quick",
+        "--spec",
+        "o1 & &",
+        "--out",
+        s(&fresh),
+    ]);
+    assert!(!fresh.exists());
+}
+
+#[test]
+fn a_non_empty_out_is_refused_without_force() {
+    let tmp = tempfile::tempdir().unwrap();
+    let zs = tmp.path().join("zs");
+    copy_dir(base_run(), &zs);
+    let before = snapshot(&zs);
+    // Another experiment into a zero-shot run, and the same experiment twice.
+    let err = input_error(&["linear", "--quick", "--out", s(&zs)]);
+    assert!(
+        err.contains("a `zero-shot` run") && err.contains("--force"),
+        "{err}"
+    );
+    let err = input_error(&["zero-shot", "--quick", "--out", s(&zs)]);
+    assert!(err.contains("an earlier `zero-shot` run"), "{err}");
+    assert_eq!(snapshot(&zs), before);
+    // A folder of other files is never used, even with --force.
+    let mine = tmp.path().join("mine");
+    std::fs::create_dir_all(&mine).unwrap();
+    std::fs::write(mine.join("notes.txt"), "keep me").unwrap();
+    let err = input_error(&["linear", "--quick", "--force", "--out", s(&mine)]);
+    assert!(err.contains("not a run folder"), "{err}");
+    assert_eq!(
+        std::fs::read_to_string(mine.join("notes.txt")).unwrap(),
+        "keep me"
+    );
+    // --force replaces the run: none of the old run's files remain beside the new ones.
+    ok(&["linear", "--quick", "--force", "--out", s(&zs)]);
+    assert!(zs.join("linear-normalised.png").is_file());
+    assert!(!zs.join("zero-shot-normalised.png").exists());
+    assert!(!zs.join("checkpoints/no-curriculum.ckpt").exists());
+    let cfg = std::fs::read_to_string(zs.join("config.json")).unwrap();
+    assert!(cfg.contains("\"experiment\": \"linear\""), "{cfg}");
+    ok(&["report", s(&zs)]);
+    let report = std::fs::read_to_string(zs.join("report.md")).unwrap();
+    assert!(!report.contains("zero-shot-"), "{report}");
+}
+
+#[test]
+fn report_refuses_cut_and_empty_metrics() {
+    let tmp = tempfile::tempdir().unwrap();
+    let zs = tmp.path().join("zs");
+    copy_dir(base_run(), &zs);
+    let metrics = zs.join("metrics.csv");
+    let good = std::fs::read_to_string(&metrics).unwrap();
+    let figure = zs.join("zero-shot-normalised.png");
+    let good_figure = std::fs::read(&figure).unwrap();
+    let n = good.lines().count();
+    // Cut mid-row (inside the last number), then a short row, then a header only, then empty.
+    for (text, want) in [
+        (
+            good[..good.len() - 3].to_string(),
+            format!("metrics.csv:{n}:"),
+        ),
+        (
+            format!("{good}curriculum,0,400,o1,0.5\n"),
+            format!("metrics.csv:{}: malformed row", n + 1),
+        ),
+        (
+            format!("{}\n", good.lines().next().unwrap()),
+            "no rows".into(),
+        ),
+        (String::new(), "is empty".into()),
+    ] {
+        std::fs::write(&metrics, &text).unwrap();
+        for replot in [false, true] {
+            let mut args = vec!["report", s(&zs)];
+            if replot {
+                args.insert(1, "--replot");
+            }
+            let err = input_error(&args);
+            assert!(err.contains(&want), "{want}: {err}");
+            assert_eq!(std::fs::read(&figure).unwrap(), good_figure, "figure kept");
+            assert!(!zs.join("report.md").exists());
+        }
+    }
+    // A run without summary.json is reported as incomplete.
+    std::fs::write(&metrics, &good).unwrap();
+    std::fs::remove_file(zs.join("summary.json")).unwrap();
+    let out = ok(&["report", s(&zs)]);
+    assert!(out.contains("incomplete"), "{out}");
+    let report = std::fs::read_to_string(zs.join("report.md")).unwrap();
+    assert!(report.contains("**incomplete**"), "{report}");
+}
+
+#[test]
+fn absurd_counts_are_refused_up_front() {
+    let agent = base_run().join("checkpoints/curriculum.ckpt");
+    for (n, want) in [
+        ("18446744073709551615", "more than the 1000000 allowed"),
+        ("100000000000", "more than the 1000000 allowed"),
+        ("0", "must be >= 1"),
+    ] {
+        let err = input_error(&["query", "--agent", s(&agent), "o1", "--episodes", n]);
+        assert!(err.contains(want), "{n}: {err}");
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let err = input_error(&[
+        "specs",
+        "generate",
+        "--objectives",
+        "3",
+        "--count",
+        "18446744073709551615",
+        "--out",
+        s(tmp.path()),
+    ]);
+    assert!(err.contains("--count"), "{err}");
+    let cfg = tmp.path().join("c.json");
+    std::fs::write(&cfg, r#"{"episodes": 100000000000}"#).unwrap();
+    let out = tmp.path().join("run");
+    let err = input_error(&[
+        "zero-shot",
+        "--quick",
+        "--config",
+        s(&cfg),
+        "--out",
+        s(&out),
+    ]);
+    assert!(err.contains("episodes = 100000000000"), "{err}");
+    std::fs::write(&cfg, r#"{"steps": 18446744073709551615}"#).unwrap();
+    let err = input_error(&[
+        "zero-shot",
+        "--quick",
+        "--config",
+        s(&cfg),
+        "--out",
+        s(&out),
+    ]);
+    assert!(err.contains("steps = 18446744073709551615"), "{err}");
+    assert!(!out.exists());
+}
+
+#[test]
+fn a_runs_config_json_is_accepted_back() {
+    let tmp = tempfile::tempdir().unwrap();
+    let again = tmp.path().join("again");
+    let cfg = base_run().join("config.json");
+    ok(&["zero-shot", "--config", s(&cfg), "--out", s(&again)]);
+    assert_eq!(
+        std::fs::read_to_string(again.join("metrics.csv")).unwrap(),
+        std::fs::read_to_string(base_run().join("metrics.csv")).unwrap(),
+        "the recorded configuration reproduces the run"
+    );
+    // Another experiment's record is refused by name.
+    let err = input_error(&[
+        "linear",
+        "--config",
+        s(&cfg),
+        "--out",
+        s(&tmp.path().join("l")),
+    ]);
+    assert!(err.contains("a `zero-shot` run"), "{err}");
+    // Typos in nested tables and duplicate keys are errors, in TOML and JSON alike.
+    let t = tmp.path().join("c.toml");
+    let j = tmp.path().join("c.json");
+    for (path, text, want) in [
+        (&t, "[train]\nbatchsize = 64\n", "`train.batchsize`"),
+        (&j, r#"{"train": {"batchsize": 64}}"#, "`train.batchsize`"),
+        (&t, "seeds = 1\nseeds = 2\n", "duplicate"),
+        (&j, r#"{"seeds": 1, "seeds": 2}"#, "duplicate key `seeds`"),
+    ] {
+        std::fs::write(path, text).unwrap();
+        let err = input_error(&[
+            "zero-shot",
+            "--quick",
+            "--config",
+            s(path),
+            "--out",
+            s(&tmp.path().join("x")),
+        ]);
+        assert!(err.contains(want), "{text}: {err}");
+    }
+}
+
+#[test]
+fn hyphen_leading_specs_are_accepted() {
+    let v = ok(&["spec", "check", "-o3", "--json"]);
+    assert!(v.contains("\"!o3\""), "{v}");
+    assert_eq!(
+        ok(&["spec", "eval", "-o3", "--reward", "0.1,0.2,0.25"]).trim(),
+        "0.75"
+    );
+    let err = input_error(&["spec", "eval", "o1", "--reward", "-0.1,0.2"]);
+    assert!(err.contains("reward component 1 is -0.1"), "{err}");
+    let v = ok(&["oracle", "--spec", "-o3", "--json"]);
+    assert!(v.contains("\"spec\":\"!o3\""), "{v}");
+    let agent = base_run().join("checkpoints/curriculum.ckpt");
+    let v = ok(&["query", "--agent", s(&agent), "-o3", "--json"]);
+    assert!(v.contains("\"spec\":\"!o3\""), "{v}");
+    let tmp = tempfile::tempdir().unwrap();
+    let pol = tmp.path().join("pol");
+    ok(&[
+        "policies",
+        "--quick",
+        "--agent",
+        s(&agent),
+        "--spec",
+        "-o3",
+        "--out",
+        s(&pol),
+    ]);
+    let json = std::fs::read_to_string(pol.join("policies.json")).unwrap();
+    assert!(json.contains("\"spec\": \"!o3\""), "{json}");
+}
+
+#[test]
+fn messages_name_the_real_problem() {
+    let err = input_error(&["oracle", "--size", "7", "--spec", "o1"]);
+    assert_eq!(err.matches("no built-in map of size 7").count(), 1, "{err}");
+    assert_eq!(err.matches("built-in sizes").count(), 1, "{err}");
+    let err = input_error(&["spec", "eval", "o3", "--reward", "0.1,0.2"]);
+    assert!(err.contains("the reward vector has 2 values"), "{err}");
+    assert!(!err.contains("environment"), "{err}");
+    let tmp = tempfile::tempdir().unwrap();
+    let err = input_error(&[
+        "zero-shot",
+        "--quick",
+        "--test-specs",
+        "100000",
+        "--out",
+        s(&tmp.path().join("z")),
+    ]);
+    assert!(err.contains("has 10000 test specs"), "{err}");
+    // I/O errors name the path and the cause.
+    let file = tmp.path().join("plain");
+    std::fs::write(&file, "x").unwrap();
+    let target = file.join("dump.txt");
+    let out = run(&["env", "dump", "--size", "5", "--out", s(&target)]);
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains(s(&target)) && !err.contains("os error"),
+        "{err}"
+    );
+    let err = input_error(&["query", "--agent", s(&tmp.path().join("no.ckpt")), "o1"]);
+    assert!(
+        err.contains("no.ckpt") && err.contains("No such file"),
+        "{err}"
+    );
+    // A flat chain of 1002 terms: refused as too long, at the column of the input.
+    let chain = vec!["o1"; 1002].join(" & ");
+    let col = chain.match_indices('&').nth(1000).unwrap().0 + 1;
+    let err = input_error(&["spec", "check", &chain]);
+    assert!(err.contains("chain of more than 1000"), "{err}");
+    assert!(err.contains(&format!("spec:1:{col}")), "{err}");
+    ok(&["spec", "check", &vec!["o1"; 1001].join(" & ")]);
+}
