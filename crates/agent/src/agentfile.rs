@@ -245,8 +245,12 @@ pub fn load(path: &Path, device: &Device) -> Result<LoadedAgent> {
         };
         Error::AgentFile(format!("{}: {why}", path.display()))
     };
-    let bytes =
-        std::fs::read(path).map_err(|e| named(bad(format!("cannot read agent file: {e}"))))?;
+    let bytes = std::fs::read(path).map_err(|e| {
+        // The cause in words, without Rust's "(os error N)".
+        let cause = e.to_string();
+        let cause = cause.split(" (os error ").next().unwrap_or_default();
+        named(bad(format!("cannot read agent file: {cause}")))
+    })?;
     load_bytes(&bytes, device).map_err(named)
 }
 
@@ -340,6 +344,7 @@ mod tests {
         let missing = dir.path().join("none.ckpt");
         let e = load(&missing, &device).err().unwrap().to_string();
         assert!(e.contains("none.ckpt") && e.contains("cannot read"), "{e}");
+        assert!(!e.contains("os error"), "{e}");
     }
 
     proptest::proptest! {

@@ -231,6 +231,7 @@ fn study_setup(
         Some(ag) => (ag.meta.objectives, ag.meta.vocab.clone()),
         None => {
             let run = &c.train_run;
+            settings::check_zero_shot(run)?;
             let world = crate::envs::world(
                 run.env.as_deref(),
                 run.objectives,

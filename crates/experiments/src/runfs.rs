@@ -142,6 +142,12 @@ pub fn claim(root: &Path, experiment: &str, force: bool) -> Result<Claim, Failur
                 root.display()
             )));
         }
+        Existing::Other if root.is_file() => {
+            return Err(Failure::input(format!(
+                "error: --out {} is a file; choose a folder",
+                root.display()
+            )));
+        }
         Existing::Other => {
             return Err(Failure::input(format!(
                 "error: --out {} is not empty and is not a run folder (no config.json of a run); \
