@@ -164,16 +164,21 @@ pub fn from_bytes(bytes: &[u8]) -> Result<(AgentMeta, Checkpoint)> {
     let content = &bytes[..bytes.len() - CRC_LEN];
     let mut rest = &content[PREAMBLE..];
     // Lengths first: a short file is "truncated", even though its checksum cannot match either.
-    let meta_json = take(&mut rest, "metadata")?;
-    let blob = match take(&mut rest, "checkpoint") {
-        Ok(b) => b,
+    // A length that runs past the end is a cut file or a corrupt length field; the checksum of
+    // the whole file cannot tell which (a cut file lost its checksum), so the message names both.
+    let lengths = (|| -> Result<(&[u8], &[u8])> {
+        let meta_json = take(&mut rest, "metadata")?;
+        let blob = take(&mut rest, "checkpoint")?;
+        Ok((meta_json, blob))
+    })();
+    let (meta_json, blob) = match lengths {
+        Ok(parts) => parts,
         Err(e) => {
-            // The file may be whole with a corrupt length: tell the two apart by the checksum.
             let stored = u32::from_le_bytes(bytes[content.len()..].try_into().expect("4 bytes"));
             return Err(if stored == crc32fast::hash(content) {
-                e
+                bad(format!("malformed (its checksum matches): {e}"))
             } else {
-                bad(format!("{e} (or the file is corrupt)"))
+                bad(format!("{e} (or a length field is corrupt)"))
             });
         }
     };
