@@ -164,16 +164,21 @@ pub fn from_bytes(bytes: &[u8]) -> Result<(AgentMeta, Checkpoint)> {
     let content = &bytes[..bytes.len() - CRC_LEN];
     let mut rest = &content[PREAMBLE..];
     // Lengths first: a short file is "truncated", even though its checksum cannot match either.
-    let meta_json = take(&mut rest, "metadata")?;
-    let blob = match take(&mut rest, "checkpoint") {
-        Ok(b) => b,
+    // A length that runs past the end is a cut file or a corrupt length field; the checksum of
+    // the whole file cannot tell which (a cut file lost its checksum), so the message names both.
+    let lengths = (|| -> Result<(&[u8], &[u8])> {
+        let meta_json = take(&mut rest, "metadata")?;
+        let blob = take(&mut rest, "checkpoint")?;
+        Ok((meta_json, blob))
+    })();
+    let (meta_json, blob) = match lengths {
+        Ok(parts) => parts,
         Err(e) => {
-            // The file may be whole with a corrupt length: tell the two apart by the checksum.
             let stored = u32::from_le_bytes(bytes[content.len()..].try_into().expect("4 bytes"));
             return Err(if stored == crc32fast::hash(content) {
-                e
+                bad(format!("malformed (its checksum matches): {e}"))
             } else {
-                bad(format!("{e} (or the file is corrupt)"))
+                bad(format!("{e} (or a length field is corrupt)"))
             });
         }
     };
@@ -245,8 +250,12 @@ pub fn load(path: &Path, device: &Device) -> Result<LoadedAgent> {
         };
         Error::AgentFile(format!("{}: {why}", path.display()))
     };
-    let bytes =
-        std::fs::read(path).map_err(|e| named(bad(format!("cannot read agent file: {e}"))))?;
+    let bytes = std::fs::read(path).map_err(|e| {
+        // The cause in words, without Rust's "(os error N)".
+        let cause = e.to_string();
+        let cause = cause.split(" (os error ").next().unwrap_or_default();
+        named(bad(format!("cannot read agent file: {cause}")))
+    })?;
     load_bytes(&bytes, device).map_err(named)
 }
 
@@ -340,6 +349,7 @@ mod tests {
         let missing = dir.path().join("none.ckpt");
         let e = load(&missing, &device).err().unwrap().to_string();
         assert!(e.contains("none.ckpt") && e.contains("cannot read"), "{e}");
+        assert!(!e.contains("os error"), "{e}");
     }
 
     proptest::proptest! {
