@@ -4,7 +4,8 @@
 //! [`qnet`] (the UVFA Q-network), [`model`] (the three conditionings), [`update`] (one DQN learning step).
 //! Training: [`config`], [`replay`] (over [`obs_table`]), [`schedule`], [`curriculum`], [`train`]
 //! (the one loop, over any `morl_env::MoEnv` and any conditioning), [`eval`] (navigation worlds),
-//! [`scoring`] (exact scores in any tabular world), [`checkpoint`],
+//! [`scoring`] (exact scores in any tabular world), [`checkpoint`], [`agentfile`] (reading
+//! trained-agent files),
 //! [`adam`] (a fused Adam for CPU backends).
 
 pub mod encoder;
@@ -13,6 +14,7 @@ pub mod qnet;
 pub mod update;
 
 pub mod adam;
+pub mod agentfile;
 pub mod checkpoint;
 pub mod config;
 pub mod curriculum;

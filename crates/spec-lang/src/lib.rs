@@ -7,7 +7,8 @@
 //! - [`eval`](mod@eval): the semantics ([`eval()`], [`CompiledSpec`], [`eval_many`]);
 //! - [`vocab`]: the encoder's token vocabulary ([`Vocab`]);
 //! - [`generate`]: seeded random specs ([`generate_unique`], [`spec_set`]);
-//! - [`rewrite`]: equivalent variants ([`equivalent_variants`], [`agree`]).
+//! - [`rewrite`]: equivalent variants ([`equivalent_variants`], [`agree`]);
+//! - [`render`](mod@render): errors as caret diagnostics ([`render::render`]), as the CLI prints them.
 //!
 //! ```
 //! use spec_lang::{parse, eval};
@@ -23,6 +24,7 @@ pub mod generate;
 pub mod lexer;
 pub mod parser;
 pub mod printer;
+pub mod render;
 pub mod rewrite;
 pub mod vocab;
 

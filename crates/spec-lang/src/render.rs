@@ -1,0 +1,108 @@
+//! Rendering of spec-language errors as the CLI prints them: the source line with a caret under
+//! the offending text (plain text, no colour), shared by the `experiments` CLI and the Python package.
+
+use crate::Diagnostic;
+use ariadne::{CharSet, Config, IndexType, Label, Report, ReportKind, Source};
+
+/// Longest source excerpt shown; longer inputs are cut to a window around the error.
+const WINDOW: usize = 100;
+
+/// Renders every diagnostic of `err` against its source `src` (plain text, no colour).
+pub fn render(src: &str, err: &crate::Error) -> String {
+    let diags = err.diagnostics();
+    if diags.is_empty() {
+        return format!("error: {err}\n");
+    }
+    diags.iter().map(|d| render_one(src, d)).collect()
+}
+
+fn render_one(src: &str, d: &Diagnostic) -> String {
+    // Show a window of the source around the span, so a 100 kB input gives a readable message.
+    let (shown, offset) = window(src, d.span.start, d.span.end);
+    let start = d.span.start.saturating_sub(offset).min(shown.len());
+    let end = d.span.end.saturating_sub(offset).clamp(start, shown.len());
+    // An empty span (end of input) still gets a caret: widen it to one column past the end.
+    let (text, span) = if start == end {
+        (format!("{shown} "), start..start + 1)
+    } else {
+        (shown.to_string(), start..end)
+    };
+    let id = "spec";
+    let mut report = Report::build(ReportKind::Error, (id, span.clone()))
+        .with_config(
+            Config::default()
+                .with_color(false)
+                .with_char_set(CharSet::Ascii)
+                .with_index_type(IndexType::Byte),
+        )
+        .with_message(&d.message)
+        .with_label(Label::new((id, span)).with_message(&d.label));
+    if let Some(help) = &d.help {
+        report = report.with_help(help);
+    }
+    if offset > 0 || shown.len() < src.len() {
+        report = report.with_note(format!(
+            "input is {} bytes; showing bytes {}..{}",
+            src.len(),
+            offset,
+            offset + shown.len()
+        ));
+    }
+    let mut out = Vec::new();
+    if report
+        .finish()
+        .write((id, Source::from(text.as_str())), &mut out)
+        .is_err()
+    {
+        return format!(
+            "error: {} (at bytes {}..{})\n",
+            d.message, d.span.start, d.span.end
+        );
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+/// A window of at most about `WINDOW` bytes of `src` around `start..end`, on char boundaries and
+/// within one line; returns the window and its byte offset in `src`.
+fn window(src: &str, start: usize, end: usize) -> (&str, usize) {
+    let start = start.min(src.len());
+    let end = end.clamp(start, src.len());
+    if src.len() <= WINDOW && !src.contains('\n') {
+        return (src, 0);
+    }
+    let line_start = src[..start].rfind('\n').map_or(0, |i| i + 1);
+    let line_end = src[end..].find('\n').map_or(src.len(), |i| end + i);
+    let mut lo = start.saturating_sub(WINDOW / 2).max(line_start);
+    let mut hi = (end + WINDOW / 2).min(line_end).max(end);
+    while !src.is_char_boundary(lo) {
+        lo -= 1;
+    }
+    while !src.is_char_boundary(hi) {
+        hi += 1;
+    }
+    (&src[lo..hi], lo)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn caret_under_the_offending_token() {
+        let src = "o1 & & o2";
+        let err = crate::parse(src).unwrap_err();
+        let text = render(src, &err);
+        assert!(text.contains("o1 & & o2"), "{text}");
+        assert!(text.contains('^'), "{text}");
+    }
+
+    #[test]
+    fn long_input_is_windowed() {
+        let mut src = "o1 & ".repeat(20_000);
+        src.push('$');
+        let err = crate::parse(&src).unwrap_err();
+        let text = render(&src, &err);
+        assert!(text.len() < 2_000, "{}", text.len());
+        assert!(text.contains('$'));
+    }
+}

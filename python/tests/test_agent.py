@@ -1,0 +1,107 @@
+"""A trained agent from Python: loading, acting, policies and the CLI's exact scores."""
+
+import numpy as np
+import pytest
+
+from conftest import query_json
+from morl_logic import Agent, SpecError
+
+SPECS = ["o1 >= .8 & o3 <= .6", "o2 >= 1 & o3", "(o3 >= .9 | o3 <= 0)", "!o1"]
+
+
+@pytest.fixture(scope="module")
+def agent(quick_agent):
+    return Agent.load(quick_agent)
+
+
+def test_loaded_agent_describes_itself(agent):
+    assert agent.label == "curriculum"
+    assert agent.world == "nav-5x5"
+    assert agent.objectives == 3
+    assert agent.n_actions == 4
+    assert agent.n_cells == 25
+    assert len(agent.map_rows) == 5
+    assert agent.step > 0
+
+
+@pytest.mark.parametrize("spec", SPECS)
+def test_score_equals_the_cli(agent, quick_agent, spec):
+    cli = query_json(quick_agent, spec, episodes=20, seed=3)
+    ours = agent.score(spec, episodes=20, seed=3)
+    assert ours == cli
+
+
+def test_policy_act_and_q_values_agree(agent):
+    for spec in SPECS:
+        policy = agent.policy(spec)
+        assert policy.shape == (25,) and policy.dtype == np.int64
+        for cell in range(25):
+            obs = agent.observation(cell)
+            assert obs.shape == (agent.obs_dim,)
+            q = agent.q_values(obs, spec)
+            assert q.shape == (4,) and q.dtype == np.float32
+            np.testing.assert_array_equal(q, agent.q_values(cell, spec))
+            assert agent.act(obs, spec) == int(np.argmax(q))
+            assert agent.act(cell, spec) == policy[cell]
+        assert agent.policy_arrows(spec).splitlines() == agent.score(spec, episodes=1)["policy_arrows"]
+
+
+def test_bad_specs_and_observations(agent):
+    with pytest.raises(SpecError, match="o4"):
+        agent.policy("o4")
+    with pytest.raises(SpecError, match="vocabulary"):
+        agent.act(0, "o1 >= .55")
+    with pytest.raises(ValueError, match="outside"):
+        agent.act(25, "o1")
+    with pytest.raises(ValueError, match="values"):
+        agent.q_values(np.zeros(3), "o1")
+
+
+def test_corrupt_and_foreign_files_raise_value_error(quick_agent, tmp_path):
+    good = quick_agent.read_bytes()
+    cases = {
+        "missing.ckpt": None,
+        "empty.ckpt": b"",
+        "text.ckpt": b"hello, world\n" * 10,
+        "truncated-meta.ckpt": good[:40],
+        "truncated-body.ckpt": good[: len(good) // 2],
+        "short-by-one.ckpt": good[:-1],
+        "bad-length.ckpt": good[:8] + (2**62).to_bytes(8, "little") + good[16:],
+        "trailing.ckpt": good + b"x",
+    }
+    rng = np.random.default_rng(0)
+    for i in range(12):
+        b = bytearray(good)
+        for at in rng.integers(16, len(b), size=8):
+            b[at] ^= 0xFF
+        cases[f"flipped-{i}.ckpt"] = bytes(b)
+    for name, data in cases.items():
+        path = tmp_path / name
+        if data is not None:
+            path.write_bytes(data)
+        try:
+            Agent.load(path)
+        except ValueError as e:
+            assert str(path) in str(e), (name, e)
+        else:
+            # A flip that lands in a float of the model leaves a loadable (different) agent.
+            assert name.startswith("flipped-"), name
+    with pytest.raises(ValueError, match="not a morl-logic agent file"):
+        Agent.load(tmp_path / "text.ckpt")
+
+
+def test_agent_acts_in_its_gymnasium_world(agent):
+    import gymnasium as gym
+
+    import morl_logic  # noqa: F401
+
+    spec = "o2 >= 1 & o3"
+    env = gym.make(f"morl_logic/{agent.world}-v0", objectives=agent.objectives, obs=agent.obs)
+    policy = agent.policy(spec)
+    obs, info = env.reset(seed=0)
+    done = False
+    while not done:
+        action = agent.act(obs, spec)
+        assert action == policy[info["state"]]
+        obs, _, terminated, truncated, info = env.step(action)
+        done = terminated or truncated
