@@ -132,3 +132,32 @@ pub fn load(path: &Path, device: &Device) -> Result<LoadedAgent, LoadError> {
         model,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bad_files_are_errors_naming_the_path() {
+        let dir = std::env::temp_dir().join(format!("agentfile-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let device = Device::flex();
+        let cases: [(&str, &[u8], &str); 4] = [
+            ("foreign.ckpt", b"PK\x03\x04 not an agent at all", "not a morl-logic agent file"),
+            ("short-meta.ckpt", b"MORLAGNT\xff\x00\x00\x00\x00\x00\x00\x00{}", "truncated metadata"),
+            ("bad-meta.ckpt", b"MORLAGNT\x02\x00\x00\x00\x00\x00\x00\x00{]", "bad metadata"),
+            ("missing.ckpt", b"", "cannot read agent file"),
+        ];
+        for (name, bytes, why) in cases {
+            let path = dir.join(name);
+            if name != "missing.ckpt" {
+                std::fs::write(&path, bytes).unwrap();
+            }
+            let e = load(&path, &device).err().expect("an error");
+            let text = e.to_string();
+            assert!(text.starts_with(&path.display().to_string()), "{text}");
+            assert!(text.contains(why), "{text}");
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
