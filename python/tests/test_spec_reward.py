@@ -18,7 +18,6 @@ def test_random_policy_scalar_is_the_spec_of_the_normalised_vector(env_id, spec)
     env = SpecReward(mo_gym.make(env_id), spec)
     space = env.unwrapped.reward_space
     s = Spec(spec, objectives=3)
-    rng = np.random.default_rng(1)
     env.action_space.seed(1)
     nonzero = 0
     for episode in range(5):
@@ -34,8 +33,7 @@ def test_random_policy_scalar_is_the_spec_of_the_normalised_vector(env_id, spec)
             assert info["spec"] == str(s)
             nonzero += r != 0
             done = terminated or truncated
-    assert rng is not None
-    assert env_id != "resource-gathering-v0" or nonzero > 0
+    assert nonzero > 0, "a random policy should meet the spec at least once in 5 episodes"
 
 
 def test_set_spec_and_bounds():

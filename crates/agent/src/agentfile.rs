@@ -143,9 +143,21 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let device = Device::flex();
         let cases: [(&str, &[u8], &str); 4] = [
-            ("foreign.ckpt", b"PK\x03\x04 not an agent at all", "not a morl-logic agent file"),
-            ("short-meta.ckpt", b"MORLAGNT\xff\x00\x00\x00\x00\x00\x00\x00{}", "truncated metadata"),
-            ("bad-meta.ckpt", b"MORLAGNT\x02\x00\x00\x00\x00\x00\x00\x00{]", "bad metadata"),
+            (
+                "foreign.ckpt",
+                b"PK\x03\x04 not an agent at all",
+                "not a morl-logic agent file",
+            ),
+            (
+                "short-meta.ckpt",
+                b"MORLAGNT\xff\x00\x00\x00\x00\x00\x00\x00{}",
+                "truncated metadata",
+            ),
+            (
+                "bad-meta.ckpt",
+                b"MORLAGNT\x02\x00\x00\x00\x00\x00\x00\x00{]",
+                "bad metadata",
+            ),
             ("missing.ckpt", b"", "cannot read agent file"),
         ];
         for (name, bytes, why) in cases {
