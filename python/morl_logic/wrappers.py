@@ -57,8 +57,10 @@ class SpecReward(gym.Wrapper, gym.utils.RecordConstructorArgs):
             raise ValueError(
                 f"{env.unwrapped!r} has no reward_space: give the reward bounds as low= and high="
             )
-        shape = space.shape if space is not None else np.shape(np.asarray(low, dtype=np.float64))
-        k = int(np.prod(shape)) if len(shape) else 1
+        if space is not None:
+            k = int(np.prod(space.shape))
+        else:
+            k = max(np.size(low), np.size(high))
         self.n_objectives = k
         self.reward_low = self._bound("low", space.low if low is None else low, k)
         self.reward_high = self._bound("high", space.high if high is None else high, k)

@@ -72,3 +72,22 @@ def test_wraps_our_worlds():
         _, r, terminated, truncated, info = env.step(3)
         assert r == Spec("o2 >= 1 & o3").eval(info["vector_reward"])
     assert truncated and not terminated
+
+
+def test_bounds_without_a_reward_space():
+    class Plain(gym.Env):
+        observation_space = gym.spaces.Discrete(1)
+        action_space = gym.spaces.Discrete(1)
+
+        def reset(self, *, seed=None, options=None):
+            super().reset(seed=seed)
+            return 0, {}
+
+        def step(self, action):
+            return 0, np.array([5.0, -2.0]), True, False, {}
+
+    env = SpecReward(Plain(), "o1 & !o2", low=[0, -4], high=10)
+    env.reset(seed=0)
+    _, r, *_, info = env.step(0)
+    np.testing.assert_allclose(info["normalized_reward"], [0.5, 2 / 14])
+    assert r == pytest.approx(0.5)
