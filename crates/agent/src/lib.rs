@@ -4,8 +4,7 @@
 //! [`qnet`] (the UVFA Q-network), [`model`] (the three conditionings), [`update`] (one DQN learning step).
 //! Training: [`config`], [`replay`] (over [`obs_table`]), [`schedule`], [`curriculum`], [`train`]
 //! (the one loop, over any `morl_env::MoEnv` and any conditioning), [`eval`] (navigation worlds),
-//! [`scoring`] (exact scores in any tabular world), [`checkpoint`], [`agentfile`] (reading
-//! trained-agent files),
+//! [`scoring`] (exact scores in any tabular world), [`checkpoint`], [`agentfile`] (trained-agent files),
 //! [`adam`] (a fused Adam for CPU backends).
 
 pub mod encoder;
