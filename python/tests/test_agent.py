@@ -79,13 +79,10 @@ def test_corrupt_and_foreign_files_raise_value_error(quick_agent, tmp_path):
         path = tmp_path / name
         if data is not None:
             path.write_bytes(data)
-        try:
+        # Agent files carry CRC-32 checksums (agent::agentfile): every flip is caught.
+        with pytest.raises(ValueError) as e:
             Agent.load(path)
-        except ValueError as e:
-            assert str(path) in str(e), (name, e)
-        else:
-            # A flip that lands in a float of the model leaves a loadable (different) agent.
-            assert name.startswith("flipped-"), name
+        assert str(path) in str(e.value), (name, e.value)
     with pytest.raises(ValueError, match="not a morl-logic agent file"):
         Agent.load(tmp_path / "text.ckpt")
 
