@@ -948,13 +948,6 @@ impl<E: MoEnv + Clone, C: Conditioning> Trainer<E, C> {
     /// Resumes a run of `cond` in `env` from a checkpoint written by [`Trainer::checkpoint`] (the
     /// same environment and conditioning as the original run).
     pub fn resume(env: &E, cond: C, ck: &Checkpoint, device: &Device) -> Result<Self> {
-        if ck.header.kind != C::KIND {
-            return Err(Error::Checkpoint(format!(
-                "a `{}` checkpoint, not a {} one",
-                ck.header.kind,
-                C::KIND
-            )));
-        }
         let cfg = ck.config()?;
         let mut t = Self::new(env, cond, &cfg, device)?;
         t.restore(ck)?;
