@@ -46,13 +46,7 @@ pub fn run(a: ReportArgs) -> CmdResult {
 }
 
 fn read_json(path: &Path) -> Result<serde_json::Value, Failure> {
-    let text = std::fs::read_to_string(path).map_err(|e| {
-        Failure::input(format!(
-            "error: cannot read {}: {}",
-            path.display(),
-            runfs::cause(&e)
-        ))
-    })?;
+    let text = runfs::read_text(path)?;
     serde_json::from_str(&text)
         .map_err(|e| Failure::input(format!("error: {}: {e}", path.display())))
 }

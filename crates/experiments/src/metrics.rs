@@ -59,13 +59,7 @@ pub fn write_metrics(path: &Path, rows: &[Row]) -> Result<(), Failure> {
 /// number where one is due, or a last row without its line end (a file cut mid-row) is an input
 /// error naming the line; so is a file with no rows.
 pub fn read_metrics(path: &Path) -> Result<Vec<Row>, Failure> {
-    let text = std::fs::read_to_string(path).map_err(|e| {
-        Failure::input(format!(
-            "error: cannot read {}: {}",
-            path.display(),
-            runfs::cause(&e)
-        ))
-    })?;
+    let text = runfs::read_text(path)?;
     let at =
         |line: usize, why: &str| Failure::input(format!("error: {}:{line}: {why}", path.display()));
     if text.is_empty() {

@@ -27,6 +27,18 @@ pub fn cause(e: &io::Error) -> String {
     }
 }
 
+/// The text of a file the user pointed at; a failure is an input error naming the path and the
+/// cause.
+pub fn read_text(path: &Path) -> Result<String, Failure> {
+    fs::read_to_string(path).map_err(|e| {
+        Failure::input(format!(
+            "error: cannot read {}: {}",
+            path.display(),
+            cause(&e)
+        ))
+    })
+}
+
 /// Writes `bytes` to `path` atomically; an error names the path and the cause.
 pub fn write_file(path: &Path, bytes: &[u8]) -> Result<(), Failure> {
     write_atomic(path, bytes).map_err(|e| {
