@@ -2,28 +2,35 @@
 //! tokens of a spec; the encoding is the final hidden state of the last layer in each direction
 //! (`[forward state at len−1, backward state at position 0]`, `2·hidden` values).
 //!
-//! Built for speed on small batches (Burn's `BiGru` pays its per-step overhead three times per
-//! step and direction) and for exact padding:
-//! - one input projection per layer for the whole sequence and both directions (a batched
-//!   `[2, T·B, F] × [2, F, 3H]` matmul; for the first layer a row gather of the input matrix,
-//!   which *is* one-hot·W);
-//! - the three gates of both directions fused in one batched `[2, B, H] × [2, H, 3H]` matmul per
-//!   step, with PyTorch/cuDNN's reset-after formulation
-//!   `r, z = σ(W_i{r,z} x + b_i{r,z} + W_h{r,z} h + b_h{r,z})`, `n = tanh(W_in x + b_in + r ⊙ (W_hn h + b_hn))`,
-//!   `h' = (1 − z) ⊙ n + z ⊙ h`, gate order `r, z, n` as in PyTorch;
-//! - the backward direction runs over each sequence reversed *within its own length*, and the
-//!   final states are read at `len − 1`, so padding never changes an encoding;
-//! - for training, [`SpecEncoder::forward_tape`] runs without autodiff and records the gates,
-//!   and [`SpecEncoder::backward`] is a hand-written backward pass through time (checked
-//!   against Burn's autodiff in the tests): the autodiff graph of the recurrence (~18 nodes per
-//!   step) cost ~13 ms per update, the hand-written pass ~4.5 ms;
-//! - `σ` and `tanh` are computed from `exp` (Flex's native `sigmoid`/`tanh` are 2–3× slower).
+//! The GRU is PyTorch/cuDNN's reset-after formulation
+//! `r, z = σ(W_i{r,z} x + b_i{r,z} + W_h{r,z} h + b_h{r,z})`, `n = tanh(W_in x + b_in + r ⊙ (W_hn h + b_hn))`,
+//! `h' = (1 − z) ⊙ n + z ⊙ h`, gate order `r, z, n` as in PyTorch; the backward direction runs
+//! over each sequence reversed *within its own length*, and the final states are read at
+//! `len − 1`, so padding never changes an encoding. It has two implementations:
+//! - [`SpecEncoder::forward`]: Burn tensor operations (differentiable on an autodiff device; one
+//!   input projection per layer for the whole sequence and both directions, the three gates of
+//!   both directions fused in one batched matmul per step). It is the reference the host path is
+//!   tested against, autodiff included.
+//! - the host path, which training, target encodings and acting use ([`SpecEncoder::forward_tape`],
+//!   [`SpecEncoder::backward`], [`SpecEncoder::encode_specs`]): the parameters are read to host
+//!   memory (`into_data`, so it works on every backend), the recurrence runs on packed sequences
+//!   (sorted by length, each step multiplies only the rows of the sequences still running, as
+//!   PyTorch's `PackedSequence`; padding is never computed) with `faer`'s sequential matrix
+//!   multiply, and the gradients go back as tensors. A GRU step is a handful of small matmuls
+//!   (`[B, 64] × [64, 192]`), where a tensor library's per-operation overhead dwarfs the
+//!   arithmetic; on the host a step costs the arithmetic. [`SpecEncoder::backward`] is a
+//!   hand-written backward pass through time, checked against Burn's autodiff of
+//!   [`SpecEncoder::forward`] in the tests. The two directions of a layer may run on two threads;
+//!   each direction's arithmetic is the same either way, so results do not depend on it.
+//! - `σ` and `tanh` are computed from `exp` on both paths (`tanh(x) = 2σ(2x) − 1`).
 
 use burn::config::Config;
 use burn::module::{Module, Param};
-use burn::tensor::{Device, IndexingUpdateOp, Int, Tensor, TensorData};
+use burn::tensor::{Device, Int, Tensor, TensorData};
+use faer::linalg::matmul::matmul;
+use faer::{Accum, MatMut, MatRef, Par};
 
-use crate::qnet::ParamInit;
+use crate::qnet::{ParamInit, to_host};
 
 /// Configuration of a [`SpecEncoder`].
 #[derive(Config, Debug)]
@@ -103,8 +110,6 @@ pub struct SpecEncoder {
 /// Stacked per-step tensors are laid out `[T, 2, B, ·]` (step, direction, batch); flattened,
 /// row `(t·2 + d)·B + b`. Direction 1 runs over each sequence reversed within its own length.
 pub(crate) struct BatchIndex {
-    b: usize,
-    t: usize,
     /// `[T·2·B]` flat `[B, T]` token positions, ordered `(t, d, b)`: `b·T + t` for the forward
     /// direction, `b·T + rev_b(t)` for the backward one.
     token_pos: Vec<i64>,
@@ -154,8 +159,6 @@ impl BatchIndex {
             finals.push(row(1, last, bi));
         }
         Self {
-            b,
-            t,
             token_pos,
             next_input,
             finals,
@@ -182,29 +185,6 @@ fn tanh<const D: usize>(x: Tensor<D>) -> Tensor<D> {
         .sub_scalar(1.0)
 }
 
-/// What the recurrence of one layer recorded for the backward pass (all `[T, 2, B, ·]`).
-struct LayerTape {
-    /// The layer input `[2, T·B, 2H]` (layers ≥ 1).
-    x: Option<Tensor<3>>,
-    /// Reset gates `[T, 2, B, H]`.
-    r: Tensor<4>,
-    /// Update gates `[T, 2, B, H]`.
-    z: Tensor<4>,
-    /// Candidate states `[T, 2, B, H]`.
-    n: Tensor<4>,
-    /// `W_hn·h + b_hn` `[T, 2, B, H]`.
-    ghn: Tensor<4>,
-    /// Output states `[T, 2, B, H]`.
-    out: Tensor<4>,
-}
-
-/// The forward pass of [`SpecEncoder::forward_tape`], kept for [`SpecEncoder::backward`].
-pub struct EncoderTape {
-    idx: BatchIndex,
-    tok: Tensor<1, Int>,
-    layers: Vec<LayerTape>,
-}
-
 /// Gradients of one layer's parameters (same shapes as the parameters).
 pub struct LayerGrads {
     /// Of [`BiGruLayer::w_ih`].
@@ -223,43 +203,19 @@ impl SpecEncoder {
         2 * self.hidden
     }
 
-    /// Encodes a padded batch of token sequences (differentiable when the module is on an
-    /// autodiff device).
+    /// Encodes a padded batch of token sequences with Burn tensor operations (differentiable
+    /// when the module is on an autodiff device; the reference of the host path).
     ///
     /// # Shapes
     /// `tokens: [B, T]` Int ids (values at positions `≥ lengths[b]` are padding and may be
     /// anything); `lengths: [B]` (each clamped to `1..=T`) → `[B, 2·hidden]`.
     pub fn forward(&self, tokens: Tensor<2, Int>, lengths: &[usize]) -> Tensor<2> {
-        self.run(tokens, lengths, false, false).0
-    }
-
-    /// Encodes like [`Self::forward`] but without autodiff (on the parameters' plain values),
-    /// recording what [`Self::backward`] needs. This is how the learner trains the encoder: a
-    /// hand-written backward pass through time costs far fewer (and fused) operations than
-    /// the autodiff graph of the recurrence.
-    pub fn forward_tape(
-        &self,
-        tokens: Tensor<2, Int>,
-        lengths: &[usize],
-    ) -> (Tensor<2>, EncoderTape) {
-        let (enc, tape) = self.run(tokens.inner(), lengths, true, true);
-        (enc, tape.expect("tape recorded"))
-    }
-
-    fn run(
-        &self,
-        tokens: Tensor<2, Int>,
-        lengths: &[usize],
-        plain: bool,
-        record: bool,
-    ) -> (Tensor<2>, Option<EncoderTape>) {
         let device = tokens.device();
         let [b, t] = tokens.dims();
         let h = self.hidden;
         let v = self.vocab_size;
         let idx = BatchIndex::new(b, t, lengths);
         let tb = t * b;
-        let val = |p: &Param<Tensor<3>>| if plain { p.val().inner() } else { p.val() };
 
         // Layer-0 token rows of the stacked input matrix [2V, 3H], ordered (t, d, b).
         let tok = tokens
@@ -271,33 +227,26 @@ impl SpecEncoder {
             Tensor::from_data(TensorData::new(vec![0i64, v as i64], [1, 2, 1]), &device);
         let tok = (tok + offset).reshape([2 * tb]);
 
-        let mut tapes = Vec::new();
         let mut out: Option<Tensor<2>> = None; // stacked outputs [T·2·B, H]
         for (l, layer) in self.layers.iter().enumerate() {
-            let b_ih = val(&layer.b_ih).unsqueeze_dim::<4>(0); // [1, 2, 1, 3H]
-            let (gi, x) = if l == 0 {
-                let w = val(&layer.w_ih).reshape([2 * v, 3 * h]);
-                let gi = w.select(0, tok.clone()).reshape([t, 2, b, 3 * h]) + b_ih;
-                (gi, None)
+            let b_ih = layer.b_ih.val().unsqueeze_dim::<4>(0); // [1, 2, 1, 3H]
+            let gi = if l == 0 {
+                let w = layer.w_ih.val().reshape([2 * v, 3 * h]);
+                w.select(0, tok.clone()).reshape([t, 2, b, 3 * h]) + b_ih
             } else {
                 let prev = out.take().expect("previous layer output");
                 let x = prev
                     .select(0, int_tensor(&idx.next_input, &device))
                     .reshape([2, tb, 2 * h]);
-                let gi = x
-                    .clone()
-                    .matmul(val(&layer.w_ih))
+                x.matmul(layer.w_ih.val())
                     .reshape([2, t, b, 3 * h])
                     .swap_dims(0, 1)
-                    + b_ih;
-                (gi, record.then_some(x))
+                    + b_ih
             };
-            let w_hh = val(&layer.w_hh);
-            let b_hh = val(&layer.b_hh);
+            let w_hh = layer.w_hh.val();
+            let b_hh = layer.b_hh.val();
             let mut state: Tensor<3> = Tensor::zeros([2, b, h], &device);
             let mut hs = Vec::with_capacity(t);
-            let (mut rs, mut zs, mut ns, mut ghns) =
-                (Vec::new(), Vec::new(), Vec::new(), Vec::new());
             for ti in 0..t {
                 let gi_t = gi.clone().slice(ti..ti + 1).reshape([2, b, 3 * h]);
                 let gh = state.clone().matmul(w_hh.clone()) + b_hh.clone();
@@ -308,37 +257,146 @@ impl SpecEncoder {
                 let r = rz.clone().slice([0..2, 0..b, 0..h]);
                 let z = rz.slice([0..2, 0..b, h..2 * h]);
                 let ghn = gh.slice([0..2, 0..b, 2 * h..3 * h]);
-                let n = tanh(gi_t.slice([0..2, 0..b, 2 * h..3 * h]) + r.clone() * ghn.clone());
-                state = n.clone() + z.clone() * (state - n.clone());
+                let n = tanh(gi_t.slice([0..2, 0..b, 2 * h..3 * h]) + r * ghn);
+                state = n.clone() + z * (state - n);
                 hs.push(state.clone());
-                if record {
-                    rs.push(r);
-                    zs.push(z);
-                    ns.push(n);
-                    ghns.push(ghn);
-                }
             }
-            let stacked = Tensor::stack::<4>(hs, 0); // [T, 2, B, H]
-            out = Some(stacked.clone().reshape([2 * tb, h]));
-            if record {
-                tapes.push(LayerTape {
-                    x,
-                    r: Tensor::stack(rs, 0),
-                    z: Tensor::stack(zs, 0),
-                    n: Tensor::stack(ns, 0),
-                    ghn: Tensor::stack(ghns, 0),
-                    out: stacked,
-                });
+            out = Some(Tensor::stack::<4>(hs, 0).reshape([2 * tb, h]));
+        }
+        out.expect("at least one layer")
+            .select(0, int_tensor(&idx.finals, &device))
+            .reshape([b, 2 * h])
+    }
+
+    /// Encodes spec token sequences on the host path (no autodiff, no tape): `[M, 2·hidden]` on
+    /// `device`. Equal to [`Self::forward`] of [`token_batch`] up to rounding.
+    pub fn encode_specs(&self, specs: &[Vec<u32>], device: &Device) -> Tensor<2> {
+        let b = specs.len();
+        Tensor::from_data(
+            TensorData::new(self.encode_host(specs), [b, 2 * self.hidden]),
+            device,
+        )
+    }
+
+    /// [`Self::encode_specs`] as host values `[M, 2·hidden]`, row-major.
+    pub fn encode_host(&self, specs: &[Vec<u32>]) -> Vec<f32> {
+        let (tokens, b, t) = host_tokens(specs);
+        let lengths: Vec<usize> = specs.iter().map(Vec::len).collect();
+        self.run_host(&tokens, b, t, &lengths, false, false).0
+    }
+
+    /// Encodes like [`Self::forward`] (on the parameters' plain values, without autodiff) on the
+    /// host path, recording what [`Self::backward`] needs. This is how the learner trains the
+    /// encoder.
+    pub fn forward_tape(
+        &self,
+        tokens: Tensor<2, Int>,
+        lengths: &[usize],
+    ) -> (Tensor<2>, EncoderTape) {
+        let device = tokens.device();
+        let [b, t] = tokens.dims();
+        let ids: Vec<i64> = tokens.inner().into_data().iter::<i64>().collect();
+        let (enc, tape) = self.run_host(&ids, b, t, lengths, true, false);
+        let enc = Tensor::from_data(TensorData::new(enc, [b, 2 * self.hidden]), &device);
+        (enc, tape.expect("tape recorded"))
+    }
+
+    /// [`Self::forward_tape`] of spec token sequences given on the host, returning host values
+    /// `[M, 2·hidden]`; with `parallel`, the two directions of each layer run on two threads
+    /// (same results).
+    pub fn forward_tape_host(&self, specs: &[Vec<u32>], parallel: bool) -> (Vec<f32>, EncoderTape) {
+        let (tokens, b, t) = host_tokens(specs);
+        let lengths: Vec<usize> = specs.iter().map(Vec::len).collect();
+        let (enc, tape) = self.run_host(&tokens, b, t, &lengths, true, parallel);
+        (enc, tape.expect("tape recorded"))
+    }
+
+    /// The host forward pass of `tokens` (`[B, T]` row-major): the encodings `[B, 2H]`
+    /// row-major, and with `record` the tape.
+    fn run_host(
+        &self,
+        tokens: &[i64],
+        b: usize,
+        t: usize,
+        lengths: &[usize],
+        record: bool,
+        parallel: bool,
+    ) -> (Vec<f32>, Option<EncoderTape>) {
+        let h = self.hidden;
+        let g = 3 * h;
+        let v = self.vocab_size;
+        let pk = Packing::new(b, t, lengths);
+        let rows = pk.rows();
+        // Layer-0 inputs: the token of each packed (position-major) row.
+        let mut tok = Vec::with_capacity(rows);
+        for p in 0..pk.t {
+            for i in 0..pk.active[p] {
+                let id = tokens[pk.order[i] * t + p];
+                tok.push(id.clamp(0, v.saturating_sub(1) as i64) as usize);
             }
         }
-        let enc = out
-            .expect("at least one layer")
-            .select(0, int_tensor(&idx.finals, &device))
-            .reshape([b, 2 * h]);
+        let weights: Vec<HostLayer> = self.layers.iter().map(HostLayer::of).collect();
+        let mut outs: Vec<Vec<f32>> = Vec::with_capacity(weights.len());
+        let mut dirs = Vec::with_capacity(weights.len());
+        for (l, w) in weights.iter().enumerate() {
+            let f = if l == 0 { v } else { 2 * h };
+            let prev = outs.last();
+            let (fwd, bwd) = both(parallel, |d| {
+                // The input projection gi = x·W_ih + b_ih of every packed row, [R, 3H].
+                let w_ih = &w.w_ih[d * f * g..(d + 1) * f * g];
+                let b_ih = &w.b_ih[d * g..(d + 1) * g];
+                let mut gi = vec![0.0f32; rows * g];
+                match prev {
+                    None => {
+                        for (row, &id) in gi.chunks_exact_mut(g).zip(&tok) {
+                            for ((o, &wv), &bv) in row.iter_mut().zip(&w_ih[id * g..]).zip(b_ih) {
+                                *o = wv + bv;
+                            }
+                        }
+                    }
+                    Some(x) => {
+                        gemm(&mut gi, x, false, w_ih, false, [rows, f, g], false);
+                        for row in gi.chunks_exact_mut(g) {
+                            for (o, &bv) in row.iter_mut().zip(b_ih) {
+                                *o += bv;
+                            }
+                        }
+                    }
+                }
+                let w_hh = &w.w_hh[d * h * g..(d + 1) * h * g];
+                let b_hh = &w.b_hh[d * g..(d + 1) * g];
+                forward_direction(&pk, d, h, &gi, w_hh, b_hh, record)
+            });
+            // The layer output [R, 2H]: forward half, backward half.
+            let mut out = vec![0.0f32; rows * 2 * h];
+            for ((o, a), c) in out
+                .chunks_exact_mut(2 * h)
+                .zip(fwd.0.chunks_exact(h))
+                .zip(bwd.0.chunks_exact(h))
+            {
+                o[..h].copy_from_slice(a);
+                o[h..].copy_from_slice(c);
+            }
+            outs.push(out);
+            if record {
+                dirs.push([fwd.1.expect("tape"), bwd.1.expect("tape")]);
+            }
+        }
+        let last = outs.last().expect("at least one layer");
+        let mut enc = vec![0.0f32; b * 2 * h];
+        for i in 0..b {
+            let bi = pk.order[i];
+            let fin = (pk.off[pk.lens[i] - 1] + i) * 2 * h;
+            let first = (pk.off[0] + i) * 2 * h;
+            enc[bi * 2 * h..bi * 2 * h + h].copy_from_slice(&last[fin..fin + h]);
+            enc[bi * 2 * h + h..(bi + 1) * 2 * h].copy_from_slice(&last[first + h..first + 2 * h]);
+        }
         let tape = record.then(|| EncoderTape {
-            idx,
+            pk,
             tok,
-            layers: tapes,
+            weights,
+            outs,
+            dirs,
         });
         (enc, tape)
     }
@@ -346,98 +404,87 @@ impl SpecEncoder {
     /// Backward pass through time: the gradients of every layer's parameters, given the
     /// gradient `d_enc: [B, 2·hidden]` of the loss with respect to the encodings returned by
     /// [`Self::forward_tape`] (plain tensors, no autodiff). With `parallel`, the two directions
-    /// of each layer run on two threads.
+    /// of each layer run on two threads (same results).
     pub fn backward(&self, tape: EncoderTape, d_enc: Tensor<2>, parallel: bool) -> Vec<LayerGrads> {
         let device = d_enc.device();
-        let d_enc = d_enc.inner();
-        let EncoderTape { idx, tok, layers } = tape;
-        let (b, t, h, v) = (idx.b, idx.t, self.hidden, self.vocab_size);
-        let rows = 2 * t * b;
-        // Gradient w.r.t. the stacked outputs of the current layer, [T·2·B, H].
-        let mut d_out: Tensor<2> = Tensor::zeros([rows, h], &device).select_assign(
-            0,
-            int_tensor(&idx.finals, &device),
-            d_enc.reshape([2 * b, h]),
-            IndexingUpdateOp::Add,
-        );
-        let mut grads = Vec::with_capacity(layers.len());
-        for (l, (layer, tp)) in self.layers.iter().zip(layers).enumerate().rev() {
-            let d_out4 = d_out.clone().reshape([t, 2, b, h]);
-            let w_hh = layer.w_hh.val().inner();
-            let w_ih = layer.w_ih.val().inner();
-            let run = |d: usize| {
-                let dir = |x: &Tensor<4>| {
-                    let [_, _, _, w] = x.dims();
-                    x.clone().slice([0..t, d..d + 1]).reshape([t, b, w])
-                };
-                let w_hh_d = w_hh.clone().slice(d..d + 1).reshape([h, 3 * h]);
-                let w_ih_d = if l == 0 {
-                    None
-                } else {
-                    Some(w_ih.clone().slice(d..d + 1).reshape([2 * h, 3 * h]))
-                };
-                let x_d =
-                    tp.x.as_ref()
-                        .map(|x| x.clone().slice(d..d + 1).reshape([t * b, 2 * h]));
-                backward_direction(
-                    BackwardInputs {
-                        r: dir(&tp.r),
-                        z: dir(&tp.z),
-                        n: dir(&tp.n),
-                        ghn: dir(&tp.ghn),
-                        out: dir(&tp.out),
-                        d_out: dir(&d_out4),
-                        w_hh: w_hh_d,
-                        w_ih: w_ih_d,
-                        x: x_d,
-                    },
-                    &device,
-                )
-            };
-            let (g0, g1) = if !parallel {
-                (run(0), run(1))
-            } else {
-                std::thread::scope(|scope| {
-                    let other = scope.spawn(|| run(1));
-                    let g0 = run(0);
-                    (g0, other.join().expect("encoder backward thread"))
-                })
-            };
-            let pair = |a: Tensor<2>, c: Tensor<2>| {
-                let [r, w] = a.dims();
-                Tensor::stack::<3>(vec![a, c], 0).reshape([2, r, w])
-            };
-            let w_ih_g = if l == 0 {
-                // dgi rows in (t, d, b) order, as the layer-0 token indices.
-                let dgi = Tensor::stack::<4>(
-                    vec![g0.dgi.reshape([t, b, 3 * h]), g1.dgi.reshape([t, b, 3 * h])],
-                    1,
-                )
-                .reshape([rows, 3 * h]);
-                Tensor::<2>::zeros([2 * v, 3 * h], &device)
-                    .select_assign(0, tok.clone(), dgi, IndexingUpdateOp::Add)
-                    .reshape([2, v, 3 * h])
-            } else {
-                let dx = Tensor::cat(
-                    vec![
-                        g0.dx.expect("dx").reshape([2 * t * b, h]),
-                        g1.dx.expect("dx").reshape([2 * t * b, h]),
-                    ],
-                    0,
-                );
-                d_out = Tensor::zeros([rows, h], &device).select_assign(
-                    0,
-                    int_tensor(&idx.next_input, &device),
-                    dx,
-                    IndexingUpdateOp::Add,
-                );
-                pair(g0.w_ih.expect("w_ih"), g1.w_ih.expect("w_ih"))
+        self.backward_host(tape, &to_host(d_enc.inner()), parallel, &device)
+    }
+
+    /// [`Self::backward`] from host values `g_enc` `[B, 2·hidden]`; the gradients on `device`.
+    pub fn backward_host(
+        &self,
+        tape: EncoderTape,
+        g_enc: &[f32],
+        parallel: bool,
+        device: &Device,
+    ) -> Vec<LayerGrads> {
+        let EncoderTape {
+            pk,
+            tok,
+            weights,
+            outs,
+            dirs,
+        } = tape;
+        let (h, v) = (self.hidden, self.vocab_size);
+        let g = 3 * h;
+        let rows = pk.rows();
+        // Gradient w.r.t. the current layer's output [R, 2H] (packed, position-major).
+        let mut d_y = vec![0.0f32; rows * 2 * h];
+        for i in 0..pk.b {
+            let bi = pk.order[i];
+            let fin = (pk.off[pk.lens[i] - 1] + i) * 2 * h;
+            let first = (pk.off[0] + i) * 2 * h;
+            for j in 0..h {
+                d_y[fin + j] += g_enc[bi * 2 * h + j];
+                d_y[first + h + j] += g_enc[bi * 2 * h + h + j];
+            }
+        }
+        let mut grads = Vec::with_capacity(weights.len());
+        for l in (0..weights.len()).rev() {
+            let w = &weights[l];
+            let f = if l == 0 { v } else { 2 * h };
+            let x = (l > 0).then(|| outs[l - 1].as_slice());
+            let d_y_ref = &d_y;
+            let (g0, g1) = both(parallel, |d| {
+                let w_hh = &w.w_hh[d * h * g..(d + 1) * h * g];
+                let mut dg = backward_direction(&pk, d, h, &dirs[l][d], d_y_ref, w_hh);
+                let w_ih = &w.w_ih[d * f * g..(d + 1) * f * g];
+                let mut d_w_ih = vec![0.0f32; f * g];
+                match x {
+                    None => {
+                        for (row, &id) in dg.dgi.chunks_exact(g).zip(&tok) {
+                            for (o, &dv) in d_w_ih[id * g..(id + 1) * g].iter_mut().zip(row) {
+                                *o += dv;
+                            }
+                        }
+                    }
+                    Some(x) => {
+                        gemm(&mut d_w_ih, x, true, &dg.dgi, false, [f, rows, g], false);
+                        let mut dx = vec![0.0f32; rows * f];
+                        gemm(&mut dx, &dg.dgi, false, w_ih, true, [rows, g, f], false);
+                        dg.dx = Some(dx);
+                    }
+                }
+                (dg, d_w_ih)
+            });
+            if l > 0 {
+                let (a, c) = (g0.0.dx.as_ref(), g1.0.dx.as_ref());
+                for ((o, &p), &q) in d_y
+                    .iter_mut()
+                    .zip(a.expect("dx"))
+                    .zip(c.expect("dx"))
+                {
+                    *o = p + q;
+                }
+            }
+            let pair = |a: &[f32], c: &[f32], shape: [usize; 3]| {
+                Tensor::<3>::from_data(TensorData::new([a, c].concat(), shape), device)
             };
             grads.push(LayerGrads {
-                w_ih: w_ih_g,
-                b_ih: pair(g0.b_ih, g1.b_ih),
-                w_hh: pair(g0.w_hh, g1.w_hh),
-                b_hh: pair(g0.b_hh, g1.b_hh),
+                w_ih: pair(&g0.1, &g1.1, [2, f, g]),
+                b_ih: pair(&g0.0.b_ih, &g1.0.b_ih, [2, 1, g]),
+                w_hh: pair(&g0.0.w_hh, &g1.0.w_hh, [2, h, g]),
+                b_hh: pair(&g0.0.b_hh, &g1.0.b_hh, [2, 1, g]),
             });
         }
         grads.reverse();
@@ -445,90 +492,328 @@ impl SpecEncoder {
     }
 }
 
-/// One direction of one layer's tape (`[T, B, ·]`) and weights, for [`backward_direction`].
-struct BackwardInputs {
-    r: Tensor<3>,
-    z: Tensor<3>,
-    n: Tensor<3>,
-    ghn: Tensor<3>,
-    out: Tensor<3>,
-    d_out: Tensor<3>,
-    /// `[H, 3H]`.
-    w_hh: Tensor<2>,
-    /// `[F, 3H]` (layers ≥ 1).
-    w_ih: Option<Tensor<2>>,
-    /// The layer input `[T·B, F]` (layers ≥ 1).
-    x: Option<Tensor<2>>,
+/// Runs `f(0)` and `f(1)` (the two directions), on two threads when `parallel`.
+fn both<T: Send>(parallel: bool, f: impl Fn(usize) -> T + Sync) -> (T, T) {
+    if parallel {
+        std::thread::scope(|s| {
+            let other = s.spawn(|| f(1));
+            let a = f(0);
+            (a, other.join().expect("encoder direction thread"))
+        })
+    } else {
+        (f(0), f(1))
+    }
+}
+
+/// `[B, T]` row-major token ids of `specs` padded with 0 (`T` = the longest, at least 1).
+fn host_tokens(specs: &[Vec<u32>]) -> (Vec<i64>, usize, usize) {
+    let b = specs.len();
+    let t = specs.iter().map(Vec::len).max().unwrap_or(0).max(1);
+    let mut data = vec![0i64; b * t];
+    for (bi, s) in specs.iter().enumerate() {
+        for (ti, &v) in s.iter().enumerate() {
+            data[bi * t + ti] = i64::from(v);
+        }
+    }
+    (data, b, t)
+}
+
+// ---------------------------------------------------------------------------------------------
+// The host path
+
+/// `c = op(a)·op(b)` (with `add`: `c += op(a)·op(b)`) on row-major host buffers, by faer's
+/// sequential kernel. `[m, k, n]`: `op(a)` is `[m, k]` (with `ta`, `a` holds its transpose
+/// `[k, m]`), `op(b)` is `[k, n]` (with `tb`, `b` holds `[n, k]`), `c` is `[m, n]`.
+pub(crate) fn gemm(
+    c: &mut [f32],
+    a: &[f32],
+    ta: bool,
+    b: &[f32],
+    tb: bool,
+    [m, k, n]: [usize; 3],
+    add: bool,
+) {
+    if m == 0 || n == 0 {
+        return;
+    }
+    let lhs = if ta {
+        MatRef::from_row_major_slice(&a[..k * m], k, m)
+            .transpose()
+            .as_dyn_stride()
+    } else {
+        MatRef::from_row_major_slice(&a[..m * k], m, k).as_dyn_stride()
+    };
+    let rhs = if tb {
+        MatRef::from_row_major_slice(&b[..n * k], n, k)
+            .transpose()
+            .as_dyn_stride()
+    } else {
+        MatRef::from_row_major_slice(&b[..k * n], k, n).as_dyn_stride()
+    };
+    let dst = MatMut::from_row_major_slice_mut(&mut c[..m * n], m, n);
+    let accum = if add { Accum::Add } else { Accum::Replace };
+    matmul(dst, accum, lhs, rhs, 1.0f32, Par::Seq);
+}
+
+/// `σ(x)` from `exp`.
+#[inline(always)]
+fn sig(x: f32) -> f32 {
+    1.0 / (1.0 + (-x).exp())
+}
+
+/// The packed layout of one batch: sequences sorted by length (longest first, stable), and for
+/// every position `p` the rows `off[p]..off[p] + active[p]` of the sequences that reach it.
+/// Per-row buffers `[R, ·]` are laid out so, `R = Σ lengths`: position-major (the layer inputs
+/// and outputs, `gi`), or step-major for one direction (its tape), the same rows since a
+/// sequence takes part in step `s` exactly when it has a position `s`.
+struct Packing {
+    b: usize,
+    t: usize,
+    /// Length of each packed sequence (non-increasing), clamped to `1..=T`.
+    lens: Vec<usize>,
+    /// Packed index → batch index.
+    order: Vec<usize>,
+    /// First row of each position; `off[T] = R`.
+    off: Vec<usize>,
+    /// Sequences reaching each position (they are the first `active[p]`).
+    active: Vec<usize>,
+}
+
+impl Packing {
+    fn new(b: usize, t: usize, lengths: &[usize]) -> Self {
+        let len = |bi: usize| lengths.get(bi).copied().unwrap_or(t).clamp(1, t.max(1));
+        let mut order: Vec<usize> = (0..b).collect();
+        order.sort_by_key(|&i| std::cmp::Reverse(len(i)));
+        let lens: Vec<usize> = order.iter().map(|&i| len(i)).collect();
+        let mut off = Vec::with_capacity(t + 1);
+        let mut active = Vec::with_capacity(t);
+        let mut acc = 0;
+        for p in 0..t {
+            off.push(acc);
+            let k = lens.iter().take_while(|&&l| l > p).count();
+            active.push(k);
+            acc += k;
+        }
+        off.push(acc);
+        Self {
+            b,
+            t,
+            lens,
+            order,
+            off,
+            active,
+        }
+    }
+
+    fn rows(&self) -> usize {
+        self.off[self.t]
+    }
+
+    /// Position-major row of packed sequence `i` at step `s` of direction `d`.
+    #[inline(always)]
+    fn pos_row(&self, d: usize, s: usize, i: usize) -> usize {
+        let p = if d == 0 { s } else { self.lens[i] - 1 - s };
+        self.off[p] + i
+    }
+}
+
+/// One layer's parameters on the host (row-major, both directions).
+struct HostLayer {
+    /// `[2, F, 3H]`.
+    w_ih: Vec<f32>,
+    /// `[2, 3H]`.
+    b_ih: Vec<f32>,
+    /// `[2, H, 3H]`.
+    w_hh: Vec<f32>,
+    /// `[2, 3H]`.
+    b_hh: Vec<f32>,
+}
+
+impl HostLayer {
+    fn of(layer: &BiGruLayer) -> Self {
+        let host = |p: &Param<Tensor<3>>| to_host(p.val().inner());
+        Self {
+            w_ih: host(&layer.w_ih),
+            b_ih: host(&layer.b_ih),
+            w_hh: host(&layer.w_hh),
+            b_hh: host(&layer.b_hh),
+        }
+    }
+}
+
+/// What one direction of one layer recorded, step-major `[R, H]` each.
+struct DirTape {
+    /// Reset gates.
+    r: Vec<f32>,
+    /// Update gates.
+    z: Vec<f32>,
+    /// Candidate states.
+    n: Vec<f32>,
+    /// `W_hn·h + b_hn`.
+    ghn: Vec<f32>,
+    /// The state before the step.
+    h_prev: Vec<f32>,
+}
+
+/// The forward pass of [`SpecEncoder::forward_tape`], kept for [`SpecEncoder::backward`].
+pub struct EncoderTape {
+    pk: Packing,
+    /// The token of each packed row (the layer-0 input).
+    tok: Vec<usize>,
+    /// The parameters the pass used.
+    weights: Vec<HostLayer>,
+    /// Each layer's output `[R, 2H]` (the next layer's input).
+    outs: Vec<Vec<f32>>,
+    /// Each layer's tapes, by direction.
+    dirs: Vec<[DirTape; 2]>,
+}
+
+/// The recurrence of direction `d` of one layer over its input gates `gi` (`[R, 3H]`,
+/// position-major, biases included): its outputs `[R, H]` (position-major) and, with `record`,
+/// its tape.
+fn forward_direction(
+    pk: &Packing,
+    d: usize,
+    h: usize,
+    gi: &[f32],
+    w_hh: &[f32],
+    b_hh: &[f32],
+    record: bool,
+) -> (Vec<f32>, Option<DirTape>) {
+    let g = 3 * h;
+    let rows = pk.rows();
+    let mut out = vec![0.0f32; rows * h];
+    let buf = || if record { vec![0.0f32; rows * h] } else { Vec::new() };
+    let (mut tr, mut tz, mut tn, mut tg, mut tp) = (buf(), buf(), buf(), buf(), buf());
+    let mut state = vec![0.0f32; pk.b * h];
+    let mut gh = vec![0.0f32; pk.b * g];
+    for s in 0..pk.t {
+        let k = pk.active[s];
+        if k == 0 {
+            break;
+        }
+        gemm(&mut gh, &state, false, w_hh, false, [k, h, g], false);
+        for i in 0..k {
+            let prow = pk.pos_row(d, s, i);
+            let srow = pk.off[s] + i;
+            let gir = &gi[prow * g..(prow + 1) * g];
+            let ghr = &gh[i * g..(i + 1) * g];
+            let st = &mut state[i * h..(i + 1) * h];
+            let o = &mut out[prow * h..(prow + 1) * h];
+            for j in 0..h {
+                let r = sig(gir[j] + (ghr[j] + b_hh[j]));
+                let z = sig(gir[h + j] + (ghr[h + j] + b_hh[h + j]));
+                let ghn = ghr[2 * h + j] + b_hh[2 * h + j];
+                let n = 2.0 * sig(2.0 * (gir[2 * h + j] + r * ghn)) - 1.0;
+                let hp = st[j];
+                let hn = n + z * (hp - n);
+                if record {
+                    let e = srow * h + j;
+                    tr[e] = r;
+                    tz[e] = z;
+                    tn[e] = n;
+                    tg[e] = ghn;
+                    tp[e] = hp;
+                }
+                st[j] = hn;
+                o[j] = hn;
+            }
+        }
+    }
+    let tape = record.then_some(DirTape {
+        r: tr,
+        z: tz,
+        n: tn,
+        ghn: tg,
+        h_prev: tp,
+    });
+    (out, tape)
 }
 
 /// Gradients of one direction of one layer.
-struct DirectionGrads {
-    /// `[T·B, 3H]`, rows `(t, b)`.
-    dgi: Tensor<2>,
-    b_ih: Tensor<2>,
-    b_hh: Tensor<2>,
-    w_hh: Tensor<2>,
-    w_ih: Option<Tensor<2>>,
-    /// `[T·B, F]`.
-    dx: Option<Tensor<2>>,
+struct DirGrads {
+    /// `∂gi` `[R, 3H]`, position-major (the input projection's gradient).
+    dgi: Vec<f32>,
+    /// `[3H]`.
+    b_ih: Vec<f32>,
+    /// `[3H]`.
+    b_hh: Vec<f32>,
+    /// `[H, 3H]`.
+    w_hh: Vec<f32>,
+    /// The layer input's gradient from this direction `[R, F]` (layers ≥ 1).
+    dx: Option<Vec<f32>>,
 }
 
-/// Backward through time of one direction (reset-after GRU, see the module docs):
-/// with `h' = n + z ⊙ (h − n)`, `n = tanh(a_n)`, `a_n = gi_n + r ⊙ ghn`, `r, z = σ(a_{r,z})`:
+/// Backward through time of direction `d` (reset-after GRU, see the module docs): with
+/// `h' = n + z ⊙ (h − n)`, `n = tanh(a_n)`, `a_n = gi_n + r ⊙ ghn`, `r, z = σ(a_{r,z})`:
 /// `∂a_n = ∂h'(1 − z)(1 − n²)`, `∂a_z = ∂h'(h − n) z(1 − z)`, `∂a_r = ∂a_n · ghn · r(1 − r)`,
-/// `∂ghn = ∂a_n ⊙ r`, `∂h = ∂h' ⊙ z + [∂a_r, ∂a_z, ∂ghn]·W_hhᵀ`.
-fn backward_direction(inp: BackwardInputs, device: &Device) -> DirectionGrads {
-    let [t, b, h] = inp.n.dims();
-    let zero: Tensor<3> = Tensor::zeros([1, b, h], device);
-    let h_prev = if t > 1 {
-        Tensor::cat(vec![zero, inp.out.slice(0..t - 1)], 0)
-    } else {
-        zero
-    };
-    // Step-independent factors, for all steps at once.
-    let omz = inp.z.clone().neg().add_scalar(1.0);
-    let da_n_f = omz.clone() * (inp.n.clone() * inp.n.clone()).neg().add_scalar(1.0);
-    let da_z_f = (h_prev.clone() - inp.n) * inp.z.clone() * omz;
-    let da_r_f = inp.ghn * inp.r.clone() * inp.r.clone().neg().add_scalar(1.0);
-    // A contiguous W_hhᵀ [3H, H]: Flex's matmul is ~2.5× faster on it than on a transposed view,
-    // and a host round trip is its cheapest copy (a strided elementwise copy is much slower).
-    let w_hh_t: Tensor<2> = Tensor::from_data(inp.w_hh.transpose().into_data(), device);
-    let step = |x: &Tensor<3>, ti: usize| x.clone().slice(ti..ti + 1).reshape([b, h]);
-    let mut dh: Tensor<2> = Tensor::zeros([b, h], device);
-    let mut dghs = Vec::with_capacity(t);
-    let mut dans = Vec::with_capacity(t);
-    for ti in (0..t).rev() {
-        dh = dh + step(&inp.d_out, ti);
-        let da_n = dh.clone() * step(&da_n_f, ti);
-        let da_z = dh.clone() * step(&da_z_f, ti);
-        let da_r = da_n.clone() * step(&da_r_f, ti);
-        let dghn = da_n.clone() * step(&inp.r, ti);
-        let dgh = Tensor::cat(vec![da_r.clone(), da_z.clone(), dghn], 1); // [B, 3H]
-        dans.push(Tensor::cat(vec![da_r, da_z, da_n], 1)); // ∂gi, [B, 3H]
-        dh = dh * step(&inp.z, ti) + dgh.clone().matmul(w_hh_t.clone());
-        dghs.push(dgh);
-    }
-    dghs.reverse();
-    dans.reverse();
-    let dgh = Tensor::cat(dghs, 0); // [T·B, 3H]
-    let dgi = Tensor::cat(dans, 0); // [T·B, 3H]
-    let b_hh = dgh.clone().sum_dim(0);
-    let b_ih = dgi.clone().sum_dim(0);
-    let w_hh = h_prev.reshape([t * b, h]).transpose().matmul(dgh);
-    let (w_ih, dx) = match (inp.x, inp.w_ih) {
-        (Some(x), Some(w)) => {
-            let dx = dgi.clone().matmul(w.transpose());
-            (Some(x.transpose().matmul(dgi.clone())), Some(dx))
+/// `∂ghn = ∂a_n ⊙ r`, `∂h = ∂h' ⊙ z + [∂a_r, ∂a_z, ∂ghn]·W_hhᵀ`. `d_y`: the gradient of the
+/// layer output `[R, 2H]` (this direction's half is read).
+fn backward_direction(
+    pk: &Packing,
+    d: usize,
+    h: usize,
+    tp: &DirTape,
+    d_y: &[f32],
+    w_hh: &[f32],
+) -> DirGrads {
+    let g = 3 * h;
+    let rows = pk.rows();
+    let mut dgh = vec![0.0f32; rows * g]; // step-major
+    let mut dgi = vec![0.0f32; rows * g]; // position-major
+    let mut dh = vec![0.0f32; pk.b * h];
+    for s in (0..pk.t).rev() {
+        let k = pk.active[s];
+        if k == 0 {
+            continue;
         }
-        _ => (None, None),
+        for i in 0..k {
+            let prow = pk.pos_row(d, s, i);
+            let srow = pk.off[s] + i;
+            let dyr = &d_y[prow * 2 * h + d * h..prow * 2 * h + (d + 1) * h];
+            let dhr = &mut dh[i * h..(i + 1) * h];
+            let e = srow * h;
+            let (r, z, n) = (&tp.r[e..e + h], &tp.z[e..e + h], &tp.n[e..e + h]);
+            let (ghn, hp) = (&tp.ghn[e..e + h], &tp.h_prev[e..e + h]);
+            let (gh_r, gi_r) = (
+                &mut dgh[srow * g..(srow + 1) * g],
+                &mut dgi[prow * g..(prow + 1) * g],
+            );
+            for j in 0..h {
+                let dhj = dhr[j] + dyr[j];
+                let omz = 1.0 - z[j];
+                let da_n = dhj * (omz * (1.0 - n[j] * n[j]));
+                let da_z = dhj * ((hp[j] - n[j]) * z[j] * omz);
+                let da_r = da_n * (ghn[j] * r[j] * (1.0 - r[j]));
+                gh_r[j] = da_r;
+                gh_r[h + j] = da_z;
+                gh_r[2 * h + j] = da_n * r[j];
+                gi_r[j] = da_r;
+                gi_r[h + j] = da_z;
+                gi_r[2 * h + j] = da_n;
+                dhr[j] = dhj * z[j];
+            }
+        }
+        let o = pk.off[s] * g;
+        gemm(&mut dh, &dgh[o..o + k * g], false, w_hh, true, [k, g, h], true);
+    }
+    let col_sums = |m: &[f32]| {
+        let mut acc = vec![0.0f32; g];
+        for row in m.chunks_exact(g) {
+            for (a, &x) in acc.iter_mut().zip(row) {
+                *a += x;
+            }
+        }
+        acc
     };
-    DirectionGrads {
+    let mut w = vec![0.0f32; h * g];
+    gemm(&mut w, &tp.h_prev, true, &dgh, false, [h, rows, g], false);
+    DirGrads {
+        b_ih: col_sums(&dgi),
+        b_hh: col_sums(&dgh),
+        w_hh: w,
         dgi,
-        b_ih,
-        b_hh,
-        w_hh,
-        w_ih,
-        dx,
+        dx: None,
     }
 }
 
@@ -724,6 +1009,54 @@ mod tests {
             check(&format!("w_hh {l}"), layer.w_hh.val().grad(&grads), &g.w_hh);
             check(&format!("b_hh {l}"), layer.b_hh.val().grad(&grads), &g.b_hh);
         }
+    }
+
+    #[test]
+    fn host_path_equals_the_tensor_path_and_ignores_padding() {
+        let d = dev();
+        let enc = SpecEncoderConfig::new(10).init_seeded(&d, 12);
+        let all = seqs();
+        let (tok, len) = token_batch(&all, &d);
+        let burn = to_host(enc.forward(tok.clone(), &len));
+        let host = to_host(enc.encode_specs(&all, &d));
+        let taped = to_host(enc.forward_tape(tok, &len).0);
+        for (i, ((a, b), c)) in burn.iter().zip(&host).zip(&taped).enumerate() {
+            assert!((a - b).abs() < 1e-5, "value {i}: {a} vs {b}");
+            assert_eq!(b, c, "value {i}");
+        }
+        // Each sequence alone gives its row of the batch, bit for bit (packing sorts by length).
+        for (i, s) in all.iter().enumerate() {
+            let alone = to_host(enc.encode_specs(std::slice::from_ref(s), &d));
+            assert_eq!(alone, host[i * 128..(i + 1) * 128], "sequence {i}");
+        }
+        // Junk in the padding (even out of the vocabulary) is never read.
+        let padded: Vec<i64> = vec![5, 3, 77, -4, 9, 9];
+        let tok = Tensor::from_data(TensorData::new(padded, [1, 6]), &d);
+        let junk = to_host(enc.forward_tape(tok, &[2]).0);
+        assert_eq!(junk, to_host(enc.encode_specs(&[vec![5, 3]], &d)));
+    }
+
+    #[test]
+    fn two_threads_give_the_same_bits_as_one() {
+        let d = dev();
+        let enc = SpecEncoderConfig::new(10)
+            .with_hidden(8)
+            .init_seeded(&d, 13);
+        let all = seqs();
+        let g_values = crate::qnet::ParamInit::new(14).uniform_vec(all.len() * 16, 1.0);
+        let g: Tensor<2> = Tensor::from_data(TensorData::new(g_values, [all.len(), 16]), &d);
+        let run = |parallel: bool| {
+            let (out, tape) = enc.forward_tape_host(&all, parallel);
+            let grads = enc.backward(tape, g.clone(), parallel);
+            let mut v = out;
+            for l in grads {
+                for t in [l.w_ih, l.b_ih, l.w_hh, l.b_hh] {
+                    v.extend(to_host(t));
+                }
+            }
+            v
+        };
+        assert_eq!(run(false), run(true));
     }
 
     #[test]

@@ -11,7 +11,11 @@ use burn::tensor::activation::relu;
 use burn::tensor::{Device, Int, Tensor};
 
 use crate::encoder::{SpecEncoder, SpecEncoderConfig};
-use crate::qnet::{ParamInit, QNetwork, QNetworkConfig, argmax_rows, to_host};
+use crate::encoder::gemm;
+use crate::qnet::{
+    LinRef, ParamInit, QNetwork, QNetworkConfig, argmax_rows, col_sums, mlp_tail, mlp_tail_backward,
+    to_host,
+};
 
 /// Greedy actions from Q-values `[M, B, A]` (or `[B, A]`) flattened to rows of `A`.
 fn greedy_rows<const D: usize>(q: Tensor<D>) -> Vec<usize> {
@@ -97,10 +101,10 @@ impl LogicQ {
         self.encoder.forward(tokens, lengths)
     }
 
-    /// Encodes spec token sequences given on the host, on `device`.
+    /// Encodes spec token sequences given on the host, on `device` (the encoder's host path,
+    /// no autodiff).
     pub fn encode_specs(&self, specs: &[Vec<u32>], device: &Device) -> Tensor<2> {
-        let (tokens, lengths) = crate::encoder::token_batch(specs, device);
-        self.encode(tokens, &lengths)
+        self.encoder.encode_specs(specs, device)
     }
 
     /// Q-values of every (spec, state) pair.
@@ -388,6 +392,114 @@ impl BatchedQ {
     }
 }
 
+/// A [`BatchedQ`]'s parameters on the host, for the learners' forward and backward passes.
+pub struct HostBatched {
+    n: usize,
+    /// Per layer: weights `[N, in, out]`, biases `[N, out]`, `in`, `out`.
+    layers: Vec<(Vec<f32>, Vec<f32>, usize, usize)>,
+}
+
+/// What [`HostBatched::forward`] keeps for [`HostBatched::backward`].
+pub struct BatchedTape {
+    rows: usize,
+    states: Vec<f32>,
+    /// Per network, the kept activations of its further layers.
+    acts: Vec<Vec<Vec<f32>>>,
+}
+
+impl HostBatched {
+    pub(crate) fn of(q: &BatchedQ) -> Self {
+        let layers = q
+            .weights
+            .iter()
+            .zip(&q.biases)
+            .map(|(w, b)| {
+                let [_, d_in, d_out] = w.shape().dims::<3>();
+                (
+                    to_host(w.val().inner()),
+                    to_host(b.val().inner()),
+                    d_in,
+                    d_out,
+                )
+            })
+            .collect();
+        Self {
+            n: q.n_nets(),
+            layers,
+        }
+    }
+
+    /// Layer `l` of network `i`.
+    fn layer(&self, i: usize, l: usize) -> LinRef<'_> {
+        let (w, b, d_in, d_out) = &self.layers[l];
+        LinRef {
+            w: &w[i * d_in * d_out..(i + 1) * d_in * d_out],
+            b: &b[i * d_out..(i + 1) * d_out],
+            d_in: *d_in,
+            d_out: *d_out,
+        }
+    }
+
+    /// Q-values `[N·B, A]` of `states` `[N·B, S]` (network-major: network `i` on rows
+    /// `i·B..(i+1)·B`); with `keep`, the tape.
+    pub(crate) fn forward(
+        &self,
+        states: &[f32],
+        rows: usize,
+        keep: bool,
+    ) -> (Vec<f32>, Option<BatchedTape>) {
+        let n = self.n.max(1);
+        let b = rows / n;
+        let s = self.layers.first().map_or(0, |l| l.2);
+        let mut q = Vec::new();
+        let mut acts = Vec::with_capacity(if keep { n } else { 0 });
+        for i in 0..self.n {
+            let first = self.layer(i, 0);
+            let a = first.forward(&states[i * b * s..(i + 1) * b * s], b);
+            let rest: Vec<LinRef<'_>> = (1..self.layers.len()).map(|l| self.layer(i, l)).collect();
+            let (out, kept) = mlp_tail(&rest, a, b, keep);
+            q.extend_from_slice(&out);
+            if keep {
+                acts.push(kept);
+            }
+        }
+        let tape = keep.then(|| BatchedTape {
+            rows,
+            states: states.to_vec(),
+            acts,
+        });
+        (q, tape)
+    }
+
+    /// The gradients `(weights [N, in, out], biases [N, out])` of every layer from `dq` `[N·B, A]`.
+    pub(crate) fn backward(&self, tape: BatchedTape, dq: &[f32]) -> Vec<(Vec<f32>, Vec<f32>)> {
+        let n = self.n.max(1);
+        let b = tape.rows / n;
+        let mut grads: Vec<(Vec<f32>, Vec<f32>)> = self
+            .layers
+            .iter()
+            .map(|(w, bias, _, _)| (Vec::with_capacity(w.len()), Vec::with_capacity(bias.len())))
+            .collect();
+        let a_out = self.layers.last().map_or(0, |l| l.3);
+        for i in 0..self.n {
+            let rest: Vec<LinRef<'_>> = (1..self.layers.len()).map(|l| self.layer(i, l)).collect();
+            let d = dq[i * b * a_out..(i + 1) * b * a_out].to_vec();
+            let (g_rest, da) = mlp_tail_backward(&rest, &tape.acts[i], d, b);
+            let first = self.layer(i, 0);
+            let x = &tape.states[i * b * first.d_in..(i + 1) * b * first.d_in];
+            let mut dw = vec![0.0f32; first.d_in * first.d_out];
+            gemm(&mut dw, x, true, &da, false, [first.d_in, b, first.d_out], false);
+            grads[0].0.extend_from_slice(&dw);
+            grads[0].1.extend_from_slice(&col_sums(&da, first.d_out));
+            for (l, (dw, db)) in g_rest.into_iter().enumerate() {
+                grads[l + 1].0.extend_from_slice(&dw);
+                grads[l + 1].1.extend_from_slice(&db);
+            }
+        }
+        grads
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -445,6 +557,34 @@ mod tests {
             let alone = to_host(bq.net(i).forward(si));
             for (a, b) in alone.iter().zip(&all[i * 20..(i + 1) * 20]) {
                 assert!((a - b).abs() < 1e-5);
+            }
+        }
+    }
+
+    #[test]
+    fn batched_host_backward_matches_autodiff() {
+        let ad = dev().autodiff();
+        let bq = BatchedQConfig::new(3, 6, 4)
+            .with_hidden(8)
+            .init_seeded(&ad, 9);
+        let s = rand3(10, [3, 5, 6], &ad);
+        let g_out = ParamInit::new(11).uniform_vec(3 * 5 * 4, 1.0);
+        let out = bq.forward(s.clone());
+        let g_t = Tensor::<3>::from_data(TensorData::new(g_out.clone(), [3, 5, 4]), &ad);
+        let grads = (out.clone() * g_t).sum().backward();
+        let host = HostBatched::of(&bq);
+        let (values, tape) = host.forward(&to_host(s.inner()), 15, true);
+        for (x, y) in values.iter().zip(to_host(out.inner())) {
+            assert!((x - y).abs() < 1e-5, "{x} vs {y}");
+        }
+        let g = host.backward(tape.unwrap(), &g_out);
+        for (l, ((w, b), (gw, gb))) in bq.weights.iter().zip(&bq.biases).zip(&g).enumerate() {
+            for (want, got) in [(w, gw), (b, gb)] {
+                let want = to_host(want.val().grad(&grads).unwrap());
+                assert_eq!(want.len(), got.len(), "layer {l}");
+                for (x, y) in want.iter().zip(got) {
+                    assert!((x - y).abs() < 1e-4, "layer {l}: {x} vs {y}");
+                }
             }
         }
     }

@@ -15,6 +15,8 @@ use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 
+use crate::encoder::gemm;
+
 /// A seeded parameter initialiser (uniform `±bound`), shared by the agent's modules.
 pub(crate) struct ParamInit {
     rng: ChaCha8Rng,
@@ -230,6 +232,298 @@ pub fn to_host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
         .unwrap_or_default()
 }
 
+// ---------------------------------------------------------------------------------------------
+// The host path of training
+
+/// A linear layer's parameters on the host: weight `[in, out]` row-major, bias `[out]` (empty
+/// when the layer has none).
+pub(crate) struct HostLinear {
+    pub(crate) w: Vec<f32>,
+    pub(crate) b: Vec<f32>,
+    pub(crate) d_in: usize,
+    pub(crate) d_out: usize,
+}
+
+/// A borrowed linear layer on the host (see [`HostLinear`]).
+#[derive(Clone, Copy)]
+pub(crate) struct LinRef<'a> {
+    pub(crate) w: &'a [f32],
+    pub(crate) b: &'a [f32],
+    pub(crate) d_in: usize,
+    pub(crate) d_out: usize,
+}
+
+impl HostLinear {
+    fn of(l: &Linear) -> Self {
+        let [d_in, d_out] = l.weight.shape().dims::<2>();
+        Self {
+            w: to_host(l.weight.val().inner()),
+            b: l.bias.as_ref().map_or_else(Vec::new, |b| to_host(b.val().inner())),
+            d_in,
+            d_out,
+        }
+    }
+
+    pub(crate) fn as_ref(&self) -> LinRef<'_> {
+        LinRef {
+            w: &self.w,
+            b: &self.b,
+            d_in: self.d_in,
+            d_out: self.d_out,
+        }
+    }
+}
+
+impl LinRef<'_> {
+    /// `x·W + b` of `rows` rows.
+    pub(crate) fn forward(&self, x: &[f32], rows: usize) -> Vec<f32> {
+        let mut y = vec![0.0f32; rows * self.d_out];
+        gemm(&mut y, x, false, self.w, false, [rows, self.d_in, self.d_out], false);
+        add_bias(&mut y, self.b);
+        y
+    }
+}
+
+/// Adds `bias` to every row of `y` (nothing when `bias` is empty).
+pub(crate) fn add_bias(y: &mut [f32], bias: &[f32]) {
+    if bias.is_empty() {
+        return;
+    }
+    for row in y.chunks_exact_mut(bias.len()) {
+        for (o, &b) in row.iter_mut().zip(bias) {
+            *o += b;
+        }
+    }
+}
+
+/// Column sums of a row-major `[·, cols]` buffer.
+pub(crate) fn col_sums(m: &[f32], cols: usize) -> Vec<f32> {
+    let mut acc = vec![0.0f32; cols];
+    for row in m.chunks_exact(cols) {
+        for (a, &x) in acc.iter_mut().zip(row) {
+            *a += x;
+        }
+    }
+    acc
+}
+
+/// The further layers' forward pass from the first layer's pre-activations `a` (`rows` rows)
+/// through `rest` (ReLU before each), keeping each layer's input (the post-ReLU activations)
+/// when `keep`: the output and the kept activations.
+pub(crate) fn mlp_tail(
+    rest: &[LinRef<'_>],
+    mut a: Vec<f32>,
+    rows: usize,
+    keep: bool,
+) -> (Vec<f32>, Vec<Vec<f32>>) {
+    let mut acts = Vec::with_capacity(if keep { rest.len() } else { 0 });
+    for l in rest {
+        for v in a.iter_mut() {
+            *v = v.max(0.0);
+        }
+        let next = l.forward(&a, rows);
+        if keep {
+            acts.push(std::mem::replace(&mut a, next));
+        } else {
+            a = next;
+        }
+    }
+    (a, acts)
+}
+
+/// The backward pass of [`mlp_tail`]: given `d` (the output's gradient, `rows` rows), the
+/// gradients `(W, b)` of each `rest` layer (in order) and the gradient of the first layer's
+/// pre-activations.
+pub(crate) fn mlp_tail_backward(
+    rest: &[LinRef<'_>],
+    acts: &[Vec<f32>],
+    mut d: Vec<f32>,
+    rows: usize,
+) -> (Vec<(Vec<f32>, Vec<f32>)>, Vec<f32>) {
+    let mut grads = Vec::with_capacity(rest.len());
+    for (l, x) in rest.iter().zip(acts).rev() {
+        let mut dw = vec![0.0f32; l.d_in * l.d_out];
+        gemm(&mut dw, x, true, &d, false, [l.d_in, rows, l.d_out], false);
+        let db = col_sums(&d, l.d_out);
+        let mut dx = vec![0.0f32; rows * l.d_in];
+        gemm(&mut dx, &d, false, l.w, true, [rows, l.d_out, l.d_in], false);
+        // Through the ReLU: x is its output, so x > 0 exactly where its input was.
+        for (g, &xv) in dx.iter_mut().zip(x) {
+            if xv <= 0.0 {
+                *g = 0.0;
+            }
+        }
+        grads.push((dw, db));
+        d = dx;
+    }
+    grads.reverse();
+    (grads, d)
+}
+
+/// A [`QNetwork`]'s parameters on the host, for the learners' forward and backward passes.
+pub struct HostQNet {
+    first_state: HostLinear,
+    first_cond: Option<HostLinear>,
+    rest: Vec<HostLinear>,
+}
+
+/// What [`HostQNet::forward_pairs`] keeps for [`HostQNet::backward`].
+pub struct QTape {
+    b: usize,
+    m: usize,
+    states: Vec<f32>,
+    cond: Vec<f32>,
+    acts: Vec<Vec<f32>>,
+}
+
+/// Gradients of a [`QNetwork`]'s parameters (host, the parameters' shapes) and of its condition.
+pub(crate) struct QGrads {
+    /// `(W, b)` of the first layer's state part.
+    pub(crate) first_state: (Vec<f32>, Vec<f32>),
+    /// `W` of the first layer's condition part.
+    pub(crate) first_cond: Option<Vec<f32>>,
+    /// `(W, b)` of each further layer.
+    pub(crate) rest: Vec<(Vec<f32>, Vec<f32>)>,
+    /// The gradient of the condition rows `[M, C]` (when the network has a condition).
+    pub(crate) d_cond: Option<Vec<f32>>,
+}
+
+impl HostQNet {
+    pub(crate) fn of(q: &QNetwork) -> Self {
+        Self {
+            first_state: HostLinear::of(&q.first_state),
+            first_cond: q.first_cond.as_ref().map(HostLinear::of),
+            rest: q.rest.iter().map(HostLinear::of).collect(),
+        }
+    }
+
+    /// Q-values `[M·B, A]` (row `m·B + b`) of every pair of the `m` condition rows `cond`
+    /// (`[M, C]`; ignored, with `m = 1`, when the network has no condition) and the `b` states
+    /// `[B, S]`, as [`QNetwork::forward_pairs`]; with `keep`, the tape of the pass.
+    pub(crate) fn forward_pairs(
+        &self,
+        states: &[f32],
+        b: usize,
+        cond: &[f32],
+        m: usize,
+        keep: bool,
+    ) -> (Vec<f32>, Option<QTape>) {
+        let xs = self.first_state.as_ref().forward(states, b); // [B, H]
+        let h = self.first_state.d_out;
+        let (a, m) = match &self.first_cond {
+            Some(fc) => {
+                let mut xc = vec![0.0f32; m * h];
+                gemm(&mut xc, cond, false, &fc.w, false, [m, fc.d_in, h], false);
+                let mut a = vec![0.0f32; m * b * h];
+                for (mi, block) in a.chunks_exact_mut(b * h).enumerate() {
+                    let c = &xc[mi * h..(mi + 1) * h];
+                    for (row, s) in block.chunks_exact_mut(h).zip(xs.chunks_exact(h)) {
+                        for ((o, &sv), &cv) in row.iter_mut().zip(s).zip(c) {
+                            *o = sv + cv;
+                        }
+                    }
+                }
+                (a, m)
+            }
+            None => (xs, 1),
+        };
+        let rest: Vec<LinRef<'_>> = self.rest.iter().map(HostLinear::as_ref).collect();
+        let (q, acts) = mlp_tail(&rest, a, m * b, keep);
+        let tape = keep.then(|| QTape {
+            b,
+            m,
+            states: states.to_vec(),
+            cond: if self.first_cond.is_some() {
+                cond[..m * self.cond_dim()].to_vec()
+            } else {
+                Vec::new()
+            },
+            acts,
+        });
+        (q, tape)
+    }
+
+    fn cond_dim(&self) -> usize {
+        self.first_cond.as_ref().map_or(0, |l| l.d_in)
+    }
+
+    /// The backward pass of [`Self::forward_pairs`] from `dq` `[M·B, A]`.
+    pub(crate) fn backward(&self, tape: QTape, dq: Vec<f32>) -> QGrads {
+        let QTape {
+            b,
+            m,
+            states,
+            cond,
+            acts,
+        } = tape;
+        let layers: Vec<LinRef<'_>> = self.rest.iter().map(HostLinear::as_ref).collect();
+        let (rest, da) = mlp_tail_backward(&layers, &acts, dq, m * b);
+        let h = self.first_state.d_out;
+        let s = self.first_state.d_in;
+        // The first layer's pre-activation of pair (m, b) is xs[b] + xc[m].
+        let (d_xs, first_cond, d_cond) = match &self.first_cond {
+            Some(fc) => {
+                let mut d_xs = vec![0.0f32; b * h];
+                let mut d_xc = vec![0.0f32; m * h];
+                for (mi, block) in da.chunks_exact(b * h).enumerate() {
+                    let dc = &mut d_xc[mi * h..(mi + 1) * h];
+                    for (row, ds) in block.chunks_exact(h).zip(d_xs.chunks_exact_mut(h)) {
+                        for ((&g, o), c) in row.iter().zip(ds.iter_mut()).zip(dc.iter_mut()) {
+                            *o += g;
+                            *c += g;
+                        }
+                    }
+                }
+                let c = fc.d_in;
+                let mut dw = vec![0.0f32; c * h];
+                gemm(&mut dw, &cond, true, &d_xc, false, [c, m, h], false);
+                let mut d_cond = vec![0.0f32; m * c];
+                gemm(&mut d_cond, &d_xc, false, &fc.w, true, [m, h, c], false);
+                (d_xs, Some(dw), Some(d_cond))
+            }
+            None => (da, None, None),
+        };
+        let mut dw = vec![0.0f32; s * h];
+        gemm(&mut dw, &states, true, &d_xs, false, [s, b, h], false);
+        QGrads {
+            first_state: (dw, col_sums(&d_xs, h)),
+            first_cond,
+            rest,
+            d_cond,
+        }
+    }
+}
+
+/// Registers [`QGrads`] for `q`'s parameters (as tensors on `device`).
+pub(crate) fn register_q_grads(
+    params: &mut burn::optim::GradientsParams,
+    q: &QNetwork,
+    g: QGrads,
+    device: &Device,
+) {
+    let t1 = |v: Vec<f32>| {
+        let n = v.len();
+        Tensor::<1>::from_data(TensorData::new(v, [n]), device)
+    };
+    let mut linear = |l: &Linear, (w, b): (Vec<f32>, Vec<f32>)| {
+        let shape = l.weight.shape().dims::<2>();
+        params.register(
+            l.weight.id,
+            Tensor::<2>::from_data(TensorData::new(w, shape), device),
+        );
+        if let Some(bias) = &l.bias {
+            params.register(bias.id, t1(b));
+        }
+    };
+    linear(&q.first_state, g.first_state);
+    if let (Some(l), Some(w)) = (&q.first_cond, g.first_cond) {
+        linear(l, (w, Vec::new()));
+    }
+    for (l, wb) in q.rest.iter().zip(g.rest) {
+        linear(l, wb);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -278,6 +572,51 @@ mod tests {
                 assert!((x - y).abs() < 1e-5, "{x} vs {y}");
             }
         }
+    }
+
+    #[test]
+    fn host_pass_and_hand_written_backward_match_autodiff() {
+        let ad = dev().autodiff();
+        let q = QNetworkConfig::new(7, 5, 4)
+            .with_hidden(16)
+            .init_seeded(&ad, 3);
+        let mut r = ParamInit::new(4);
+        let (b, m) = (6, 3);
+        let s = rand_tensor(&mut r, [b, 7], &ad);
+        let c = rand_tensor(&mut r, [m, 5], &ad).require_grad();
+        let g_out = r.uniform_vec(m * b * 4, 1.0);
+        let out = q.forward_pairs(s.clone(), c.clone());
+        let g_t: Tensor<3> = Tensor::from_data(TensorData::new(g_out.clone(), [m, b, 4]), &ad);
+        let grads = (out.clone() * g_t).sum().backward();
+        let host = HostQNet::of(&q);
+        let (values, tape) = host.forward_pairs(
+            &to_host(s.inner()),
+            b,
+            &to_host(c.clone().inner()),
+            m,
+            true,
+        );
+        for (x, y) in values.iter().zip(to_host(out.inner())) {
+            assert!((x - y).abs() < 1e-5, "{x} vs {y}");
+        }
+        let g = host.backward(tape.unwrap(), g_out);
+        let close = |name: &str, want: Vec<f32>, got: &[f32]| {
+            assert_eq!(want.len(), got.len(), "{name}");
+            for (x, y) in want.iter().zip(got) {
+                assert!((x - y).abs() < 1e-4, "{name}: {x} vs {y}");
+            }
+        };
+        let grad2 = |p: &Param<Tensor<2>>| to_host(p.val().grad(&grads).unwrap());
+        let grad1 = |p: &Param<Tensor<1>>| to_host(p.val().grad(&grads).unwrap());
+        close("state W", grad2(&q.first_state.weight), &g.first_state.0);
+        close("state b", grad1(q.first_state.bias.as_ref().unwrap()), &g.first_state.1);
+        let fc = q.first_cond.as_ref().unwrap();
+        close("cond W", grad2(&fc.weight), g.first_cond.as_ref().unwrap());
+        for (i, (l, (w, bias))) in q.rest.iter().zip(&g.rest).enumerate() {
+            close(&format!("W {i}"), grad2(&l.weight), w);
+            close(&format!("b {i}"), grad1(l.bias.as_ref().unwrap()), bias);
+        }
+        close("cond", to_host(c.grad(&grads).unwrap()), g.d_cond.as_ref().unwrap());
     }
 
     #[test]

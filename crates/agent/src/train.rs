@@ -30,7 +30,6 @@ use crate::checkpoint::{
 };
 use crate::config::TrainConfig;
 use crate::curriculum::Curriculum;
-use crate::encoder::token_batch;
 use crate::model::{
     BatchedQ, BatchedQConfig, LogicQ, PlainQ, PlainQConfig, WeightQ, WeightQConfig,
 };
@@ -277,10 +276,9 @@ impl Conditioning for Logic {
         device: &Device,
     ) -> Vec<usize> {
         let tokens = &self.tokens[conds[0].spec];
-        let enc = self.encoding.get_or_insert_with(|| {
-            let (tokens, lengths) = token_batch(std::slice::from_ref(tokens), device);
-            model.encode(tokens, &lengths)
-        });
+        let enc = self
+            .encoding
+            .get_or_insert_with(|| model.encode_specs(std::slice::from_ref(tokens), device));
         model.greedy(state_tensor(states, conds.len(), device), enc.clone())
     }
     fn relabel(

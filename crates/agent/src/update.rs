@@ -13,17 +13,16 @@
 
 use burn::config::Config;
 use burn::module::Module;
-use burn::nn::loss::{HuberLossConfig, Reduction};
 use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::store::RecordError;
-use burn::tensor::{Bytes, Device, Gradients, Int, Tensor, TensorData};
+use burn::tensor::{Bytes, Device, Tensor, TensorData};
 
 use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
-use crate::encoder::{EncoderTape, token_batch};
-use crate::model::{BatchedQ, LogicQ, PlainQ, WeightQ};
-use crate::qnet::to_host;
+use crate::encoder::EncoderTape;
+use crate::model::{BatchedQ, BatchedTape, HostBatched, LogicQ, PlainQ, WeightQ};
+use crate::qnet::{HostQNet, QTape, argmax_rows, register_q_grads};
 
 /// Settings of a learning step.
 #[derive(Config, Debug)]
@@ -110,10 +109,6 @@ impl std::ops::AddAssign for UpdateTimings {
     }
 }
 
-fn float2(values: &[f32], shape: [usize; 2], device: &Device) -> Tensor<2> {
-    Tensor::from_data(TensorData::new(values.to_vec(), shape), device)
-}
-
 fn adam(cfg: &UpdateConfig, device: &Device) -> ModuleOptimizer {
     let clip = (cfg.grad_clip > 0.0).then_some(burn::grad_clipping::GradientClippingConfig::Norm(
         cfg.grad_clip,
@@ -121,66 +116,83 @@ fn adam(cfg: &UpdateConfig, device: &Device) -> ModuleOptimizer {
     crate::adam::fused_or_burn_adam(cfg.adam_epsilon, clip, device)
 }
 
-/// `bootstrap` repeated to `rows` values (it is either `[rows]` or `[rows / m]`).
-fn expand(bootstrap: &[f32], rows: usize) -> Vec<f32> {
-    if bootstrap.len() == rows || bootstrap.is_empty() {
-        let mut v = bootstrap.to_vec();
-        v.resize(rows, 0.0);
-        v
-    } else {
-        bootstrap.iter().copied().cycle().take(rows).collect()
-    }
-}
-
-/// TD targets `[R]` on the plain device: `r + bootstrap · Q̂(s', a*)`.
+/// TD targets `[R]`: `r + bootstrap · Q̂(s', a*)`.
 ///
-/// `q_next_target: [R, A]` from the target network; `q_next_online: [R, A]` from the online
-/// network (Double DQN) or `None` (max over the target's values).
+/// `q_next_target: [R, A]` (row-major) from the target network; `q_next_online: [R, A]` from the
+/// online network (Double DQN: `a*` is its first argmax) or `None` (`a*` maximises the target's
+/// values). `rewards: [R]`; `bootstrap: [R]`, or `[R / M]` shared by the `M` conditions.
 pub fn td_target(
-    q_next_target: Tensor<2>,
-    q_next_online: Option<Tensor<2>>,
+    q_next_target: &[f32],
+    q_next_online: Option<&[f32]>,
+    n_actions: usize,
     rewards: &[f32],
     bootstrap: &[f32],
-) -> Tensor<1> {
-    let device = q_next_target.device();
-    let [rows, _] = q_next_target.dims();
-    let next = match q_next_online {
-        Some(online) => q_next_target.gather(1, online.argmax(1)),
-        None => q_next_target.max_dim(1),
-    }
-    .reshape([rows]);
-    let mut r = rewards.to_vec();
-    r.resize(rows, 0.0);
-    let r: Tensor<1> = Tensor::from_data(TensorData::new(r, [rows]), &device);
-    let boot: Tensor<1> =
-        Tensor::from_data(TensorData::new(expand(bootstrap, rows), [rows]), &device);
-    r + boot * next
+) -> Vec<f32> {
+    let a = n_actions.max(1);
+    let rows = q_next_target.len() / a;
+    let boot = |r: usize| {
+        if bootstrap.is_empty() {
+            0.0
+        } else if bootstrap.len() == rows {
+            bootstrap[r]
+        } else {
+            bootstrap[r % bootstrap.len()]
+        }
+    };
+    (0..rows)
+        .map(|r| {
+            let target = &q_next_target[r * a..(r + 1) * a];
+            let next = match q_next_online {
+                Some(online) => target[argmax_rows(&online[r * a..(r + 1) * a], a)[0]],
+                None => target.iter().copied().fold(f32::NEG_INFINITY, f32::max),
+            };
+            rewards.get(r).copied().unwrap_or(0.0) + boot(r) * next
+        })
+        .collect()
 }
 
-/// `Q(s, a)` of each row: `q: [R, A]`, `actions: [B]` repeated for the `R / B` conditions → `[R]`.
-fn q_taken(q: Tensor<2>, actions: &[usize], device: &Device) -> Tensor<1> {
-    let [rows, _] = q.dims();
-    let idx: Vec<i64> = actions
-        .iter()
-        .map(|&a| a as i64)
-        .cycle()
-        .take(rows)
-        .collect();
-    let idx: Tensor<2, Int> = Tensor::from_data(TensorData::new(idx, [rows, 1]), device);
-    q.gather(1, idx).reshape([rows])
+/// The Huber loss (mean over rows) of `Q(s, a)` against the targets `y`, and its gradient with
+/// respect to the Q-values `q: [R, A]` (nonzero only at the taken actions; `actions: [B]`
+/// repeated for the `R / B` conditions).
+fn huber(q: &[f32], n_actions: usize, actions: &[usize], y: &[f32], delta: f32) -> (f32, Vec<f32>) {
+    let a = n_actions.max(1);
+    let rows = y.len();
+    let mut dq = vec![0.0f32; q.len()];
+    let mut sum = 0.0f32;
+    let scale = 1.0 / rows.max(1) as f32;
+    for (r, &target) in y.iter().enumerate() {
+        let i = r * a + actions[r % actions.len()].min(a - 1);
+        let d = q[i] - target;
+        let ad = d.abs();
+        sum += if ad <= delta {
+            0.5 * d * d
+        } else {
+            delta * (ad - 0.5 * delta)
+        };
+        dq[i] = d.clamp(-delta, delta) * scale;
+    }
+    (sum * scale, dq)
+}
+
+fn tensor_n<const D: usize>(values: Vec<f32>, shape: [usize; D], device: &Device) -> Tensor<D> {
+    Tensor::from_data(TensorData::new(values, shape), device)
 }
 
 // ---------------------------------------------------------------------------------------------
 // What a model contributes to the step
 
 /// A Q-model the generic [`Learner`] can train: how it turns `B` states and `M` conditions into
-/// Q-values for every (condition, state) pair, and how its parameter gradients are collected.
+/// Q-values for every (condition, state) pair, and how its parameter gradients follow from the
+/// gradient of those Q-values. The step runs on the host (see [`crate::qnet`]'s host path): the
+/// parameters are read with `into_data`, the passes use `faer`'s matrix multiply, and the
+/// gradients go back as tensors for the optimiser, so it is the same on every backend.
 ///
-/// Rows are condition-major: row `m·B + b` is condition `m` on state `b`.
+/// Rows are condition-major: row `m·B + b` is condition `m` on state `b`; host buffers are
+/// row-major.
 pub trait QModel: Module + Clone {
     /// The conditions of a batch on the host: spec token sequences, weight vectors, or `()`.
     type Conds;
-    /// What the online forward pass leaves for [`QModel::gradients`] (the encoder's tape).
+    /// What the online forward pass leaves for [`QModel::gradients`].
     type Tape;
     /// What the target side keeps between updates until the target network changes.
     type Cache: Default;
@@ -188,34 +200,44 @@ pub trait QModel: Module + Clone {
     /// The number `M` of condition rows (1 for an unconditioned model).
     fn n_conds(&self, conds: &Self::Conds) -> usize;
 
-    /// Online `Q(s, ·)` `[M·B, A]` of `states: [B, S]` (on the autodiff device `ad`), and the
-    /// tape of the pass. Adds its time to `tm`.
+    /// Online `Q(s, ·)` `[M·B, A]` of the `b` states `[B, S]`, and the tape of the pass;
+    /// `parallel` allows a second thread. Adds its time to `tm`.
     fn online_q(
         &self,
-        states: Tensor<2>,
+        states: &[f32],
+        b: usize,
         conds: &Self::Conds,
-        ad: &Device,
+        parallel: bool,
         tm: &mut UpdateTimings,
-    ) -> (Tensor<2>, Self::Tape);
+    ) -> (Vec<f32>, Self::Tape);
 
-    /// Online `Q(s', ·)` `[M·B, A]` without autodiff (Double DQN's choice of `a*`).
-    fn online_next_q(&self, tape: &Self::Tape, next: Tensor<2>, conds: &Self::Conds) -> Tensor<2>;
+    /// Online `Q(s', ·)` `[M·B, A]` with the weights of the tape's pass (Double DQN's `a*`).
+    fn online_next_q(
+        &self,
+        tape: &Self::Tape,
+        next: &[f32],
+        b: usize,
+        conds: &Self::Conds,
+    ) -> Vec<f32>;
 
-    /// Target `Q̂(s', ·)` `[M·B, A]` (`self` is the target model; `device` the plain device).
+    /// Target `Q̂(s', ·)` `[M·B, A]` (`self` is the target model).
     fn target_q(
         &self,
         cache: &mut Self::Cache,
-        next: Tensor<2>,
+        next: &[f32],
+        b: usize,
         conds: &Self::Conds,
-        device: &Device,
         tm: &mut UpdateTimings,
-    ) -> Tensor<2>;
+    ) -> Vec<f32>;
 
-    /// The parameter gradients after `loss.backward()` (`self` is the online model).
+    /// The parameter gradients (tensors on `device`) given `dq`, the loss's gradient with respect
+    /// to the Q-values of [`QModel::online_q`] (`self` is the online model).
     fn gradients(
         &self,
-        grads: &mut Gradients,
         tape: Self::Tape,
+        dq: Vec<f32>,
+        parallel: bool,
+        device: &Device,
         tm: &mut UpdateTimings,
     ) -> GradientsParams;
 }
@@ -231,10 +253,10 @@ pub struct Learner<M: QModel> {
     optim: ModuleOptimizer,
     cfg: UpdateConfig,
     lr: f64,
+    /// Whether a step may use a second thread (the encoder's two directions).
+    parallel: bool,
     /// The plain device (targets, acting).
     device: Device,
-    /// `device.autodiff()` (the online model).
-    ad: Device,
 }
 
 impl<M: QModel> Learner<M> {
@@ -251,8 +273,8 @@ impl<M: QModel> Learner<M> {
             optim: adam(update, &device),
             cfg: update.clone(),
             lr: update.lr,
+            parallel: false,
             device,
-            ad,
         }
     }
 
@@ -332,6 +354,12 @@ impl<M: QModel> Learner<M> {
         Ok(())
     }
 
+    /// Lets a step use a second thread (the logic encoder's two directions run side by side);
+    /// results are the same either way.
+    pub fn set_parallel(&mut self, parallel: bool) {
+        self.parallel = parallel;
+    }
+
     /// One learning step on `batch` relabelled with `conds`; returns the loss.
     pub fn update(&mut self, batch: &PairBatch, conds: &M::Conds) -> f32 {
         self.update_timed(batch, conds).0
@@ -341,47 +369,43 @@ impl<M: QModel> Learner<M> {
     pub fn update_timed(&mut self, batch: &PairBatch, conds: &M::Conds) -> (f32, UpdateTimings) {
         let mut tm = UpdateTimings::default();
         let b = batch.actions.len();
-        if b == 0 || self.online.n_conds(conds) == 0 {
+        let m = self.online.n_conds(conds);
+        if b == 0 || m == 0 {
             return (0.0, tm);
         }
-        let s = batch.states.len() / b;
-        let (dev, ad) = (self.device.clone(), self.ad.clone());
-        let next = float2(&batch.next_states, [b, s], &dev);
 
         // 1. The target network's side: Q̂(s', ·) of every pair.
         let q_next_t = self
             .target
-            .target_q(&mut self.cache, next.clone(), conds, &dev, &mut tm);
+            .target_q(&mut self.cache, &batch.next_states, b, conds, &mut tm);
 
-        // 2. The online side: Q(s, a) of every pair (autodiff), and for Double DQN the online
-        //    network's choice of a* on the next states.
-        let states = float2(&batch.states, [b, s], &ad);
-        let (q, tape) = self.online.online_q(states, conds, &ad, &mut tm);
-        let t0 = Instant::now();
-        let q_sa = q_taken(q, &batch.actions, &ad);
+        // 2. The online side: Q(s, ·) of every pair, and for Double DQN the online network's
+        //    choice of a* on the next states.
+        let (q, tape) = self
+            .online
+            .online_q(&batch.states, b, conds, self.parallel, &mut tm);
         let t1 = Instant::now();
+        let n_actions = q.len() / (m * b);
         let q_next_o = self
             .cfg
             .double_dqn
-            .then(|| self.online.online_next_q(&tape, next, conds));
-        let y = td_target(q_next_t, q_next_o, &batch.rewards, &batch.bootstrap);
-        tm.q_forward += t1 - t0;
+            .then(|| self.online.online_next_q(&tape, &batch.next_states, b, conds));
+        let y = td_target(
+            &q_next_t,
+            q_next_o.as_deref(),
+            n_actions,
+            &batch.rewards,
+            &batch.bootstrap,
+        );
         tm.target_q += t1.elapsed();
 
-        // 3. Huber loss, backward, Adam.
+        // 3. Huber loss and its gradient, the backward passes, Adam.
         let t2 = Instant::now();
-        let loss = HuberLossConfig::new(self.cfg.huber_delta).init().forward(
-            q_sa,
-            y.autodiff(),
-            Reduction::Mean,
-        );
-        let value = to_host(loss.clone().inner())
-            .first()
-            .copied()
-            .unwrap_or(f32::NAN);
-        let mut grads = loss.backward();
+        let (value, dq) = huber(&q, n_actions, &batch.actions, &y, self.cfg.huber_delta);
         tm.backward += t2.elapsed();
-        let params = self.online.gradients(&mut grads, tape, &mut tm);
+        let params = self
+            .online
+            .gradients(tape, dq, self.parallel, &self.device, &mut tm);
         let t3 = Instant::now();
         let online = self.online.clone();
         self.online = self.optim.step(self.lr, online, params);
@@ -393,21 +417,23 @@ impl<M: QModel> Learner<M> {
 // ---------------------------------------------------------------------------------------------
 // The logic agent: spec tokens through the encoder
 
-/// Target encodings `[1, C]` by token sequence, valid until the target network changes: a spec
-/// seen again within a target period costs no target-encoder work. This is exact.
-pub type TargetEncodings = HashMap<Vec<u32>, Tensor<2>>;
+/// Target encodings (`C` host values each) by token sequence, valid until the target network
+/// changes: a spec seen again within a target period costs no target-encoder work. This is exact.
+pub type TargetEncodings = HashMap<Vec<u32>, Vec<f32>>;
 
 /// At most this many cached target encodings (then the cache starts over).
 const TARGET_CACHE_MAX: usize = 1 << 16;
 
-/// The online encoder's forward pass, for the hand-written backward pass and Double DQN.
+/// The online pass of the logic agent, for the backward passes and Double DQN.
 pub struct LogicTape {
     /// The encoder's tape.
     encoder: EncoderTape,
-    /// The encodings `[M, C]` as plain values.
-    enc: Tensor<2>,
-    /// The same as an autodiff leaf (its gradient feeds the encoder's backward pass).
-    leaf: Tensor<2>,
+    /// The encodings `[M, C]`.
+    enc: Vec<f32>,
+    /// The Q-network's parameters the pass used.
+    q: HostQNet,
+    /// The Q-network's tape.
+    q_tape: QTape,
 }
 
 impl QModel for LogicQ {
@@ -421,38 +447,46 @@ impl QModel for LogicQ {
 
     fn online_q(
         &self,
-        states: Tensor<2>,
+        states: &[f32],
+        b: usize,
         conds: &Self::Conds,
-        ad: &Device,
+        parallel: bool,
         tm: &mut UpdateTimings,
-    ) -> (Tensor<2>, LogicTape) {
-        // The encoder runs without autodiff; the Q-network's autodiff starts at the encodings.
+    ) -> (Vec<f32>, LogicTape) {
         let t0 = Instant::now();
-        let (tokens, lengths) = token_batch(conds, &ad.clone().inner());
-        let (enc, encoder) = self.encoder.forward_tape(tokens, &lengths);
+        let (enc, encoder) = self.encoder.forward_tape_host(conds, parallel);
         let t1 = Instant::now();
-        let leaf = enc.clone().autodiff().require_grad();
-        let q = self.q_pairs(states, leaf.clone());
-        let [m, b, a] = q.dims();
+        let q = HostQNet::of(&self.q);
+        let (values, q_tape) = q.forward_pairs(states, b, &enc, conds.len(), true);
         tm.encoder += t1 - t0;
         tm.q_forward += t1.elapsed();
-        (q.reshape([m * b, a]), LogicTape { encoder, enc, leaf })
+        let tape = LogicTape {
+            encoder,
+            enc,
+            q,
+            q_tape: q_tape.expect("tape kept"),
+        };
+        (values, tape)
     }
 
-    fn online_next_q(&self, tape: &LogicTape, next: Tensor<2>, _: &Self::Conds) -> Tensor<2> {
-        let q = self.q.valid().forward_pairs(next, tape.enc.clone());
-        let [m, b, a] = q.dims();
-        q.reshape([m * b, a])
+    fn online_next_q(
+        &self,
+        tape: &LogicTape,
+        next: &[f32],
+        b: usize,
+        conds: &Self::Conds,
+    ) -> Vec<f32> {
+        tape.q.forward_pairs(next, b, &tape.enc, conds.len(), false).0
     }
 
     fn target_q(
         &self,
         cache: &mut TargetEncodings,
-        next: Tensor<2>,
+        next: &[f32],
+        b: usize,
         conds: &Self::Conds,
-        device: &Device,
         tm: &mut UpdateTimings,
-    ) -> Tensor<2> {
+    ) -> Vec<f32> {
         // Encode only the specs whose target encoding is not cached.
         let t0 = Instant::now();
         let mut missing: Vec<Vec<u32>> = Vec::new();
@@ -461,44 +495,55 @@ impl QModel for LogicQ {
                 missing.push(sp.clone());
             }
         }
+        let c = self.encoder.output_dim();
         if !missing.is_empty() {
             if cache.len() + missing.len() > TARGET_CACHE_MAX {
                 cache.clear();
             }
-            let enc = self.encode_specs(&missing, device);
-            for (i, sp) in missing.into_iter().enumerate() {
-                cache.insert(sp, enc.clone().slice(i..i + 1));
+            let enc = self.encoder.encode_host(&missing);
+            for (sp, row) in missing.into_iter().zip(enc.chunks_exact(c)) {
+                cache.insert(sp, row.to_vec());
             }
         }
-        let rows: Vec<Tensor<2>> = conds.iter().map(|sp| cache[sp].clone()).collect();
-        let enc_t = Tensor::cat(rows, 0);
+        let mut enc_t = Vec::with_capacity(conds.len() * c);
+        for sp in conds {
+            enc_t.extend_from_slice(&cache[sp]);
+        }
         let t1 = Instant::now();
-        let q = self.q_pairs(next, enc_t);
-        let [m, b, a] = q.dims();
+        let q = HostQNet::of(&self.q)
+            .forward_pairs(next, b, &enc_t, conds.len(), false)
+            .0;
         tm.target_encoder += t1 - t0;
         tm.target_q += t1.elapsed();
-        q.reshape([m * b, a])
+        q
     }
 
     fn gradients(
         &self,
-        grads: &mut Gradients,
         tape: LogicTape,
+        dq: Vec<f32>,
+        parallel: bool,
+        device: &Device,
         tm: &mut UpdateTimings,
     ) -> GradientsParams {
         let t0 = Instant::now();
-        let d_enc = tape.leaf.grad(grads);
-        let mut params = GradientsParams::from_module(grads, &self.q);
-        if let Some(d_enc) = d_enc {
-            let enc_grads = self.encoder.backward(tape.encoder, d_enc, false);
-            for (layer, g) in self.encoder.layers.iter().zip(enc_grads) {
-                params.register(layer.w_ih.id, g.w_ih);
-                params.register(layer.b_ih.id, g.b_ih);
-                params.register(layer.w_hh.id, g.w_hh);
-                params.register(layer.b_hh.id, g.b_hh);
-            }
+        let LogicTape {
+            encoder, q, q_tape, ..
+        } = tape;
+        let mut g = q.backward(q_tape, dq);
+        let d_enc = g.d_cond.take().expect("the encoding's gradient");
+        let mut params = GradientsParams::new();
+        register_q_grads(&mut params, &self.q, g, device);
+        let t1 = Instant::now();
+        let enc_grads = self.encoder.backward_host(encoder, &d_enc, parallel, device);
+        for (layer, g) in self.encoder.layers.iter().zip(enc_grads) {
+            params.register(layer.w_ih.id, g.w_ih);
+            params.register(layer.b_ih.id, g.b_ih);
+            params.register(layer.w_hh.id, g.w_hh);
+            params.register(layer.b_hh.id, g.b_hh);
         }
-        tm.encoder_backward += t0.elapsed();
+        tm.backward += t1 - t0;
+        tm.encoder_backward += t1.elapsed();
         params
     }
 }
@@ -507,24 +552,23 @@ impl QModel for LogicQ {
 pub fn target_cache_entries(cache: &TargetEncodings) -> Vec<(Vec<u32>, Vec<f32>)> {
     let mut entries: Vec<(Vec<u32>, Vec<f32>)> = cache
         .iter()
-        .map(|(tokens, row)| (tokens.clone(), to_host(row.clone())))
+        .map(|(tokens, row)| (tokens.clone(), row.clone()))
         .collect();
     entries.sort_by(|a, b| a.0.cmp(&b.0));
     entries
 }
 
-/// Target encodings saved by [`target_cache_entries`], back on `device`; every row must have
-/// `width` values.
+/// Target encodings saved by [`target_cache_entries`]; every row must have `width` values.
 pub fn target_cache_from_entries(
     entries: &[(Vec<u32>, Vec<f32>)],
     width: usize,
-    device: &Device,
+    _device: &Device,
 ) -> Result<TargetEncodings, String> {
     entries
         .iter()
         .map(|(tokens, row)| {
             if row.len() == width {
-                Ok((tokens.clone(), float2(row, [1, width], device)))
+                Ok((tokens.clone(), row.clone()))
             } else {
                 Err(format!(
                     "a cached target encoding has {} values, the encoder gives {width}",
@@ -539,27 +583,27 @@ pub fn target_cache_from_entries(
 // The linear agent: weight vectors
 
 /// Weight vectors `[M, k]` as one row-major host vector.
-fn weight_rows(weights: &[Vec<f32>]) -> (Vec<f32>, [usize; 2]) {
+fn weight_rows(weights: &[Vec<f32>]) -> Vec<f32> {
     let k = weights.first().map_or(0, Vec::len);
-    let flat = weights
+    weights
         .iter()
         .flat_map(|w| {
             let mut w = w.clone();
             w.resize(k, 0.0);
             w
         })
-        .collect();
-    (flat, [weights.len(), k])
+        .collect()
 }
 
-fn pairs_2d(q: Tensor<3>) -> Tensor<2> {
-    let [m, b, a] = q.dims();
-    q.reshape([m * b, a])
+/// The Q-network's parameters and tape of one online pass (the linear and single-spec agents).
+pub struct QNetTape {
+    q: HostQNet,
+    tape: QTape,
 }
 
 impl QModel for WeightQ {
     type Conds = Vec<Vec<f32>>;
-    type Tape = ();
+    type Tape = QNetTape;
     type Cache = ();
 
     fn n_conds(&self, conds: &Self::Conds) -> usize {
@@ -568,41 +612,56 @@ impl QModel for WeightQ {
 
     fn online_q(
         &self,
-        states: Tensor<2>,
+        states: &[f32],
+        b: usize,
         conds: &Self::Conds,
-        ad: &Device,
+        _: bool,
         tm: &mut UpdateTimings,
-    ) -> (Tensor<2>, ()) {
+    ) -> (Vec<f32>, QNetTape) {
         let t0 = Instant::now();
-        let (flat, shape) = weight_rows(conds);
-        let q = pairs_2d(self.q_pairs(states, float2(&flat, shape, ad)));
+        let q = HostQNet::of(&self.q);
+        let (values, tape) = q.forward_pairs(states, b, &weight_rows(conds), conds.len(), true);
         tm.q_forward += t0.elapsed();
-        (q, ())
+        let tape = tape.expect("tape kept");
+        (values, QNetTape { q, tape })
     }
 
-    fn online_next_q(&self, _: &(), next: Tensor<2>, conds: &Self::Conds) -> Tensor<2> {
-        let (flat, shape) = weight_rows(conds);
-        let w = float2(&flat, shape, &next.device());
-        pairs_2d(self.valid().q_pairs(next, w))
+    fn online_next_q(&self, tape: &QNetTape, next: &[f32], b: usize, conds: &Self::Conds) -> Vec<f32> {
+        tape.q
+            .forward_pairs(next, b, &weight_rows(conds), conds.len(), false)
+            .0
     }
 
     fn target_q(
         &self,
         _: &mut (),
-        next: Tensor<2>,
+        next: &[f32],
+        b: usize,
         conds: &Self::Conds,
-        device: &Device,
         tm: &mut UpdateTimings,
-    ) -> Tensor<2> {
+    ) -> Vec<f32> {
         let t0 = Instant::now();
-        let (flat, shape) = weight_rows(conds);
-        let q = pairs_2d(self.q_pairs(next, float2(&flat, shape, device)));
+        let q = HostQNet::of(&self.q)
+            .forward_pairs(next, b, &weight_rows(conds), conds.len(), false)
+            .0;
         tm.target_q += t0.elapsed();
         q
     }
 
-    fn gradients(&self, grads: &mut Gradients, _: (), _: &mut UpdateTimings) -> GradientsParams {
-        GradientsParams::from_module(grads, self)
+    fn gradients(
+        &self,
+        tape: QNetTape,
+        dq: Vec<f32>,
+        _: bool,
+        device: &Device,
+        tm: &mut UpdateTimings,
+    ) -> GradientsParams {
+        let t0 = Instant::now();
+        let mut params = GradientsParams::new();
+        let g = tape.q.backward(tape.tape, dq);
+        register_q_grads(&mut params, &self.q, g, device);
+        tm.backward += t0.elapsed();
+        params
     }
 }
 
@@ -611,7 +670,7 @@ impl QModel for WeightQ {
 
 impl QModel for PlainQ {
     type Conds = ();
-    type Tape = ();
+    type Tape = QNetTape;
     type Cache = ();
 
     fn n_conds(&self, _: &()) -> usize {
@@ -620,91 +679,129 @@ impl QModel for PlainQ {
 
     fn online_q(
         &self,
-        states: Tensor<2>,
+        states: &[f32],
+        b: usize,
         _: &(),
-        _: &Device,
+        _: bool,
         tm: &mut UpdateTimings,
-    ) -> (Tensor<2>, ()) {
+    ) -> (Vec<f32>, QNetTape) {
         let t0 = Instant::now();
-        let q = self.forward(states);
+        let q = HostQNet::of(&self.q);
+        let (values, tape) = q.forward_pairs(states, b, &[], 1, true);
         tm.q_forward += t0.elapsed();
-        (q, ())
+        let tape = tape.expect("tape kept");
+        (values, QNetTape { q, tape })
     }
 
-    fn online_next_q(&self, _: &(), next: Tensor<2>, _: &()) -> Tensor<2> {
-        self.valid().forward(next)
+    fn online_next_q(&self, tape: &QNetTape, next: &[f32], b: usize, _: &()) -> Vec<f32> {
+        tape.q.forward_pairs(next, b, &[], 1, false).0
     }
 
     fn target_q(
         &self,
         _: &mut (),
-        next: Tensor<2>,
+        next: &[f32],
+        b: usize,
         _: &(),
-        _: &Device,
         tm: &mut UpdateTimings,
-    ) -> Tensor<2> {
+    ) -> Vec<f32> {
         let t0 = Instant::now();
-        let q = self.forward(next);
+        let q = HostQNet::of(&self.q).forward_pairs(next, b, &[], 1, false).0;
         tm.target_q += t0.elapsed();
         q
     }
 
-    fn gradients(&self, grads: &mut Gradients, _: (), _: &mut UpdateTimings) -> GradientsParams {
-        GradientsParams::from_module(grads, self)
+    fn gradients(
+        &self,
+        tape: QNetTape,
+        dq: Vec<f32>,
+        _: bool,
+        device: &Device,
+        tm: &mut UpdateTimings,
+    ) -> GradientsParams {
+        let t0 = Instant::now();
+        let mut params = GradientsParams::new();
+        let g = tape.q.backward(tape.tape, dq);
+        register_q_grads(&mut params, &self.q, g, device);
+        tm.backward += t0.elapsed();
+        params
     }
 }
 
-/// `N` networks on their own `B` states each: `[N·B, S]` rows (network-major) → `[N·B, A]`.
-fn batched_rows(model: &BatchedQ, states: Tensor<2>) -> Tensor<2> {
-    let n = model.n_nets();
-    let [rows, s] = states.dims();
-    let q = model.forward(states.reshape([n, rows / n.max(1), s]));
-    let a = q.dims()[2];
-    q.reshape([rows, a])
+// ---------------------------------------------------------------------------------------------
+// `N` single-spec networks at once
+
+/// The parameters and tape of one online pass of the batched networks.
+pub struct BatchedPass {
+    q: HostBatched,
+    tape: BatchedTape,
 }
 
 impl QModel for BatchedQ {
     type Conds = ();
-    type Tape = ();
-    type Cache = ();
+    type Tape = BatchedPass;
+    /// The target networks' parameters on the host, read once per target period.
+    type Cache = Option<HostBatched>;
 
     fn n_conds(&self, _: &()) -> usize {
         self.n_nets()
     }
 
+    /// `states`: `[N·B, S]`, network-major (each network on its own `B` states).
     fn online_q(
         &self,
-        states: Tensor<2>,
+        states: &[f32],
+        rows: usize,
         _: &(),
-        _: &Device,
+        _: bool,
         tm: &mut UpdateTimings,
-    ) -> (Tensor<2>, ()) {
+    ) -> (Vec<f32>, BatchedPass) {
         let t0 = Instant::now();
-        let q = batched_rows(self, states);
+        let q = HostBatched::of(self);
+        let (values, tape) = q.forward(states, rows, true);
         tm.q_forward += t0.elapsed();
-        (q, ())
+        let tape = tape.expect("tape kept");
+        (values, BatchedPass { q, tape })
     }
 
-    fn online_next_q(&self, _: &(), next: Tensor<2>, _: &()) -> Tensor<2> {
-        batched_rows(&self.valid(), next)
+    fn online_next_q(&self, tape: &BatchedPass, next: &[f32], rows: usize, _: &()) -> Vec<f32> {
+        tape.q.forward(next, rows, false).0
     }
 
     fn target_q(
         &self,
-        _: &mut (),
-        next: Tensor<2>,
+        cache: &mut Option<HostBatched>,
+        next: &[f32],
+        rows: usize,
         _: &(),
-        _: &Device,
         tm: &mut UpdateTimings,
-    ) -> Tensor<2> {
+    ) -> Vec<f32> {
         let t0 = Instant::now();
-        let q = batched_rows(self, next);
+        let q = cache
+            .get_or_insert_with(|| HostBatched::of(self))
+            .forward(next, rows, false)
+            .0;
         tm.target_q += t0.elapsed();
         q
     }
 
-    fn gradients(&self, grads: &mut Gradients, _: (), _: &mut UpdateTimings) -> GradientsParams {
-        GradientsParams::from_module(grads, self)
+    fn gradients(
+        &self,
+        tape: BatchedPass,
+        dq: Vec<f32>,
+        _: bool,
+        device: &Device,
+        tm: &mut UpdateTimings,
+    ) -> GradientsParams {
+        let t0 = Instant::now();
+        let mut params = GradientsParams::new();
+        let grads = tape.q.backward(tape.tape, &dq);
+        for ((w, b), (gw, gb)) in self.weights.iter().zip(&self.biases).zip(grads) {
+            params.register(w.id, tensor_n(gw, w.shape().dims::<3>(), device));
+            params.register(b.id, tensor_n(gb, b.shape().dims::<3>(), device));
+        }
+        tm.backward += t0.elapsed();
+        params
     }
 }
 
@@ -713,38 +810,63 @@ mod tests {
     use super::*;
     use crate::encoder::SpecEncoderConfig;
     use crate::model::{BatchedQConfig, LogicQConfig, PlainQConfig, WeightQConfig};
-    use crate::qnet::ParamInit;
+    use crate::qnet::{ParamInit, to_host};
 
     fn dev() -> Device {
         Device::flex()
     }
 
     fn t2(v: &[f32], shape: [usize; 2]) -> Tensor<2> {
-        float2(v, shape, &dev())
+        Tensor::from_data(TensorData::new(v.to_vec(), shape), &dev())
     }
 
     #[test]
     fn td_target_by_hand() {
-        let qt = t2(&[1.0, 5.0, 3.0, 2.0], [2, 2]);
+        let qt = [1.0, 5.0, 3.0, 2.0];
         let r = [0.5, 1.0];
         let boot = [0.9, 0.0];
         // Double DQN: the online network picks (0, 1); the target values them (1, 2).
-        let qo = t2(&[1.0, 0.0, 0.0, 1.0], [2, 2]);
-        let y = to_host(td_target(qt.clone(), Some(qo), &r, &boot));
+        let qo = [1.0, 0.0, 0.0, 1.0];
+        let y = td_target(&qt, Some(&qo), 2, &r, &boot);
         assert!(
             (y[0] - 1.4).abs() < 1e-6 && (y[1] - 1.0).abs() < 1e-6,
             "{y:?}"
         );
         // Plain DQN: max of the target (5, 3).
-        let y = to_host(td_target(qt.clone(), None, &r, &boot));
+        let y = td_target(&qt, None, 2, &r, &boot);
         assert!(
             (y[0] - 5.0).abs() < 1e-6 && (y[1] - 1.0).abs() < 1e-6,
             "{y:?}"
         );
         // A [B] bootstrap is shared by all M conditions.
-        let qt = t2(&[1.0, 5.0, 3.0, 2.0, 1.0, 5.0, 3.0, 2.0], [4, 2]);
-        let y = to_host(td_target(qt, None, &[0.0, 0.0, 1.0, 1.0], &boot));
+        let qt = [1.0, 5.0, 3.0, 2.0, 1.0, 5.0, 3.0, 2.0];
+        let y = td_target(&qt, None, 2, &[0.0, 0.0, 1.0, 1.0], &boot);
         assert_eq!(y, vec![4.5, 0.0, 5.5, 1.0]);
+    }
+
+    #[test]
+    fn huber_and_its_gradient_match_burns() {
+        use burn::nn::loss::{HuberLossConfig, Reduction};
+        let ad = dev().autodiff();
+        let q = [0.5, -2.0, 3.0, 0.1, 1.0, 4.0];
+        let actions = [1, 0];
+        let y = [0.0, 1.5, 2.0];
+        let (loss, dq) = huber(&q, 2, &actions, &y, 1.0);
+        let qt: Tensor<2> = Tensor::from_data(TensorData::new(q.to_vec(), [3, 2]), &ad).require_grad();
+        let idx: Tensor<2, burn::tensor::Int> =
+            Tensor::from_data(TensorData::new(vec![1i64, 0, 1], [3, 1]), &ad);
+        let taken = qt.clone().gather(1, idx).reshape([3]);
+        let yt: Tensor<1> = Tensor::from_data(TensorData::new(y.to_vec(), [3]), &ad);
+        let l = HuberLossConfig::new(1.0)
+            .init()
+            .forward(taken, yt, Reduction::Mean);
+        let want = to_host(l.clone().inner())[0];
+        let grads = l.backward();
+        let g = to_host(qt.grad(&grads).unwrap());
+        assert!((loss - want).abs() < 1e-6, "{loss} vs {want}");
+        for (a, b) in dq.iter().zip(&g) {
+            assert!((a - b).abs() < 1e-6, "{dq:?} vs {g:?}");
+        }
     }
 
     fn specs() -> Vec<Vec<u32>> {
