@@ -4,7 +4,8 @@
 //!
 //! Sizes: batch 32 tuples × 8 specs (256 rows), spec length 24 tokens (vocabulary of the
 //! 3-objective language, 21 tokens), state = one-hot of the 12×12 grid (144), 4 actions,
-//! Double DQN. The yardstick: the same update in PyTorch on 2 cores, 36 updates/s.
+//! Double DQN; with one thread and with two (the encoder's directions side by side). The
+//! yardstick: `shared/bench/torch_ref.py` (the same update in PyTorch), run in the same minute.
 //!
 //! Besides criterion's figures, the bench prints updates/s and the time of one update broken
 //! down into its phases (from [`Learner::update_timed`]), and the acting cost.
@@ -48,9 +49,11 @@ fn specs(rng: &mut ChaCha8Rng) -> Vec<Vec<u32>> {
         .collect()
 }
 
-fn learner(device: &Device) -> Learner<LogicQ> {
+fn learner(device: &Device, parallel: bool) -> Learner<LogicQ> {
     let cfg = LogicQConfig::new(SpecEncoderConfig::new(VOCAB), STATE, 4);
-    Learner::new(&UpdateConfig::new(), device, |ad| cfg.init_seeded(ad, 0))
+    let mut l = Learner::new(&UpdateConfig::new(), device, |ad| cfg.init_seeded(ad, 0));
+    l.set_parallel(parallel);
+    l
 }
 
 fn ms(d: Duration, n: u32) -> f64 {
@@ -68,9 +71,9 @@ fn cpu_time() -> Option<Duration> {
 
 /// One timed run of `n` updates. `pool`: specs are drawn from this many (0: fresh random specs
 /// every update, so the target-encoding cache never hits); `sync`: target period.
-fn run(device: &Device, pool: usize, sync: usize, n: u32) {
+fn run(device: &Device, pool: usize, sync: usize, n: u32, parallel: bool) {
     let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let mut l = learner(device);
+    let mut l = learner(device, parallel);
     let pool_specs: Vec<Vec<u32>> = (0..pool)
         .map(|_| (0..T).map(|_| rng.random_range(0..VOCAB as u32)).collect())
         .collect();
@@ -108,8 +111,10 @@ fn run(device: &Device, pool: usize, sync: usize, n: u32) {
     let cpu = cpu0.zip(cpu_time()).map(|(a, b)| b - a).unwrap_or_default();
     let rate = f64::from(n) / wall.as_secs_f64();
     println!(
-        "specs {}, target sync {}: {rate:.1} updates/s ({:.2} ms wall, {:.2} ms CPU \
-         per update; {:.2}× PyTorch's 36/s)",
+        "{} thread{}, specs {}, target sync {}: {rate:.1} updates/s ({:.2} ms wall, {:.2} ms CPU \
+         per update)",
+        if parallel { 2 } else { 1 },
+        if parallel { "s" } else { "" },
         if pool == 0 {
             "fresh each update".to_string()
         } else {
@@ -122,7 +127,6 @@ fn run(device: &Device, pool: usize, sync: usize, n: u32) {
         },
         ms(wall, n),
         ms(cpu, n),
-        rate / 36.0
     );
     println!(
         "    encoder fwd {:.2} | Q fwd {:.2} | Q backward {:.2} | encoder backward {:.2} | optimiser {:.2} ms",
@@ -142,12 +146,14 @@ fn run(device: &Device, pool: usize, sync: usize, n: u32) {
 /// Prints updates/s and the per-phase breakdown, and the acting cost.
 fn report(device: &Device) {
     println!("logic update, B={B} tuples × M={M} specs, T={T} tokens, Double DQN, Flex:");
-    run(device, 0, usize::MAX, 60);
-    run(device, 400, 250, 250);
+    for parallel in [false, true] {
+        run(device, 0, usize::MAX, 200, parallel);
+        run(device, 400, 250, 500, parallel);
+    }
 
     // Acting: greedy action for one state under a precomputed encoding, and one encoding.
     let mut rng = ChaCha8Rng::seed_from_u64(3);
-    let model = learner(device).model();
+    let model = learner(device, false).model();
     let spec = specs(&mut rng);
     let enc = model.encode_specs(&spec[..1], device);
     let b = batch(&mut rng);
@@ -179,17 +185,22 @@ fn bench(c: &mut Criterion) {
 
     let mut rng = ChaCha8Rng::seed_from_u64(2);
     let data: Vec<_> = (0..8).map(|_| (batch(&mut rng), specs(&mut rng))).collect();
-    let mut l = learner(&device);
-    let mut i = 0;
-    c.bench_function("logic_update_32x8", |bch| {
-        bch.iter(|| {
-            let (b, s) = &data[i % data.len()];
-            i += 1;
-            black_box(l.update(b, s))
-        })
-    });
+    for (name, parallel) in [
+        ("logic_update_32x8", false),
+        ("logic_update_32x8_2_threads", true),
+    ] {
+        let mut l = learner(&device, parallel);
+        let mut i = 0;
+        c.bench_function(name, |bch| {
+            bch.iter(|| {
+                let (b, s) = &data[i % data.len()];
+                i += 1;
+                black_box(l.update(b, s))
+            })
+        });
+    }
 
-    let model = l.model();
+    let model = learner(&device, false).model();
     let enc = model.encode_specs(&data[0].1[..1], &device);
     let state: Tensor<2> = Tensor::from_data(
         TensorData::new(data[0].0.states[..STATE].to_vec(), [1, STATE]),

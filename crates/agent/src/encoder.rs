@@ -469,11 +469,7 @@ impl SpecEncoder {
             });
             if l > 0 {
                 let (a, c) = (g0.0.dx.as_ref(), g1.0.dx.as_ref());
-                for ((o, &p), &q) in d_y
-                    .iter_mut()
-                    .zip(a.expect("dx"))
-                    .zip(c.expect("dx"))
-                {
+                for ((o, &p), &q) in d_y.iter_mut().zip(a.expect("dx")).zip(c.expect("dx")) {
                     *o = p + q;
                 }
             }
@@ -683,7 +679,13 @@ fn forward_direction(
     let g = 3 * h;
     let rows = pk.rows();
     let mut out = vec![0.0f32; rows * h];
-    let buf = || if record { vec![0.0f32; rows * h] } else { Vec::new() };
+    let buf = || {
+        if record {
+            vec![0.0f32; rows * h]
+        } else {
+            Vec::new()
+        }
+    };
     let (mut tr, mut tz, mut tn, mut tg, mut tp) = (buf(), buf(), buf(), buf(), buf());
     let mut state = vec![0.0f32; pk.b * h];
     let mut gh = vec![0.0f32; pk.b * g];
@@ -795,7 +797,15 @@ fn backward_direction(
             }
         }
         let o = pk.off[s] * g;
-        gemm(&mut dh, &dgh[o..o + k * g], false, w_hh, true, [k, g, h], true);
+        gemm(
+            &mut dh,
+            &dgh[o..o + k * g],
+            false,
+            w_hh,
+            true,
+            [k, g, h],
+            true,
+        );
     }
     let col_sums = |m: &[f32]| {
         let mut acc = vec![0.0f32; g];

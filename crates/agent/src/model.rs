@@ -10,11 +10,11 @@ use burn::module::{Module, Param};
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, Int, Tensor};
 
-use crate::encoder::{SpecEncoder, SpecEncoderConfig};
 use crate::encoder::gemm;
+use crate::encoder::{SpecEncoder, SpecEncoderConfig};
 use crate::qnet::{
-    LinRef, ParamInit, QNetwork, QNetworkConfig, argmax_rows, col_sums, mlp_tail, mlp_tail_backward,
-    to_host,
+    LinRef, ParamInit, QNetwork, QNetworkConfig, argmax_rows, col_sums, mlp_tail,
+    mlp_tail_backward, to_host,
 };
 
 /// Greedy actions from Q-values `[M, B, A]` (or `[B, A]`) flattened to rows of `A`.
@@ -488,7 +488,15 @@ impl HostBatched {
             let first = self.layer(i, 0);
             let x = &tape.states[i * b * first.d_in..(i + 1) * b * first.d_in];
             let mut dw = vec![0.0f32; first.d_in * first.d_out];
-            gemm(&mut dw, x, true, &da, false, [first.d_in, b, first.d_out], false);
+            gemm(
+                &mut dw,
+                x,
+                true,
+                &da,
+                false,
+                [first.d_in, b, first.d_out],
+                false,
+            );
             grads[0].0.extend_from_slice(&dw);
             grads[0].1.extend_from_slice(&col_sums(&da, first.d_out));
             for (l, (dw, db)) in g_rest.into_iter().enumerate() {

@@ -258,7 +258,9 @@ impl HostLinear {
         let [d_in, d_out] = l.weight.shape().dims::<2>();
         Self {
             w: to_host(l.weight.val().inner()),
-            b: l.bias.as_ref().map_or_else(Vec::new, |b| to_host(b.val().inner())),
+            b: l.bias
+                .as_ref()
+                .map_or_else(Vec::new, |b| to_host(b.val().inner())),
             d_in,
             d_out,
         }
@@ -278,7 +280,15 @@ impl LinRef<'_> {
     /// `x·W + b` of `rows` rows.
     pub(crate) fn forward(&self, x: &[f32], rows: usize) -> Vec<f32> {
         let mut y = vec![0.0f32; rows * self.d_out];
-        gemm(&mut y, x, false, self.w, false, [rows, self.d_in, self.d_out], false);
+        gemm(
+            &mut y,
+            x,
+            false,
+            self.w,
+            false,
+            [rows, self.d_in, self.d_out],
+            false,
+        );
         add_bias(&mut y, self.b);
         y
     }
@@ -346,7 +356,15 @@ pub(crate) fn mlp_tail_backward(
         gemm(&mut dw, x, true, &d, false, [l.d_in, rows, l.d_out], false);
         let db = col_sums(&d, l.d_out);
         let mut dx = vec![0.0f32; rows * l.d_in];
-        gemm(&mut dx, &d, false, l.w, true, [rows, l.d_out, l.d_in], false);
+        gemm(
+            &mut dx,
+            &d,
+            false,
+            l.w,
+            true,
+            [rows, l.d_out, l.d_in],
+            false,
+        );
         // Through the ReLU: x is its output, so x > 0 exactly where its input was.
         for (g, &xv) in dx.iter_mut().zip(x) {
             if xv <= 0.0 {
@@ -589,13 +607,8 @@ mod tests {
         let g_t: Tensor<3> = Tensor::from_data(TensorData::new(g_out.clone(), [m, b, 4]), &ad);
         let grads = (out.clone() * g_t).sum().backward();
         let host = HostQNet::of(&q);
-        let (values, tape) = host.forward_pairs(
-            &to_host(s.inner()),
-            b,
-            &to_host(c.clone().inner()),
-            m,
-            true,
-        );
+        let (values, tape) =
+            host.forward_pairs(&to_host(s.inner()), b, &to_host(c.clone().inner()), m, true);
         for (x, y) in values.iter().zip(to_host(out.inner())) {
             assert!((x - y).abs() < 1e-5, "{x} vs {y}");
         }
@@ -609,14 +622,22 @@ mod tests {
         let grad2 = |p: &Param<Tensor<2>>| to_host(p.val().grad(&grads).unwrap());
         let grad1 = |p: &Param<Tensor<1>>| to_host(p.val().grad(&grads).unwrap());
         close("state W", grad2(&q.first_state.weight), &g.first_state.0);
-        close("state b", grad1(q.first_state.bias.as_ref().unwrap()), &g.first_state.1);
+        close(
+            "state b",
+            grad1(q.first_state.bias.as_ref().unwrap()),
+            &g.first_state.1,
+        );
         let fc = q.first_cond.as_ref().unwrap();
         close("cond W", grad2(&fc.weight), g.first_cond.as_ref().unwrap());
         for (i, (l, (w, bias))) in q.rest.iter().zip(&g.rest).enumerate() {
             close(&format!("W {i}"), grad2(&l.weight), w);
             close(&format!("b {i}"), grad1(l.bias.as_ref().unwrap()), bias);
         }
-        close("cond", to_host(c.grad(&grads).unwrap()), g.d_cond.as_ref().unwrap());
+        close(
+            "cond",
+            to_host(c.grad(&grads).unwrap()),
+            g.d_cond.as_ref().unwrap(),
+        );
     }
 
     #[test]

@@ -875,6 +875,12 @@ impl<E: MoEnv + Clone, C: Conditioning> Trainer<E, C> {
         self.updates
     }
 
+    /// Lets the learning step use a second thread (see [`Learner::set_parallel`]); results are
+    /// the same either way.
+    pub fn set_parallel(&mut self, parallel: bool) {
+        self.learner.set_parallel(parallel);
+    }
+
     /// The configuration.
     pub fn config(&self) -> &TrainConfig {
         &self.cfg

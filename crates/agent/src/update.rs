@@ -386,10 +386,10 @@ impl<M: QModel> Learner<M> {
             .online_q(&batch.states, b, conds, self.parallel, &mut tm);
         let t1 = Instant::now();
         let n_actions = q.len() / (m * b);
-        let q_next_o = self
-            .cfg
-            .double_dqn
-            .then(|| self.online.online_next_q(&tape, &batch.next_states, b, conds));
+        let q_next_o = self.cfg.double_dqn.then(|| {
+            self.online
+                .online_next_q(&tape, &batch.next_states, b, conds)
+        });
         let y = td_target(
             &q_next_t,
             q_next_o.as_deref(),
@@ -476,7 +476,9 @@ impl QModel for LogicQ {
         b: usize,
         conds: &Self::Conds,
     ) -> Vec<f32> {
-        tape.q.forward_pairs(next, b, &tape.enc, conds.len(), false).0
+        tape.q
+            .forward_pairs(next, b, &tape.enc, conds.len(), false)
+            .0
     }
 
     fn target_q(
@@ -535,7 +537,9 @@ impl QModel for LogicQ {
         let mut params = GradientsParams::new();
         register_q_grads(&mut params, &self.q, g, device);
         let t1 = Instant::now();
-        let enc_grads = self.encoder.backward_host(encoder, &d_enc, parallel, device);
+        let enc_grads = self
+            .encoder
+            .backward_host(encoder, &d_enc, parallel, device);
         for (layer, g) in self.encoder.layers.iter().zip(enc_grads) {
             params.register(layer.w_ih.id, g.w_ih);
             params.register(layer.b_ih.id, g.b_ih);
@@ -626,7 +630,13 @@ impl QModel for WeightQ {
         (values, QNetTape { q, tape })
     }
 
-    fn online_next_q(&self, tape: &QNetTape, next: &[f32], b: usize, conds: &Self::Conds) -> Vec<f32> {
+    fn online_next_q(
+        &self,
+        tape: &QNetTape,
+        next: &[f32],
+        b: usize,
+        conds: &Self::Conds,
+    ) -> Vec<f32> {
         tape.q
             .forward_pairs(next, b, &weight_rows(conds), conds.len(), false)
             .0
@@ -706,7 +716,9 @@ impl QModel for PlainQ {
         tm: &mut UpdateTimings,
     ) -> Vec<f32> {
         let t0 = Instant::now();
-        let q = HostQNet::of(&self.q).forward_pairs(next, b, &[], 1, false).0;
+        let q = HostQNet::of(&self.q)
+            .forward_pairs(next, b, &[], 1, false)
+            .0;
         tm.target_q += t0.elapsed();
         q
     }
@@ -852,7 +864,8 @@ mod tests {
         let actions = [1, 0];
         let y = [0.0, 1.5, 2.0];
         let (loss, dq) = huber(&q, 2, &actions, &y, 1.0);
-        let qt: Tensor<2> = Tensor::from_data(TensorData::new(q.to_vec(), [3, 2]), &ad).require_grad();
+        let qt: Tensor<2> =
+            Tensor::from_data(TensorData::new(q.to_vec(), [3, 2]), &ad).require_grad();
         let idx: Tensor<2, burn::tensor::Int> =
             Tensor::from_data(TensorData::new(vec![1i64, 0, 1], [3, 1]), &ad);
         let taken = qt.clone().gather(1, idx).reshape([3]);

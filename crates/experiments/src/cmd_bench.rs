@@ -2,17 +2,21 @@
 //! vectorised), oracle solves, batched spec evaluation, and full logic-agent training (environment
 //! steps and gradient updates per second). Criterion benches (`cargo bench`) hold the detailed
 //! per-crate measurements; this prints one table a person can compare across machines.
+//! `--config FILE` trains with any [`TrainConfig`] (TOML or JSON, any subset of its fields, as the
+//! `train` section of every experiment's configuration; unknown fields are refused).
 
 use std::hint::black_box;
+use std::path::PathBuf;
 use std::time::Instant;
 
 use agent::config::TrainConfig;
 use agent::train::{Logic, Trainer};
 use clap::Args;
 use morl_env::{GridMap, NavEnv, ObsKind, Oracle, VecNavEnv};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use spec_lang::{CompiledSpec, GeneratorConfig, Vocab};
 
+use crate::settings::{CommonArgs, ExperimentConfig};
 use crate::{CmdResult, Failure, backend, specs};
 
 /// `bench`.
@@ -27,6 +31,83 @@ pub struct BenchArgs {
     /// A tiny scale (smoke test).
     #[arg(long)]
     pub quick: bool,
+    /// A TOML or JSON file with any fields of the training configuration (`TrainConfig`, as in
+    /// the `train` section of a run's `config.json`); the default is the experiments' default.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Let the learning step use a second thread (the encoder's two directions).
+    #[arg(long)]
+    pub parallel: bool,
+}
+
+/// The training configuration of `bench`: a [`TrainConfig`] whose file may hold only its own
+/// fields (TrainConfig itself ignores unknown ones; here a misspelt field is an input error).
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(try_from = "serde_json::Value", into = "TrainConfig")]
+struct BenchTrain(TrainConfig);
+
+impl From<BenchTrain> for TrainConfig {
+    fn from(b: BenchTrain) -> Self {
+        b.0
+    }
+}
+
+/// The first field of `value` (a path like `curriculum.period`) that `known` does not have.
+fn unknown_field(value: &serde_json::Value, known: &serde_json::Value, at: &str) -> Option<String> {
+    let (serde_json::Value::Object(v), serde_json::Value::Object(k)) = (value, known) else {
+        return None;
+    };
+    for (key, val) in v {
+        let path = if at.is_empty() {
+            key.clone()
+        } else {
+            format!("{at}.{key}")
+        };
+        match k.get(key) {
+            None => return Some(path),
+            Some(kv) => {
+                if let Some(p) = unknown_field(val, kv, &path) {
+                    return Some(p);
+                }
+            }
+        }
+    }
+    None
+}
+
+impl TryFrom<serde_json::Value> for BenchTrain {
+    type Error = String;
+
+    fn try_from(value: serde_json::Value) -> Result<Self, String> {
+        let known = serde_json::to_value(TrainConfig::default()).map_err(|e| e.to_string())?;
+        if let Some(field) = unknown_field(&value, &known, "") {
+            return Err(format!("unknown field `{field}` (not a training setting)"));
+        }
+        serde_json::from_value(value)
+            .map(BenchTrain)
+            .map_err(|e| e.to_string())
+    }
+}
+
+impl ExperimentConfig for BenchTrain {
+    const NAME: &'static str = "bench";
+
+    fn quick() -> Self {
+        BenchTrain(TrainConfig {
+            learning_starts: 100,
+            ..TrainConfig::default()
+        })
+    }
+
+    fn apply(&mut self, seed: Option<u64>, _steps: Option<usize>) {
+        if let Some(s) = seed {
+            self.0.seed = s;
+        }
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        self.0.validate().map_err(|e| e.to_string())
+    }
 }
 
 #[derive(Serialize)]
@@ -39,6 +120,9 @@ struct Figures {
     train_env_steps_per_s: f64,
     train_updates_per_s: f64,
     train_steps_timed: usize,
+    train_batch_size: usize,
+    train_specs_per_batch: usize,
+    train_parallel: bool,
 }
 
 fn rate(n: usize, start: Instant) -> f64 {
@@ -99,16 +183,22 @@ pub fn run(a: BenchArgs) -> CmdResult {
     black_box(spec_lang::eval_many(&compiled, &rewards, 3));
     let eval_rate = rate(n_specs * 1_000, start);
 
-    // Full logic-agent training at the paper's sizes (12x12, batch 32 x 8 specs).
+    // Full logic-agent training on 12x12 / 3 objectives, at the default configuration or the
+    // file's (the schedules run over the warm-up and the timed steps).
+    let base: BenchTrain = crate::settings::resolve(&CommonArgs {
+        config: a.config.clone(),
+        quick: a.quick,
+        ..CommonArgs::default()
+    })?;
     let (train, _) = specs::load_spec_set(3)?;
     let vocab = Vocab::new(3);
     let steps = (a.train_steps / scale).max(200);
     let cfg = TrainConfig {
-        learning_starts: 1_000 / scale.min(10),
-        total_steps: steps + 1_000,
-        ..TrainConfig::default()
+        total_steps: base.0.learning_starts + steps,
+        ..base.0
     };
     let mut t = Trainer::new(&env, Logic::new(&train, &vocab)?, &cfg, &device)?;
+    t.set_parallel(a.parallel);
     t.run(cfg.learning_starts, &mut |_| {})?;
     let updates0 = t.updates();
     let start = Instant::now();
@@ -123,6 +213,9 @@ pub fn run(a: BenchArgs) -> CmdResult {
         train_env_steps_per_s: steps as f64 / secs,
         train_updates_per_s: (t.updates() - updates0) as f64 / secs,
         train_steps_timed: steps,
+        train_batch_size: cfg.batch_size,
+        train_specs_per_batch: cfg.specs_per_batch,
+        train_parallel: a.parallel,
     };
     if a.json {
         println!(
@@ -148,10 +241,14 @@ pub fn run(a: BenchArgs) -> CmdResult {
             figures.spec_evals_per_s
         );
         println!(
-            "logic-agent training: {:.0} env steps/s, {:.1} updates/s (batch 32 x 8 specs, {} steps timed)",
-            figures.train_env_steps_per_s, figures.train_updates_per_s, figures.train_steps_timed
+            "logic-agent training: {:.0} env steps/s, {:.1} updates/s (batch {} x {} specs, {} steps timed{})",
+            figures.train_env_steps_per_s,
+            figures.train_updates_per_s,
+            figures.train_batch_size,
+            figures.train_specs_per_batch,
+            figures.train_steps_timed,
+            if a.parallel { ", 2 threads" } else { "" }
         );
-        println!("PyTorch yardstick for the same update on 2 cores: 36 updates/s");
     }
     Ok(())
 }
