@@ -391,7 +391,7 @@ impl SpecEncoder {
             enc[bi * 2 * h..bi * 2 * h + h].copy_from_slice(&last[fin..fin + h]);
             enc[bi * 2 * h + h..(bi + 1) * 2 * h].copy_from_slice(&last[first + h..first + 2 * h]);
         }
-        let tape = record.then(|| EncoderTape {
+        let tape = record.then_some(EncoderTape {
             pk,
             tok,
             weights,

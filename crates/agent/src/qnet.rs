@@ -349,7 +349,7 @@ pub(crate) fn mlp_tail_backward(
     acts: &[Vec<f32>],
     mut d: Vec<f32>,
     rows: usize,
-) -> (Vec<(Vec<f32>, Vec<f32>)>, Vec<f32>) {
+) -> (Vec<LinearGrads>, Vec<f32>) {
     let mut grads = Vec::with_capacity(rest.len());
     for (l, x) in rest.iter().zip(acts).rev() {
         let mut dw = vec![0.0f32; l.d_in * l.d_out];
@@ -377,6 +377,9 @@ pub(crate) fn mlp_tail_backward(
     grads.reverse();
     (grads, d)
 }
+
+/// The gradients `(W, b)` of one linear layer on the host.
+pub(crate) type LinearGrads = (Vec<f32>, Vec<f32>);
 
 /// A [`QNetwork`]'s parameters on the host, for the learners' forward and backward passes.
 pub struct HostQNet {
