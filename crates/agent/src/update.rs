@@ -200,6 +200,12 @@ pub trait QModel: Module + Clone {
     /// The number `M` of condition rows (1 for an unconditioned model).
     fn n_conds(&self, conds: &Self::Conds) -> usize;
 
+    /// The Q-value rows of a batch of `b` tuples and `m` conditions (`M·B`; a batched model
+    /// whose `b` rows already hold every network's tuples overrides this).
+    fn rows(&self, b: usize, m: usize) -> usize {
+        m * b
+    }
+
     /// Online `Q(s, ·)` `[M·B, A]` of the `b` states `[B, S]`, and the tape of the pass;
     /// `parallel` allows a second thread. Adds its time to `tm`.
     fn online_q(
@@ -385,7 +391,7 @@ impl<M: QModel> Learner<M> {
             .online
             .online_q(&batch.states, b, conds, self.parallel, &mut tm);
         let t1 = Instant::now();
-        let n_actions = q.len() / (m * b);
+        let n_actions = q.len() / self.online.rows(b, m).max(1);
         let q_next_o = self.cfg.double_dqn.then(|| {
             self.online
                 .online_next_q(&tape, &batch.next_states, b, conds)
@@ -757,6 +763,10 @@ impl QModel for BatchedQ {
 
     fn n_conds(&self, _: &()) -> usize {
         self.n_nets()
+    }
+
+    fn rows(&self, b: usize, _: usize) -> usize {
+        b
     }
 
     /// `states`: `[N·B, S]`, network-major (each network on its own `B` states).
