@@ -9,7 +9,7 @@ use agent::agentfile::{self, LoadedAgent};
 use agent::eval::LogicEval;
 use agent::qnet::argmax_rows;
 use burn::tensor::{Device, Tensor, TensorData};
-use morl_env::Oracle;
+use morl_env::{MoEnv, NavEnv, Oracle};
 use numpy::{AllowTypeChange, PyArray1, PyArrayLike1};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -21,6 +21,8 @@ use crate::spec::{PySpec, spec_error};
 /// What a loaded agent needs to answer queries.
 struct Inner {
     agent: LoadedAgent,
+    /// Its navigation world (the Python `Agent` takes navigation-grid agents).
+    nav: NavEnv,
     eval: LogicEval,
     oracle: Oracle,
     device: Device,
@@ -132,12 +134,20 @@ impl PyAgent {
             catch_unwind(AssertUnwindSafe(|| {
                 let device = Device::flex();
                 let agent = agentfile::load(&p, &device).map_err(|e| e.to_string())?;
-                let eval =
-                    LogicEval::new(agent.model.clone(), &agent.env, &agent.meta.vocab, &device)
-                        .map_err(|e| format!("{}: {e}", p.display()))?;
-                let oracle = Oracle::new(&agent.env);
+                let nav = agent.env.as_nav().cloned().ok_or_else(|| {
+                    format!(
+                        "{}: an agent trained in `{}`; Agent loads navigation-grid agents \
+                         (`experiments query` scores this one)",
+                        p.display(),
+                        agent.env.name()
+                    )
+                })?;
+                let eval = LogicEval::new(agent.model.clone(), &nav, &agent.meta.vocab, &device)
+                    .map_err(|e| format!("{}: {e}", p.display()))?;
+                let oracle = Oracle::new(&nav);
                 Ok::<_, String>(Inner {
                     agent,
+                    nav,
                     eval,
                     oracle,
                     device,
@@ -172,7 +182,7 @@ impl PyAgent {
     /// The world it was trained in, `nav-NxN`.
     #[getter]
     fn world(&self) -> PyResult<String> {
-        let n = self.lock()?.agent.env.size();
+        let n = self.lock()?.nav.size();
         Ok(format!("nav-{n}x{n}"))
     }
 
@@ -185,13 +195,13 @@ impl PyAgent {
     /// Number of actions (0 up, 1 down, 2 left, 3 right).
     #[getter]
     fn n_actions(&self) -> PyResult<usize> {
-        Ok(self.lock()?.agent.env.n_actions())
+        Ok(self.lock()?.nav.n_actions())
     }
 
     /// Number of cells of the map (the length of `policy`).
     #[getter]
     fn n_cells(&self) -> PyResult<usize> {
-        Ok(self.lock()?.agent.env.n_cells())
+        Ok(self.lock()?.nav.n_cells())
     }
 
     /// Length of an observation vector.
@@ -210,7 +220,7 @@ impl PyAgent {
     /// The map rows it was trained on (`.` plain, `#` road, `H` hazard).
     #[getter]
     fn map_rows(&self) -> PyResult<Vec<String>> {
-        Ok(self.lock()?.agent.env.map().rows())
+        Ok(self.lock()?.nav.map().rows())
     }
 
     /// The observation of `cell` (`row * N + col`) as the agent's environment gives it.
@@ -329,7 +339,7 @@ impl PyAgent {
 
     fn __repr__(&self) -> PyResult<String> {
         let g = self.lock()?;
-        let n = g.agent.env.size();
+        let n = g.nav.size();
         Ok(format!(
             "Agent({:?}: {} after {} steps, nav-{n}x{n} with {} objectives)",
             self.path.display().to_string(),

@@ -6,6 +6,7 @@ Run by `.ci/run` in its venv: `MORL_EXPERIMENTS=target/release/experiments pytes
 
 import csv
 import os
+import math
 import statistics
 import subprocess
 from collections import defaultdict
@@ -70,6 +71,7 @@ def test_training_signals_have_cleanrl_names(run):
         "charts/learning_rate",
         "charts/SPS",
         "losses/td_loss",
+        "losses/q_values",
         "curriculum/max_len",
         "charts/episodic_return",
     ]:
@@ -78,3 +80,6 @@ def test_training_signals_have_cleanrl_names(run):
     assert all(0.0 <= v <= 1.0 for v in eps) and eps[0] >= eps[-1]
     steps = [e.step for e in acc.Scalars("losses/td_loss")]
     assert steps == sorted(steps) and all(s % 250 == 0 for s in steps)
+    # Mean Q(s, a): finite, and within what returns in [0, 1] per step allow.
+    qs = [e.value for e in acc.Scalars("losses/q_values")]
+    assert qs and all(math.isfinite(v) and abs(v) < 100.0 for v in qs), qs

@@ -14,7 +14,7 @@ use std::io::Write;
 use std::path::Path;
 
 use burn::tensor::Device;
-use morl_env::{GridMap, NavEnv};
+use morl_env::{GridMap, MoEnv, NavEnv, World};
 use serde::{Deserialize, Serialize};
 use spec_lang::Vocab;
 
@@ -61,8 +61,8 @@ pub struct LoadedAgent {
     pub meta: AgentMeta,
     /// Its training configuration.
     pub config: TrainConfig,
-    /// The environment it was trained in.
-    pub env: NavEnv,
+    /// The world it was trained in (a navigation grid, or a built-in port named by `meta.env`).
+    pub env: World,
     /// The model (no autodiff).
     pub model: LogicQ,
 }
@@ -209,19 +209,21 @@ pub fn load_bytes(bytes: &[u8], device: &Device) -> Result<LoadedAgent> {
     if meta.kind != "logic" {
         return Err(bad(format!("a `{}` agent, not a logic agent", meta.kind)));
     }
-    if let Some(world) = &meta.env {
-        return Err(bad(format!(
-            "an agent trained in `{world}`; query, policies, encodings and warm-start load \
-             navigation-grid agents only"
-        )));
-    }
     let config = checkpoint.config()?;
-    let text: String = meta.map.iter().map(|r| format!("{r}\n")).collect();
-    let map = GridMap::parse(&text).map_err(|e| bad(format!("bad map: {e}")))?;
-    let env = NavEnv::new(map, meta.objectives, config.obs)
-        .map_err(|e| bad(format!("bad environment: {e}")))?;
+    let env = match &meta.env {
+        Some(name) => World::by_name(name, Some(meta.objectives), config.obs)
+            .map_err(|e| bad(format!("bad environment: {e}")))?,
+        None => {
+            let text: String = meta.map.iter().map(|r| format!("{r}\n")).collect();
+            let map = GridMap::parse(&text).map_err(|e| bad(format!("bad map: {e}")))?;
+            World::Nav(
+                NavEnv::new(map, meta.objectives, config.obs)
+                    .map_err(|e| bad(format!("bad environment: {e}")))?,
+            )
+        }
+    };
     let fresh = config
-        .logic_model(meta.vocab.len(), env.obs_size(), env.n_actions())
+        .logic_model(meta.vocab.len(), env.obs_dim(), env.n_actions())
         .init(device);
     let model = crate::train::load_module(fresh, &checkpoint.model)
         .map_err(|e| bad(format!("cannot load the model: {e}")))?;
@@ -231,6 +233,21 @@ pub fn load_bytes(bytes: &[u8], device: &Device) -> Result<LoadedAgent> {
         env,
         model,
     })
+}
+
+/// The part of a checkpoint an agent needs to act and to be fine-tuned: its header (counters,
+/// configuration) and online model, without the target network, optimiser state, replay buffers
+/// and cached encodings that only an exact resume needs (about a quarter of the bytes). Loading
+/// it gives the same model; a fine-tuning run from it starts a fresh optimiser, as from any agent.
+pub fn slim(ck: &Checkpoint) -> Checkpoint {
+    Checkpoint {
+        header: ck.header.clone(),
+        model: ck.model.clone(),
+        target: Vec::new(),
+        optimizer: Vec::new(),
+        replays: None,
+        encodings: Default::default(),
+    }
 }
 
 /// Writes an agent file atomically (a sibling temporary file, fsync, rename); an I/O error names
@@ -335,6 +352,16 @@ mod tests {
         let mut v9 = bytes.clone();
         v9[8..12].copy_from_slice(&9u32.to_le_bytes());
         assert!(err(&v9).contains("format v9"), "{}", err(&v9));
+    }
+
+    #[test]
+    fn a_slim_agent_keeps_its_header_and_model_only() {
+        let ck = small_checkpoint();
+        let s = slim(&ck);
+        assert_eq!((&s.header, &s.model), (&ck.header, &ck.model));
+        assert!(s.target.is_empty() && s.optimizer.is_empty() && s.replays.is_none());
+        let bytes = to_bytes(&meta(), &s).unwrap();
+        assert_eq!(from_bytes(&bytes).unwrap(), (meta(), s));
     }
 
     #[test]

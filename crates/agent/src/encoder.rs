@@ -548,7 +548,21 @@ pub(crate) fn gemm(
     };
     let dst = MatMut::from_row_major_slice_mut(&mut c[..m * n], m, n);
     let accum = if add { Accum::Add } else { Accum::Replace };
-    matmul(dst, accum, lhs, rhs, 1.0f32, Par::Seq);
+    if m < n {
+        // The kernels tile the destination's rows by 16: with few rows (the recurrence's
+        // k ≤ batch sequences) most of each tile is wasted, so compute `cᵀ = op(b)ᵀ·op(a)ᵀ`,
+        // whose rows are the long side (the same sums, transposed views only).
+        matmul(
+            dst.transpose_mut(),
+            accum,
+            rhs.transpose(),
+            lhs.transpose(),
+            1.0f32,
+            Par::Seq,
+        );
+    } else {
+        matmul(dst, accum, lhs, rhs, 1.0f32, Par::Seq);
+    }
 }
 
 /// `σ(x)` from `exp`.

@@ -60,6 +60,9 @@ pub struct Progress {
     pub episode_score: Option<f64>,
     /// The learning rate of the last update.
     pub learning_rate: f64,
+    /// Mean online `Q(s, a)` over the rows of the last update (CleanRL's `losses/q_values`;
+    /// `None` before this trainer's first update, also after a resume).
+    pub q_values: Option<f32>,
 }
 
 /// A stop of [`Trainer::run_schedule`].
@@ -917,6 +920,7 @@ impl<E: MoEnv + Clone, C: Conditioning> Trainer<E, C> {
             updates: self.updates,
             episode_score: self.actors[0].last_score,
             learning_rate: self.learner.lr(),
+            q_values: self.learner.last_q(),
         }
     }
 

@@ -174,6 +174,15 @@ fn huber(q: &[f32], n_actions: usize, actions: &[usize], y: &[f32], delta: f32) 
     (sum * scale, dq)
 }
 
+/// Mean of `Q(s, a)` over `rows` rows (row `r` took `actions[r % len]`), as [`huber`] reads them.
+fn taken_mean(q: &[f32], n_actions: usize, actions: &[usize], rows: usize) -> f32 {
+    let a = n_actions.max(1);
+    let sum: f64 = (0..rows)
+        .map(|r| f64::from(q[r * a + actions[r % actions.len()].min(a - 1)]))
+        .sum();
+    (sum / rows.max(1) as f64) as f32
+}
+
 fn tensor_n<const D: usize>(values: Vec<f32>, shape: [usize; D], device: &Device) -> Tensor<D> {
     Tensor::from_data(TensorData::new(values, shape), device)
 }
@@ -263,6 +272,8 @@ pub struct Learner<M: QModel> {
     parallel: bool,
     /// The plain device (targets, acting).
     device: Device,
+    /// Mean online `Q(s, a)` over the rows of the last step.
+    last_q: Option<f32>,
 }
 
 impl<M: QModel> Learner<M> {
@@ -281,6 +292,7 @@ impl<M: QModel> Learner<M> {
             lr: update.lr,
             parallel: false,
             device,
+            last_q: None,
         }
     }
 
@@ -366,6 +378,11 @@ impl<M: QModel> Learner<M> {
         self.parallel = parallel;
     }
 
+    /// Mean online `Q(s, a)` over the rows of the last step (`None` before the first).
+    pub fn last_q(&self) -> Option<f32> {
+        self.last_q
+    }
+
     /// One learning step on `batch` relabelled with `conds`; returns the loss.
     pub fn update(&mut self, batch: &PairBatch, conds: &M::Conds) -> f32 {
         self.update_timed(batch, conds).0
@@ -408,6 +425,7 @@ impl<M: QModel> Learner<M> {
         // 3. Huber loss and its gradient, the backward passes, Adam.
         let t2 = Instant::now();
         let (value, dq) = huber(&q, n_actions, &batch.actions, &y, self.cfg.huber_delta);
+        self.last_q = Some(taken_mean(&q, n_actions, &batch.actions, y.len()));
         tm.backward += t2.elapsed();
         let params = self
             .online
@@ -864,6 +882,13 @@ mod tests {
         let qt = [1.0, 5.0, 3.0, 2.0, 1.0, 5.0, 3.0, 2.0];
         let y = td_target(&qt, None, 2, &[0.0, 0.0, 1.0, 1.0], &boot);
         assert_eq!(y, vec![4.5, 0.0, 5.5, 1.0]);
+    }
+
+    #[test]
+    fn taken_mean_reads_the_rows_huber_reads() {
+        // Rows of 2 actions; row r took actions[r % 2]: q[1], q[2], q[5].
+        let q = [0.5, -2.0, 3.0, 0.1, 1.0, 4.0];
+        assert_eq!(taken_mean(&q, 2, &[1, 0], 3), (-2.0 + 3.0 + 4.0) / 3.0);
     }
 
     #[test]

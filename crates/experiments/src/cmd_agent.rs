@@ -6,10 +6,11 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use agent::eval::{EvalRecord, LogicEval};
+use agent::scoring::Scorer;
 use agent::train::{Logic, Trainer};
 use burn::tensor::Device;
 use clap::Args;
-use morl_env::Oracle;
+use morl_env::{MoEnv, NavEnv, Oracle};
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 use spec_lang::Spec;
@@ -133,7 +134,8 @@ impl ExperimentConfig for AgentStudyConfig {
 pub struct StudyArgs {
     #[command(flatten)]
     pub common: CommonArgs,
-    /// A trained agent (`checkpoints/*.ckpt` of a zero-shot or grid run); without it, one is trained.
+    /// A trained agent (an agent file, or a shipped agent's name: `experiments agents list`);
+    /// without it, one is trained.
     #[arg(long)]
     pub agent: Option<PathBuf>,
     /// Specs to draw (`policies`; default: the paper's three).
@@ -205,13 +207,21 @@ fn train_agent(
     agentfile::load(&path, device)
 }
 
+/// What a study works with: its configuration, run folder, device, agent (with its navigation
+/// world) and specs.
+struct Study {
+    c: AgentStudyConfig,
+    dir: RunDir,
+    device: Device,
+    ag: LoadedAgent,
+    nav: NavEnv,
+    specs: Vec<Spec>,
+}
+
 /// A study's configuration, agent, specs and run folder. Every input (flags, configuration,
 /// agent file, specs, world) is checked before the run folder is touched; the agent is trained
 /// afterwards when none is given.
-fn study_setup(
-    a: &StudyArgs,
-    name: &str,
-) -> Result<(AgentStudyConfig, RunDir, Device, LoadedAgent, Vec<Spec>), Failure> {
+fn study_setup(a: &StudyArgs, name: &str) -> Result<Study, Failure> {
     let mut c: AgentStudyConfig = settings::resolve(&a.common)?;
     if a.agent.is_some() {
         c.agent = a.agent.clone();
@@ -224,7 +234,18 @@ fn study_setup(
     let given = c
         .agent
         .as_ref()
-        .map(|p| agentfile::load(p, &device))
+        .map(|p| {
+            let ag = agentfile::load(p, &device)?;
+            if ag.env.as_nav().is_none() {
+                return Err(Failure::input(format!(
+                    "error: {}: an agent trained in `{}`; {name} draws the navigation grid, so it \
+                     takes navigation-grid agents only (`query` scores this one)",
+                    p.display(),
+                    ag.env.name()
+                )));
+            }
+            Ok(ag)
+        })
         .transpose()?;
     // The objectives and vocabulary the specs are checked against: the given agent's, or those
     // the agent to be trained will have.
@@ -265,7 +286,19 @@ fn study_setup(
         Some(ag) => ag,
         None => train_agent(&c, &dir, &device)?,
     };
-    Ok((c, dir, device, ag, specs))
+    let nav = ag
+        .env
+        .as_nav()
+        .cloned()
+        .ok_or_else(|| Failure::other("the study's agent is not a navigation-grid agent"))?;
+    Ok(Study {
+        c,
+        dir,
+        device,
+        ag,
+        nav,
+        specs,
+    })
 }
 
 /// Parses a user's spec for `objectives` and `vocab`: syntax and objectives, then the
@@ -287,9 +320,16 @@ pub fn spec_for_agent(src: &str, agent: &LoadedAgent) -> Result<Spec, Failure> {
 /// Runs `policies`.
 pub fn run_policies(a: StudyArgs) -> CmdResult {
     let start = Instant::now();
-    let (c, dir, device, ag, specs) = study_setup(&a, "policies")?;
-    let oracle = Oracle::new(&ag.env);
-    let ev = LogicEval::new(ag.model.clone(), &ag.env, &ag.meta.vocab, &device)?;
+    let Study {
+        c,
+        dir,
+        device,
+        ag,
+        nav,
+        specs,
+    } = study_setup(&a, "policies")?;
+    let oracle = Oracle::new(&nav);
+    let ev = LogicEval::new(ag.model.clone(), &nav, &ag.meta.vocab, &device)?;
     let records = ev.evaluate(&specs, &oracle, ag.meta.step, c.episodes, c.seed)?;
     let policies = ev.policies(&specs)?;
     let mut panels = Vec::new();
@@ -299,13 +339,13 @@ pub fn run_policies(a: StudyArgs) -> CmdResult {
         let opt = oracle.optimum(&rewards);
         panels.push(heatmaps::panel(
             format!("{spec}: agent (normalised {:.2})", rec.normalised),
-            ag.env.map(),
+            nav.map(),
             &rewards,
             Some(policy.clone()),
         ));
         panels.push(heatmaps::panel(
             format!("{spec}: oracle's optimal policy"),
-            ag.env.map(),
+            nav.map(),
             &rewards,
             Some(opt.policy.clone()),
         ));
@@ -314,7 +354,7 @@ pub fn run_policies(a: StudyArgs) -> CmdResult {
             "scores": rec,
             "policy": policy,
             "optimal_policy": opt.policy,
-            "policy_arrows": ag.env.map().render_policy(policy).map_err(Failure::other)?.lines().collect::<Vec<_>>(),
+            "policy_arrows": nav.map().render_policy(policy).map_err(Failure::other)?.lines().collect::<Vec<_>>(),
         }));
     }
     let files = plot::grid_panels(
@@ -350,8 +390,15 @@ pub fn run_policies(a: StudyArgs) -> CmdResult {
 /// Runs `encodings`.
 pub fn run_encodings(a: StudyArgs) -> CmdResult {
     let start = Instant::now();
-    let (c, dir, device, ag, _) = study_setup(&a, "encodings")?;
-    let ev = LogicEval::new(ag.model.clone(), &ag.env, &ag.meta.vocab, &device)?;
+    let Study {
+        c,
+        dir,
+        device,
+        ag,
+        nav,
+        ..
+    } = study_setup(&a, "encodings")?;
+    let ev = LogicEval::new(ag.model.clone(), &nav, &ag.meta.vocab, &device)?;
     let mut files = Vec::new();
 
     // 1. Interpolation between the encodings of -o3 and o3.
@@ -367,7 +414,7 @@ pub fn run_encodings(a: StudyArgs) -> CmdResult {
             .collect();
         panels.push(heatmaps::panel(
             format!("{:.2}·enc(-o3) + {:.2}·enc(o3)", 1.0 - t, t),
-            ag.env.map(),
+            nav.map(),
             &ev.values_from_encoding(&enc),
             None,
         ));
@@ -436,7 +483,7 @@ pub fn run_encodings(a: StudyArgs) -> CmdResult {
         .map(|(i, (t, v))| {
             heatmaps::panel(
                 format!("{}) {t}", (b'A' + i as u8) as char),
-                ag.env.map(),
+                nav.map(),
                 v,
                 None,
             )
@@ -515,8 +562,8 @@ fn bucket_cohesion(encs: &[Vec<f32>], groups: &[(String, std::ops::Range<usize>)
 /// `query`: give a trained agent any spec.
 #[derive(Args, Debug)]
 pub struct QueryArgs {
-    /// The trained agent (`checkpoints/*.ckpt` of a zero-shot or grid run).
-    #[arg(long)]
+    /// The trained agent: an agent file or the name of a shipped agent.
+    #[arg(long, long_help = agentfile::agent_help())]
     pub agent: PathBuf,
     /// The specification, e.g. "o1 >= .8 & o3 <= .6" (a leading `-` is negation: `-o3`).
     #[arg(allow_hyphen_values = true)]
@@ -541,8 +588,11 @@ pub fn run_query(a: QueryArgs) -> CmdResult {
     let (device, _) = backend::device().map_err(Failure::other)?;
     let ag = agentfile::load(&a.agent, &device)?;
     let spec = spec_for_agent(&a.spec, &ag)?;
-    let oracle = Oracle::new(&ag.env);
-    let ev = LogicEval::new(ag.model.clone(), &ag.env, &ag.meta.vocab, &device)?;
+    let Some(nav) = ag.env.as_nav() else {
+        return query_tabular(&a, &ag, &spec, &device);
+    };
+    let oracle = Oracle::new(nav);
+    let ev = LogicEval::new(ag.model.clone(), nav, &ag.meta.vocab, &device)?;
     let rec: EvalRecord = ev
         .evaluate(
             std::slice::from_ref(&spec),
@@ -553,13 +603,9 @@ pub fn run_query(a: QueryArgs) -> CmdResult {
         )?
         .remove(0);
     let policy = ev.policies(std::slice::from_ref(&spec))?.remove(0);
-    let arrows = ag
-        .env
-        .map()
-        .render_policy(&policy)
-        .map_err(Failure::other)?;
+    let arrows = nav.map().render_policy(&policy).map_err(Failure::other)?;
     if let Some(dir) = &a.plot {
-        plot_query(dir, &ag, &spec, &policy, &oracle, &ev, &rec)?;
+        plot_query(dir, nav, &spec, &policy, &oracle, &ev, &rec)?;
     }
     if a.json {
         println!(
@@ -582,8 +628,8 @@ pub fn run_query(a: QueryArgs) -> CmdResult {
             "agent:      {} ({} steps), {}x{} with {} objectives",
             ag.meta.label,
             ag.meta.step,
-            ag.env.size(),
-            ag.env.size(),
+            nav.size(),
+            nav.size(),
             ag.meta.objectives
         );
         println!("exact:      {:.4}", rec.exact);
@@ -603,9 +649,62 @@ pub fn run_query(a: QueryArgs) -> CmdResult {
     Ok(())
 }
 
+/// `query` for an agent of a world without a map (the MO-Gymnasium ports): exact scores by the
+/// tabular oracle, the greedy policy asked for on the states it reaches.
+fn query_tabular(a: &QueryArgs, ag: &LoadedAgent, spec: &Spec, device: &Device) -> CmdResult {
+    let world = ag.env.name();
+    if a.plot.is_some() {
+        return Err(Failure::input(format!(
+            "error: --plot draws the navigation grid; this agent was trained in `{world}`"
+        )));
+    }
+    let scorer = Scorer::new(ag.env.clone())?;
+    let specs = std::slice::from_ref(spec);
+    let policies = scorer.logic_policies(&ag.model, &ag.meta.vocab, specs, device)?;
+    let rec = scorer
+        .score(specs, &policies, ag.meta.step, a.episodes, a.seed)?
+        .remove(0);
+    let reached = policies[0].len();
+    if a.json {
+        println!(
+            "{}",
+            json!({
+                "spec": spec.to_string(),
+                "env": world,
+                "agent_step": ag.meta.step,
+                "exact": rec.exact,
+                "normalised": rec.normalised,
+                "sampled": rec.sampled,
+                "optimum": rec.optimum,
+                "random": rec.random,
+                "reached_states": reached,
+            })
+        );
+    } else {
+        println!("spec:       {spec}");
+        println!(
+            "agent:      {} ({} steps), {world} with {} objectives",
+            ag.meta.label, ag.meta.step, ag.meta.objectives
+        );
+        println!("exact:      {:.4}", rec.exact);
+        println!("optimum:    {:.4}", rec.optimum);
+        println!("random:     {:.4}", rec.random);
+        println!(
+            "normalised: {:.4}  (1 = optimal, 0 = random)",
+            rec.normalised
+        );
+        println!(
+            "sampled:    {:.4}  (mean of {} episodes)",
+            rec.sampled, a.episodes
+        );
+        println!("greedy policy: on the {reached} states it reaches");
+    }
+    Ok(())
+}
+
 fn plot_query(
     dir: &Path,
-    ag: &LoadedAgent,
+    nav: &NavEnv,
     spec: &Spec,
     policy: &[usize],
     oracle: &Oracle,
@@ -618,22 +717,17 @@ fn plot_query(
     let panels = vec![
         heatmaps::panel(
             format!("agent policy (normalised {:.2})", rec.normalised),
-            ag.env.map(),
+            nav.map(),
             &rewards,
             Some(policy.to_vec()),
         ),
         heatmaps::panel(
             "optimal policy (oracle)",
-            ag.env.map(),
+            nav.map(),
             &rewards,
             Some(opt.policy),
         ),
-        heatmaps::panel(
-            "agent's predicted state values",
-            ag.env.map(),
-            &values,
-            None,
-        ),
+        heatmaps::panel("agent's predicted state values", nav.map(), &values, None),
     ];
     let files = plot::grid_panels(&dir.join("query"), &format!("{spec}"), &panels, 3)?;
     for f in files {

@@ -154,6 +154,10 @@ pub struct WarmStartArgs {
     /// Number of test specs.
     #[arg(long)]
     pub specs: Option<usize>,
+    /// The world of the agent pretrained when `--from` is not given (`nav-12x12`, `four-room`,
+    /// `resource-gathering`, …); with `--from`, the agent's own world is used.
+    #[arg(long, conflicts_with = "from")]
+    pub env: Option<String>,
 }
 
 /// Runs `warm-start`.
@@ -164,6 +168,9 @@ pub fn run_warm_start(a: WarmStartArgs) -> CmdResult {
     }
     if let Some(s) = a.specs {
         c.specs = s;
+    }
+    if a.env.is_some() {
+        c.pretrain.env = a.env.clone();
     }
     c.validate()
         .map_err(|e| Failure::input(format!("error: invalid warm-start configuration: {e}")))?;
@@ -195,7 +202,7 @@ pub fn run_warm_start(a: WarmStartArgs) -> CmdResult {
             agentfile::load(&dir.path("checkpoints/curriculum.ckpt"), &device)?
         }
     };
-    let env = morl_env::World::Nav(ag.env.clone());
+    let env = ag.env.clone();
     let scorer = Scorer::new(env.clone())?;
     let (_, test) = specs::load_spec_set(ag.meta.objectives)?;
     let specs: Vec<Spec> = test.into_iter().take(c.specs).collect();

@@ -8,6 +8,7 @@
 mod agentfile;
 mod backend;
 mod cmd_agent;
+mod cmd_agents;
 mod cmd_bench;
 mod cmd_compare;
 mod cmd_env;
@@ -82,6 +83,9 @@ enum Command {
     Encodings(cmd_agent::StudyArgs),
     /// Load a trained agent and give it any spec: its greedy policy and exact score.
     Query(cmd_agent::QueryArgs),
+    /// The trained agents shipped in assets/agents: list, export a run's agent, check scores.
+    #[command(subcommand)]
+    Agents(cmd_agents::AgentsCmd),
     /// Write `report.md` for a run folder: final scores and figures.
     Report(cmd_report::ReportArgs),
     /// Throughput figures: environment steps, oracle solves, spec evaluations, training.
@@ -102,6 +106,7 @@ fn main() -> ExitCode {
         Command::Policies(a) => cmd_agent::run_policies(a),
         Command::Encodings(a) => cmd_agent::run_encodings(a),
         Command::Query(a) => cmd_agent::run_query(a),
+        Command::Agents(c) => cmd_agents::run_agents(c),
         Command::Report(a) => cmd_report::run(a),
         Command::Bench(a) => cmd_bench::run(a),
     };

@@ -121,6 +121,9 @@ impl Live {
             if let Some(l) = p.loss {
                 w.scalar("losses/td_loss", p.step, f64::from(l))?;
             }
+            if let Some(q) = p.q_values {
+                w.scalar("losses/q_values", p.step, f64::from(q))?;
+            }
             w.scalar("charts/epsilon", p.step, p.epsilon)?;
             w.scalar("charts/learning_rate", p.step, p.learning_rate)?;
             let secs = self.start.elapsed().as_secs_f64();

@@ -523,6 +523,38 @@ fn the_mo_gymnasium_worlds_run_by_name() {
     assert!(rows.lines().count() > 3, "{rows}");
     let cfg = std::fs::read_to_string(dir.join("config.json")).unwrap();
     assert!(cfg.contains("\"resource-gathering\""), "{cfg}");
+    // Its agent answers `query` with exact scores, and warm-starts in its own world.
+    let ckpt = dir.join("checkpoints/curriculum.ckpt");
+    let c = ckpt.to_str().unwrap();
+    let q = json(&["query", "--agent", c, "o2 & -o3", "--json"]);
+    assert_eq!(q["env"], "resource-gathering", "{q}");
+    let norm = q["normalised"].as_f64().unwrap();
+    assert!(norm.is_finite() && norm <= 1.0 + 1e-9, "{q}");
+    assert!(q["reached_states"].as_u64().unwrap() > 0, "{q}");
+    let ws = tmp.path().join("ws-rg");
+    ok(&[
+        "warm-start",
+        "--quick",
+        "--from",
+        c,
+        "--out",
+        ws.to_str().unwrap(),
+    ]);
+    assert_run_folder(&ws);
+    // Commands that draw the navigation grid refuse it by name.
+    for args in [
+        &["policies", "--agent", c, "--spec", "o1", "--out"][..],
+        &["query", "--agent", c, "o1", "--plot"],
+    ] {
+        let mut args = args.to_vec();
+        let o = tmp.path().join("refused");
+        args.push(o.to_str().unwrap());
+        let out = run(&args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("resource-gathering"), "{args:?}: {err}");
+        assert!(!o.exists(), "{args:?} wrote {}", o.display());
+    }
     // The linear agent against the logic agent, both scored exactly by the tabular oracle.
     let lin = tmp.path().join("lin-rg");
     ok(&[
