@@ -1,21 +1,24 @@
-//! `warm-start` (the paper's middle plot) and `linear` (its right plot).
+//! `warm-start` (the paper's middle plot) and `linear` (its right plot), and their planned form
+//! (`plan`, `job`, `merge`, see [`crate::plan`]).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use agent::config::TrainConfig;
 
 use agent::scoring::Scorer;
 use agent::train::{Linear, LinearTrainer, Logic, LogicTrainer, Trainer};
+use burn::tensor::Device;
 use clap::Args;
 use morl_env::{MoEnv, ReachedPolicy};
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 use spec_lang::Spec;
 
-use crate::agentfile::{self, AgentMeta};
+use crate::agentfile::{self, AgentMeta, LoadedAgent};
 use crate::figures;
 use crate::metrics::{self, Row, rows_of};
+use crate::plan::{self, EngineArgs, Stage};
 use crate::pool::{self, Job};
 use crate::progress::Bars;
 use crate::runfs::RunDir;
@@ -156,11 +159,12 @@ pub struct WarmStartArgs {
     pub specs: Option<usize>,
 }
 
-/// Runs `warm-start`.
-pub fn run_warm_start(a: WarmStartArgs) -> CmdResult {
+/// The configuration of `warm-start` from its flags, every input checked (nothing written), and
+/// the starting agent when `from` names one.
+fn warm_config(a: &WarmStartArgs) -> Result<(WarmStartConfig, Option<LoadedAgent>), Failure> {
     let mut c: WarmStartConfig = settings::resolve(&a.common)?;
     if a.from.is_some() {
-        c.from = a.from.clone();
+        c.from.clone_from(&a.from);
     }
     if let Some(s) = a.specs {
         c.specs = s;
@@ -178,27 +182,115 @@ pub fn run_warm_start(a: WarmStartArgs) -> CmdResult {
             None
         }
     };
+    Ok((c, given))
+}
+
+/// Baselines per batched network in `warm-start`.
+const WARM_BASELINE_CHUNK: usize = 25;
+
+/// The jobs of `warm-start` over `n` specs, in job order: each fine-tuned agent, then each
+/// baseline chunk.
+fn warm_labels(n: usize, seed: u64) -> Vec<String> {
+    let mut out: Vec<String> = (0..n).map(warm_label).collect();
+    out.extend(training::baseline_labels(n, WARM_BASELINE_CHUNK, seed));
+    out
+}
+
+/// The job name of the agent fine-tuned on spec `i` (from 0).
+fn warm_label(i: usize) -> String {
+    format!("warm {}", i + 1)
+}
+
+/// The agent file `warm-start` starts from: `from`, else the pretrained one in the run folder.
+fn start_agent_path(c: &WarmStartConfig, dir: &RunDir) -> PathBuf {
+    c.from
+        .clone()
+        .unwrap_or_else(|| dir.path("checkpoints/curriculum.ckpt"))
+}
+
+/// The starting agent: `given`, else the file `from` names, else the curriculum agent pretrained
+/// into the run folder (trained now unless its job is done).
+fn warm_agent(
+    c: &WarmStartConfig,
+    dir: &RunDir,
+    device: &Device,
+    threads: usize,
+    bars: &Bars,
+    given: Option<LoadedAgent>,
+) -> Result<LoadedAgent, Failure> {
+    if let Some(ag) = given {
+        return Ok(ag);
+    }
+    if c.from.is_none() {
+        let pre = ZeroShotConfig {
+            seed: c.seed,
+            curriculum: true,
+            no_curriculum: false,
+            baselines: 0,
+            ..c.pretrain.clone()
+        };
+        zero_shot::run_config(&pre, dir.root(), device, threads, bars, "pretrain ")?;
+    }
+    agentfile::load(&start_agent_path(c, dir), device)
+}
+
+/// The test specs fine-tuned on.
+fn warm_specs(c: &WarmStartConfig, ag: &LoadedAgent) -> Result<Vec<Spec>, Failure> {
+    let (_, test) = specs::load_spec_set(ag.meta.objectives)?;
+    Ok(test.into_iter().take(c.specs).collect())
+}
+
+/// Runs `warm-start`.
+pub fn run_warm_start(a: WarmStartArgs) -> CmdResult {
+    let (c, given) = warm_config(&a)?;
     let (dir, device, threads) = settings::start_run(&a.common, "warm-start", &c)?;
+    warm_run(&c, &dir, &device, threads, given, None)
+}
+
+/// `plan warm-start`: the run folder and its jobs; the agent to start from is pretrained first,
+/// in this process, when `from` is not given.
+pub fn plan_warm_start(a: WarmStartArgs, engines: &EngineArgs) -> CmdResult {
+    let (c, given) = warm_config(&a)?;
+    let (dir, device, threads) = settings::start_run(&a.common, "warm-start", &c)?;
+    let bars = Bars::new().in_folder(dir.root());
+    let ag = warm_agent(&c, &dir, &device, threads, &bars, given)?;
+    let n = warm_specs(&c, &ag)?.len();
+    let jobs = plan::planned("", "", warm_labels(n, c.seed));
+    plan::write_plan(&dir, "warm-start", &c, &jobs, engines)
+}
+
+/// `job` or `merge` of a planned `warm-start` run (its pretraining was done by `plan`).
+pub fn planned_warm_start(dir: &Path, stage: Stage) -> CmdResult {
+    plan::run_stage(
+        dir,
+        stage,
+        |c: &WarmStartConfig, run, device| {
+            let ag = agentfile::load(&start_agent_path(c, run), device)?;
+            Ok(plan::planned(
+                "",
+                "",
+                warm_labels(warm_specs(c, &ag)?.len(), c.seed),
+            ))
+        },
+        |c, run, device, only| warm_run(c, run, device, 1, None, only),
+    )
+}
+
+/// The run (or with `only`, its one job) into a folder whose `config.json` is written.
+fn warm_run(
+    c: &WarmStartConfig,
+    dir: &RunDir,
+    device: &Device,
+    threads: usize,
+    given: Option<LoadedAgent>,
+    only: Option<usize>,
+) -> CmdResult {
     let start = Instant::now();
     let bars = Bars::new().in_folder(dir.root());
-    let ag = match given {
-        Some(ag) => ag,
-        None => {
-            let pre = ZeroShotConfig {
-                seed: c.seed,
-                curriculum: true,
-                no_curriculum: false,
-                baselines: 0,
-                ..c.pretrain.clone()
-            };
-            zero_shot::run_config(&pre, dir.root(), &device, threads, &bars, "pretrain ")?;
-            agentfile::load(&dir.path("checkpoints/curriculum.ckpt"), &device)?
-        }
-    };
+    let ag = warm_agent(c, dir, device, threads, &bars, given)?;
     let env = morl_env::World::Nav(ag.env.clone());
     let scorer = Scorer::new(env.clone())?;
-    let (_, test) = specs::load_spec_set(ag.meta.objectives)?;
-    let specs: Vec<Spec> = test.into_iter().take(c.specs).collect();
+    let specs = warm_specs(c, &ag)?;
     let mut fine = c.train.clone();
     fine.seed = c.seed;
     fine.total_steps = c.steps;
@@ -215,9 +307,16 @@ pub fn run_warm_start(a: WarmStartArgs) -> CmdResult {
     let env_ref = &env;
     let scorer_ref = &scorer;
     let ag_ref = &ag;
-    let device_ref = &device;
+    let device_ref = device;
     let bars_ref = &bars;
     let warm_cfg_ref = &warm_cfg;
+    let plan = EvalPlan {
+        scorer: &scorer,
+        test: &specs,
+        every: c.eval_every,
+        episodes: c.episodes,
+        seed: seeds::EVAL_EPISODES.seed(c.seed, 0),
+    };
     let mut jobs: Vec<Job<'_, Vec<Row>>> = Vec::new();
     for (i, spec) in specs.iter().enumerate() {
         jobs.push(Box::new(move || {
@@ -241,7 +340,7 @@ pub fn run_warm_start(a: WarmStartArgs) -> CmdResult {
                 &cfg,
                 device_ref,
             )?;
-            let name = format!("warm {}", i + 1);
+            let name = warm_label(i);
             let pb = bars_ref.bar(c.steps as u64, &name);
             let out = bars_ref.outputs(&name, warm_cfg_ref.checkpoint_every);
             let recs = training::logic_run(
@@ -258,23 +357,41 @@ pub fn run_warm_start(a: WarmStartArgs) -> CmdResult {
             Ok(rows_of("warm start", c.seed, recs))
         }));
     }
-    let plan = EvalPlan {
-        scorer: &scorer,
-        test: &specs,
-        every: c.eval_every,
-        episodes: c.episodes,
-        seed: seeds::EVAL_EPISODES.seed(c.seed, 0),
-    };
     let fine_ref = &fine;
-    for job in training::baseline_jobs(&env, &plan, &specs, fine_ref, 25, c.steps, &device, &bars) {
+    for job in training::baseline_jobs(
+        &env,
+        &plan,
+        &specs,
+        fine_ref,
+        WARM_BASELINE_CHUNK,
+        c.steps,
+        device,
+        &bars,
+    ) {
         jobs.push(Box::new(move || Ok(rows_of("baseline", c.seed, job()?))));
+    }
+    let labels = warm_labels(specs.len(), c.seed);
+    if jobs.len() != labels.len() {
+        return Err(Failure::other(format!(
+            "warm-start has {} jobs but {} job names",
+            jobs.len(),
+            labels.len()
+        )));
+    }
+    if let Some(i) = only {
+        let job = jobs
+            .into_iter()
+            .nth(i)
+            .ok_or_else(|| Failure::other(format!("warm-start has no job {i}")))?;
+        job()?;
+        return Ok(());
     }
     let rows: Vec<Row> = pool::run_jobs(threads, jobs)?
         .into_iter()
         .flatten()
         .collect();
     finish(
-        &dir,
+        dir,
         "warm-start",
         &format!(
             "Warm start from the curriculum agent at {} steps vs baselines ({} specs)",
@@ -284,7 +401,7 @@ pub fn run_warm_start(a: WarmStartArgs) -> CmdResult {
         &rows,
         start,
         json!({
-            "from": c.from.clone().unwrap_or_else(|| dir.path("checkpoints/curriculum.ckpt")),
+            "from": start_agent_path(c, dir),
             "from_step": ag.meta.step,
         }),
     )
@@ -389,16 +506,60 @@ fn score_both(
     Ok(rows)
 }
 
-/// Runs `linear`.
-pub fn run_linear(a: LinearArgs) -> CmdResult {
+/// The configuration of `linear` from its flags, every input checked (nothing written).
+fn linear_config(a: &LinearArgs) -> Result<LinearConfig, Failure> {
     let mut c: LinearConfig = settings::resolve(&a.common)?;
     if a.env.is_some() {
-        c.run.env = a.env;
+        c.run.env.clone_from(&a.env);
     }
     c.validate()
         .map_err(|e| Failure::input(format!("error: invalid linear configuration: {e}")))?;
     settings::check_zero_shot(&c.run)?;
+    Ok(c)
+}
+
+/// The jobs of `linear`, in job order.
+const LINEAR_JOBS: [&str; 2] = ["logic", "linear"];
+
+/// Runs `linear`.
+pub fn run_linear(a: LinearArgs) -> CmdResult {
+    let c = linear_config(&a)?;
     let (dir, device, threads) = settings::start_run(&a.common, "linear", &c)?;
+    linear_run(&c, &dir, &device, threads, None)
+}
+
+/// `plan linear`: the run folder and its two jobs, nothing trained.
+pub fn plan_linear(a: LinearArgs, engines: &EngineArgs) -> CmdResult {
+    let c = linear_config(&a)?;
+    let (dir, _, _) = settings::start_run(&a.common, "linear", &c)?;
+    let jobs = plan::planned("", "", LINEAR_JOBS.map(String::from).to_vec());
+    plan::write_plan(&dir, "linear", &c, &jobs, engines)
+}
+
+/// `job` or `merge` of a planned `linear` run.
+pub fn planned_linear(dir: &Path, stage: Stage) -> CmdResult {
+    plan::run_stage(
+        dir,
+        stage,
+        |_: &LinearConfig, _, _| {
+            Ok(plan::planned(
+                "",
+                "",
+                LINEAR_JOBS.map(String::from).to_vec(),
+            ))
+        },
+        |c, run, device, only| linear_run(c, run, device, 1, only),
+    )
+}
+
+/// The run (or with `only`, its one job) into a folder whose `config.json` is written.
+fn linear_run(
+    c: &LinearConfig,
+    dir: &RunDir,
+    device: &Device,
+    threads: usize,
+    only: Option<usize>,
+) -> CmdResult {
     let start = Instant::now();
     let bars = Bars::new().in_folder(dir.root());
     let run = &c.run;
@@ -407,7 +568,7 @@ pub fn run_linear(a: LinearArgs) -> CmdResult {
     let mut t = run.train.clone();
     t.seed = run.seed;
     t.total_steps = run.steps;
-    let (w, combos_ref, t_ref, device_ref, bars_ref) = (&world, &combos, &t, &device, &bars);
+    let (w, combos_ref, t_ref, device_ref, bars_ref) = (&world, &combos, &t, device, &bars);
     let env = &world.env;
     let scorer = &world.scorer;
     // Only the logic agent is saved: an agent file holds a logic agent (`query`, `policies`,
@@ -418,8 +579,8 @@ pub fn run_linear(a: LinearArgs) -> CmdResult {
     // Both agents' policies are scored the same way (by the specs and by the weights).
     let at = |step: usize| (run.seed, step, run.episodes);
     let logic_job = move || -> Result<Vec<Row>, Failure> {
-        let pb = bars_ref.bar(run.steps as u64, "logic");
-        let out = bars_ref.outputs("logic", t_ref.checkpoint_every);
+        let pb = bars_ref.bar(run.steps as u64, LINEAR_JOBS[0]);
+        let out = bars_ref.outputs(LINEAR_JOBS[0], t_ref.checkpoint_every);
         let t = training::evaluated(t_ref, run.eval_every);
         let mut tr = Trainer::new(env, Logic::new(&w.train, &w.vocab)?, &t, device_ref)?;
         let specs: Vec<Spec> = combos_ref.iter().map(|c| c.0.clone()).collect();
@@ -437,8 +598,8 @@ pub fn run_linear(a: LinearArgs) -> CmdResult {
         )
     };
     let linear_job = move || -> Result<Vec<Row>, Failure> {
-        let pb = bars_ref.bar(run.steps as u64, "linear");
-        let out = bars_ref.outputs("linear", t_ref.checkpoint_every);
+        let pb = bars_ref.bar(run.steps as u64, LINEAR_JOBS[1]);
+        let out = bars_ref.outputs(LINEAR_JOBS[1], t_ref.checkpoint_every);
         let t = training::evaluated(t_ref, run.eval_every);
         let k = env.n_objectives();
         let mut tr = Trainer::new(env, Linear::new(k), &t, device_ref)?;
@@ -457,12 +618,20 @@ pub fn run_linear(a: LinearArgs) -> CmdResult {
         )
     };
     let jobs: Vec<Job<'_, Vec<Row>>> = vec![Box::new(logic_job), Box::new(linear_job)];
+    if let Some(i) = only {
+        let job = jobs
+            .into_iter()
+            .nth(i)
+            .ok_or_else(|| Failure::other(format!("linear has no job {i}")))?;
+        job()?;
+        return Ok(());
+    }
     let rows: Vec<Row> = pool::run_jobs(threads, jobs)?
         .into_iter()
         .flatten()
         .collect();
     finish(
-        &dir,
+        dir,
         "linear",
         &format!(
             "Logic vs linear agent on the {} conjunctions of soft objectives",

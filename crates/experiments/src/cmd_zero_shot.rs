@@ -1,17 +1,22 @@
 //! The commands `zero-shot` (the paper's left plot) and `grid` (its nine-panel figure): their
-//! flags, and each run's metrics, summary and figures. The run itself is [`crate::zero_shot`].
+//! flags, and each run's metrics, summary and figures; also their planned form (`plan`, `job`,
+//! `merge`, see [`crate::plan`]). The run itself is [`crate::zero_shot`].
 
+use std::path::Path;
 use std::time::Instant;
 
+use burn::tensor::Device;
 use clap::Args;
 use serde::Serialize;
 
 use crate::figures::{self, zero_shot_title};
 use crate::metrics;
+use crate::plan::{self, EngineArgs, PlannedJob, Stage};
 use crate::progress::Bars;
+use crate::runfs::RunDir;
 use crate::settings::{self, CommonArgs, ExperimentConfig};
 use crate::stats::{AgentSummary, print_summary};
-use crate::zero_shot::{GridConfig, ZeroShotConfig, run_config};
+use crate::zero_shot::{self, GridConfig, ZeroShotConfig, run_config_only};
 use crate::{CmdResult, Failure};
 
 /// `zero-shot`.
@@ -42,8 +47,8 @@ struct ZeroShotSummary<'a> {
     agents: &'a [AgentSummary],
 }
 
-/// Runs `zero-shot`.
-pub fn run(a: ZeroShotArgs) -> CmdResult {
+/// The configuration of `zero-shot` from its flags, every input checked (nothing written).
+fn zero_shot_config(a: &ZeroShotArgs) -> Result<ZeroShotConfig, Failure> {
     let mut c: ZeroShotConfig = settings::resolve(&a.common)?;
     if let Some(b) = a.baselines {
         c.baselines = b;
@@ -55,18 +60,58 @@ pub fn run(a: ZeroShotArgs) -> CmdResult {
         c.test_specs = t;
     }
     if a.env.is_some() {
-        c.env = a.env;
+        c.env.clone_from(&a.env);
     }
     c.validate()
         .map_err(|e| Failure::input(format!("error: invalid zero-shot configuration: {e}")))?;
     settings::check_zero_shot(&c)?;
+    Ok(c)
+}
+
+/// Runs `zero-shot`.
+pub fn run(a: ZeroShotArgs) -> CmdResult {
+    let c = zero_shot_config(&a)?;
     let (dir, device, threads) = settings::start_run(&a.common, "zero-shot", &c)?;
+    zero_shot_run(&c, &dir, &device, threads, None)
+}
+
+/// `plan zero-shot`: the run folder and its jobs, nothing trained.
+pub fn plan(a: ZeroShotArgs, engines: &EngineArgs) -> CmdResult {
+    let c = zero_shot_config(&a)?;
+    let (dir, _, _) = settings::start_run(&a.common, "zero-shot", &c)?;
+    plan::write_plan(&dir, "zero-shot", &c, &zero_shot_jobs(&c), engines)
+}
+
+fn zero_shot_jobs(c: &ZeroShotConfig) -> Vec<PlannedJob> {
+    plan::planned("", "", zero_shot::job_labels(c, ""))
+}
+
+/// `job` or `merge` of a planned `zero-shot` run.
+pub fn planned(dir: &Path, stage: Stage) -> CmdResult {
+    plan::run_stage(
+        dir,
+        stage,
+        |c: &ZeroShotConfig, _, _| Ok(zero_shot_jobs(c)),
+        |c, run, device, only| zero_shot_run(c, run, device, 1, only),
+    )
+}
+
+/// The run (or with `only`, its one job) into a folder whose `config.json` is written.
+fn zero_shot_run(
+    c: &ZeroShotConfig,
+    dir: &RunDir,
+    device: &Device,
+    threads: usize,
+    only: Option<usize>,
+) -> CmdResult {
     let start = Instant::now();
     let bars = Bars::new();
-    let res = run_config(&c, dir.root(), &device, threads, &bars, "")?;
+    let Some(res) = run_config_only(c, dir.root(), device, threads, &bars, "", only)? else {
+        return Ok(());
+    };
     metrics::write_metrics(&dir.path("metrics.csv"), &res.rows)?;
-    let title = zero_shot_title(&c);
-    let files = figures::zero_shot_figures(dir.root(), &c, &res.rows)?;
+    let title = zero_shot_title(c);
+    let files = figures::zero_shot_figures(dir.root(), c, &res.rows)?;
     let wall = start.elapsed().as_secs_f64();
     dir.write_json(
         "summary.json",
@@ -104,55 +149,147 @@ struct GridPanelSummary {
     agents: Vec<AgentSummary>,
 }
 
-/// Runs `grid`.
-pub fn run_grid(a: GridArgs) -> CmdResult {
+/// The configuration of `grid` from its flags, every input checked (nothing written).
+fn grid_config(a: &GridArgs) -> Result<GridConfig, Failure> {
     let mut c: GridConfig = settings::resolve(&a.common)?;
-    if let Some(s) = a.sizes {
-        c.sizes = s;
+    if let Some(s) = &a.sizes {
+        c.sizes.clone_from(s);
     }
-    if let Some(o) = a.objectives {
-        c.objectives = o;
+    if let Some(o) = &a.objectives {
+        c.objectives.clone_from(o);
     }
     c.validate()
         .map_err(|e| Failure::input(format!("error: invalid grid configuration: {e}")))?;
+    for pc in panels(&c) {
+        settings::check_zero_shot(&pc.config)?;
+    }
+    Ok(c)
+}
+
+/// One panel of a grid: its configuration, sub-folder and job-name prefix.
+struct Panel {
+    config: ZeroShotConfig,
+    size: usize,
+    objectives: usize,
+}
+
+impl Panel {
+    fn folder(&self) -> String {
+        format!("{n}x{n}-{k}obj", n = self.size, k = self.objectives)
+    }
+
+    fn prefix(&self) -> String {
+        format!("{n}x{n}/{k} ", n = self.size, k = self.objectives)
+    }
+}
+
+/// The panels in run order (objective counts, then sizes).
+fn panels(c: &GridConfig) -> Vec<Panel> {
+    let mut out = Vec::new();
     for &k in &c.objectives {
         for &n in &c.sizes {
-            settings::check_zero_shot(&ZeroShotConfig {
+            out.push(Panel {
+                config: ZeroShotConfig {
+                    size: n,
+                    objectives: k,
+                    ..c.panel.clone()
+                },
                 size: n,
                 objectives: k,
-                ..c.panel.clone()
-            })?;
+            });
         }
     }
+    out
+}
+
+/// Runs `grid`.
+pub fn run_grid(a: GridArgs) -> CmdResult {
+    let c = grid_config(&a)?;
     let (dir, device, threads) = settings::start_run(&a.common, "grid", &c)?;
+    grid_run(&c, &dir, &device, threads, None)
+}
+
+/// `plan grid`: the run folder and every panel's jobs, nothing trained.
+pub fn plan_grid(a: GridArgs, engines: &EngineArgs) -> CmdResult {
+    let c = grid_config(&a)?;
+    let (dir, _, _) = settings::start_run(&a.common, "grid", &c)?;
+    plan::write_plan(&dir, "grid", &c, &grid_jobs(&c), engines)
+}
+
+fn grid_jobs(c: &GridConfig) -> Vec<PlannedJob> {
+    panels(c)
+        .iter()
+        .flat_map(|p| {
+            let prefix = p.prefix();
+            plan::planned(
+                &p.folder(),
+                &prefix,
+                zero_shot::job_labels(&p.config, &prefix),
+            )
+        })
+        .collect()
+}
+
+/// `job` or `merge` of a planned `grid` run.
+pub fn planned_grid(dir: &Path, stage: Stage) -> CmdResult {
+    plan::run_stage(
+        dir,
+        stage,
+        |c: &GridConfig, _, _| Ok(grid_jobs(c)),
+        |c, run, device, only| grid_run(c, run, device, 1, only),
+    )
+}
+
+/// The grid (or with `only`, its one job: job numbers run over the panels in order) into a
+/// folder whose `config.json` is written.
+fn grid_run(
+    c: &GridConfig,
+    dir: &RunDir,
+    device: &Device,
+    threads: usize,
+    only: Option<usize>,
+) -> CmdResult {
     let start = Instant::now();
     let bars = Bars::new();
     let mut all_rows = Vec::new();
     let mut summaries = Vec::new();
-    for &k in &c.objectives {
-        for &n in &c.sizes {
-            let pc = ZeroShotConfig {
-                size: n,
-                objectives: k,
-                ..c.panel.clone()
-            };
-            let sub = dir.root().join(format!("{n}x{n}-{k}obj"));
-            let res = run_config(&pc, &sub, &device, threads, &bars, &format!("{n}x{n}/{k} "))?;
-            let title = format!("{n}x{n}, {k} objectives");
-            print_summary(&title, &res.summary);
-            summaries.push(GridPanelSummary {
-                size: n,
-                objectives: k,
-                agents: res.summary,
-            });
-            all_rows.extend(res.rows.into_iter().map(|mut r| {
-                r.agent = format!("{n}x{n}/{k}obj/{}", r.agent);
-                r
-            }));
-            metrics::write_metrics(&dir.path("metrics.csv"), &all_rows)?;
-        }
+    let mut first = 0;
+    for p in panels(c) {
+        let n_jobs = zero_shot::job_labels(&p.config, &p.prefix()).len();
+        let local = match only {
+            None => None,
+            Some(i) if (first..first + n_jobs).contains(&i) => Some(i - first),
+            Some(_) => {
+                first += n_jobs;
+                continue;
+            }
+        };
+        first += n_jobs;
+        let sub = dir.root().join(p.folder());
+        let res = run_config_only(&p.config, &sub, device, threads, &bars, &p.prefix(), local)?;
+        let Some(res) = res else {
+            return Ok(());
+        };
+        let (n, k) = (p.size, p.objectives);
+        let title = format!("{n}x{n}, {k} objectives");
+        print_summary(&title, &res.summary);
+        summaries.push(GridPanelSummary {
+            size: n,
+            objectives: k,
+            agents: res.summary,
+        });
+        all_rows.extend(res.rows.into_iter().map(|mut r| {
+            r.agent = format!("{n}x{n}/{k}obj/{}", r.agent);
+            r
+        }));
+        metrics::write_metrics(&dir.path("metrics.csv"), &all_rows)?;
     }
-    let files = figures::grid_figures(dir.root(), &all_rows, &c)?;
+    if only.is_some() {
+        return Err(Failure::other(
+            "the job number is past the grid's last panel",
+        ));
+    }
+    let files = figures::grid_figures(dir.root(), &all_rows, c)?;
     let wall = start.elapsed().as_secs_f64();
     dir.write_json(
         "summary.json",

@@ -18,6 +18,9 @@ use crate::{Failure, runfs};
 
 const MAGIC: &[u8; 8] = b"MORLJOB1";
 
+/// The folder of a run (or of a grid panel) that holds its jobs' folders.
+pub const JOBS_FOLDER: &str = "jobs";
+
 /// A job's row type, written exactly (floats by bit pattern) so a resumed run's rows equal an
 /// uninterrupted run's.
 pub trait Durable: Sized {
@@ -194,6 +197,35 @@ impl JobDir {
     }
 }
 
+/// A row read only as a whole line: checks a job file without knowing its row type.
+struct AnyRow;
+
+impl Durable for AnyRow {
+    fn encode(&self) -> String {
+        String::new()
+    }
+
+    fn decode(_: &str) -> Option<Self> {
+        Some(AnyRow)
+    }
+}
+
+/// Whether the job kept in `dir` finished: its `done.bin` exists and is whole.
+///
+/// # Errors
+/// An input error naming the file if it is unreadable, truncated or corrupt.
+pub fn is_done(dir: &Path) -> Result<bool, Failure> {
+    let path = dir.join("done.bin");
+    let Some(bytes) = read_if_exists(&path)? else {
+        return Ok(false);
+    };
+    let (_, rest) = unpack::<AnyRow>(&path, &bytes)?;
+    if !rest.is_empty() {
+        return Err(corrupt(&path, "trailing bytes after the rows"));
+    }
+    Ok(true)
+}
+
 /// `name` with every character outside `[A-Za-z0-9._-]` replaced by `-` (a file name).
 pub fn safe_name(name: &str) -> String {
     name.trim()
@@ -332,5 +364,19 @@ mod tests {
                 .is_empty()
         );
         assert!(j.dir.ends_with("curriculum-s0"));
+    }
+
+    #[test]
+    fn a_done_marker_is_checked_whole() {
+        let tmp = tempfile::tempdir().unwrap();
+        let j = JobDir::new(tmp.path(), "baselines 1 s0", 0);
+        assert!(!is_done(&j.dir).unwrap());
+        j.finish(&[rec(0, 0.5)]).unwrap();
+        assert!(is_done(&j.dir).unwrap());
+        let p = j.done_path();
+        let mut b = std::fs::read(&p).unwrap();
+        b.push(0);
+        std::fs::write(&p, &b).unwrap();
+        assert!(matches!(is_done(&j.dir), Err(Failure::Input(m)) if m.contains("done.bin")));
     }
 }

@@ -22,6 +22,7 @@ mod figures;
 mod heatmaps;
 mod jobs;
 mod metrics;
+mod plan;
 mod plot;
 mod pool;
 mod progress;
@@ -86,6 +87,55 @@ enum Command {
     Report(cmd_report::ReportArgs),
     /// Throughput figures: environment steps, oracle solves, spec evaluations, training.
     Bench(cmd_bench::BenchArgs),
+    /// Split a run into independent jobs for a cluster: `plan <experiment> [its flags] --out DIR`
+    /// writes the run folder's config.json, DIR/jobs.jsonl (one job per line: id, name, command
+    /// line) and DIR/commands.txt (for GNU parallel), and with --slurm / --k8s the files of those
+    /// engines. Run each job with `job`, then `merge`. A warm-start without --from pretrains its
+    /// agent here, in this process, first.
+    Plan(PlanArgs),
+    /// Run one job of a planned run (a finished job is left as it is, so retries are harmless).
+    Job(plan::JobArgs),
+    /// Build metrics.csv, summary.json and the figures of a planned run whose jobs are all done:
+    /// the same as the single-process run of the experiment gives.
+    Merge(plan::MergeArgs),
+}
+
+/// `plan`: an experiment and its flags, and the engines to write files for.
+#[derive(clap::Args, Debug)]
+struct PlanArgs {
+    #[command(subcommand)]
+    experiment: Planned,
+    #[command(flatten)]
+    engines: plan::EngineArgs,
+}
+
+/// The experiments that `plan` splits into jobs (their flags as when run directly).
+#[derive(Subcommand, Debug)]
+enum Planned {
+    /// Each logic agent and each baseline chunk of each seed is one job.
+    ZeroShot(cmd_zero_shot::ZeroShotArgs),
+    /// Each job of each panel is one job.
+    Grid(cmd_zero_shot::GridArgs),
+    /// Each fine-tuned agent and each baseline chunk is one job (the pretraining, when --from is
+    /// not given, runs in `plan` itself).
+    WarmStart(cmd_compare::WarmStartArgs),
+    /// The logic and the linear agent are one job each.
+    Linear(cmd_compare::LinearArgs),
+}
+
+/// Runs a stage of the planned run in `dir`, by the experiment its config.json records.
+fn planned(dir: &std::path::Path, stage: plan::Stage) -> CmdResult {
+    match plan::experiment_of(dir)?.as_str() {
+        "zero-shot" => cmd_zero_shot::planned(dir, stage),
+        "grid" => cmd_zero_shot::planned_grid(dir, stage),
+        "warm-start" => cmd_compare::planned_warm_start(dir, stage),
+        "linear" => cmd_compare::planned_linear(dir, stage),
+        other => Err(Failure::input(format!(
+            "error: {} holds a `{other}` run, which is not split into jobs (plan zero-shot, grid, \
+             warm-start or linear)",
+            dir.display()
+        ))),
+    }
 }
 
 fn main() -> ExitCode {
@@ -104,6 +154,14 @@ fn main() -> ExitCode {
         Command::Query(a) => cmd_agent::run_query(a),
         Command::Report(a) => cmd_report::run(a),
         Command::Bench(a) => cmd_bench::run(a),
+        Command::Plan(p) => match p.experiment {
+            Planned::ZeroShot(a) => cmd_zero_shot::plan(a, &p.engines),
+            Planned::Grid(a) => cmd_zero_shot::plan_grid(a, &p.engines),
+            Planned::WarmStart(a) => cmd_compare::plan_warm_start(a, &p.engines),
+            Planned::Linear(a) => cmd_compare::plan_linear(a, &p.engines),
+        },
+        Command::Job(a) => planned(&a.dir, plan::Stage::Job(a.index)),
+        Command::Merge(a) => planned(&a.dir, plan::Stage::Merge),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

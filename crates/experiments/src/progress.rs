@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::Failure;
-use crate::jobs::{JobDir, safe_name};
+use crate::jobs::{JOBS_FOLDER, JobDir, safe_name};
 use crate::tensorboard::EventWriter;
 
 /// Where one job of a run writes besides its results.
@@ -52,7 +52,7 @@ impl Bars {
         Bars {
             multi: self.multi.clone(),
             events: Some(folder.join("events")),
-            jobs: Some(folder.join("jobs")),
+            jobs: Some(folder.join(JOBS_FOLDER)),
         }
     }
 

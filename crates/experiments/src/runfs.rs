@@ -66,7 +66,17 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
         .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, "path has no file name"))?
         .to_string_lossy()
         .into_owned();
-    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    // Unique across threads (the counter), processes (the pid) and hosts sharing a folder (the
+    // clock), so two copies of one cluster job never write the same temporary file.
+    static TEMPS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos());
+    let tmp = dir.join(format!(
+        ".{name}.{}-{nanos:x}-{}.tmp",
+        std::process::id(),
+        TEMPS.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+    ));
     let result = (|| {
         let mut f = fs::File::create(&tmp)?;
         f.write_all(bytes)?;
@@ -213,6 +223,14 @@ impl Claim {
 }
 
 impl RunDir {
+    /// An existing run folder, as it is (nothing is written): a planned run that `job` and
+    /// `merge` continue.
+    pub fn open(root: &Path) -> RunDir {
+        RunDir {
+            root: root.to_path_buf(),
+        }
+    }
+
     /// The folder.
     pub fn root(&self) -> &Path {
         &self.root

@@ -307,6 +307,18 @@ pub fn baseline_run(
     })
 }
 
+/// The job name of baseline chunk `i` (from 0) under the seed `seed`.
+pub fn baseline_label(i: usize, seed: u64) -> String {
+    format!("baselines {} s{seed}", i + 1)
+}
+
+/// The job names of [`baseline_jobs`] over `n_specs` specs in chunks of `chunk`, in job order.
+pub fn baseline_labels(n_specs: usize, chunk: usize, seed: u64) -> Vec<String> {
+    (0..n_specs.div_ceil(chunk.max(1)))
+        .map(|i| baseline_label(i, seed))
+        .collect()
+}
+
 #[allow(clippy::too_many_arguments)]
 /// Baselines for `specs`, trained in fixed chunks of `chunk` specs (the chunking, not the thread
 /// count, fixes the random streams), each chunk one job.
@@ -330,9 +342,8 @@ pub fn baseline_jobs<'a>(
                     eval_every: plan.every,
                     ..cfg.clone()
                 };
-                let label = format!("baselines {}", i + 1);
-                let pb = bars.bar(steps as u64, &label);
-                let out = bars.outputs(&format!("{label} s{}", cfg.seed), c.checkpoint_every);
+                let pb = bars.bar(steps as u64, &format!("baselines {}", i + 1));
+                let out = bars.outputs(&baseline_label(i, cfg.seed), c.checkpoint_every);
                 let mut t = Trainer::new(env, Baselines::new(part)?, &c, device)?;
                 baseline_run(&mut t, plan, steps, &pb, out, device)
             };

@@ -263,6 +263,41 @@ pub struct ZeroShotResult {
     pub summary: Vec<AgentSummary>,
 }
 
+/// The logic agents of a configuration in job order: `(label, seed, curriculum on)`.
+fn agent_labels(c: &ZeroShotConfig) -> Vec<(&'static str, u64, bool)> {
+    let mut out = Vec::new();
+    for s in 0..c.seeds {
+        let seed = c.seed + s as u64;
+        for (label, on, enabled) in [
+            ("curriculum", c.curriculum, true),
+            ("no-curriculum", c.no_curriculum, false),
+        ] {
+            if on {
+                out.push((label, seed, enabled));
+            }
+        }
+    }
+    out
+}
+
+/// The names of the independent jobs of [`run_config`] in its job order (each logic agent of
+/// each seed, then each baseline chunk of each seed): where each keeps its state under
+/// `dir/jobs/`, and what `plan` lists.
+pub fn job_labels(c: &ZeroShotConfig, label_prefix: &str) -> Vec<String> {
+    let mut out: Vec<String> = agent_labels(c)
+        .into_iter()
+        .map(|(label, seed, _)| format!("{label_prefix}{label} s{seed}"))
+        .collect();
+    let baselines = c.baselines.min(c.test_specs);
+    if baselines > 0 {
+        for s in 0..c.seeds {
+            let seed = c.seed + s as u64;
+            out.extend(training::baseline_labels(baselines, c.baseline_chunk, seed));
+        }
+    }
+    out
+}
+
 /// Runs a zero-shot configuration into `dir` (checkpoints under `dir/checkpoints`).
 pub fn run_config(
     c: &ZeroShotConfig,
@@ -272,6 +307,21 @@ pub fn run_config(
     bars: &Bars,
     label_prefix: &str,
 ) -> Result<ZeroShotResult, Failure> {
+    run_config_only(c, dir, device, threads, bars, label_prefix, None)?
+        .ok_or_else(|| Failure::other("a whole zero-shot run gave no result"))
+}
+
+/// [`run_config`], or with `only = Some(i)` just its job `i` (of [`job_labels`]): that job's
+/// state, event file and agent file are written and nothing else (`None` is returned).
+pub fn run_config_only(
+    c: &ZeroShotConfig,
+    dir: &Path,
+    device: &Device,
+    threads: usize,
+    bars: &Bars,
+    label_prefix: &str,
+    only: Option<usize>,
+) -> Result<Option<ZeroShotResult>, Failure> {
     let world = World::load(c)?;
     let bars = &bars.in_folder(dir);
     let plan = EvalPlan {
@@ -284,20 +334,15 @@ pub fn run_config(
     let baseline_specs = &world.test[..c.baselines.min(world.test.len())];
     let mut agent_cfgs: Vec<(String, u64, TrainConfig)> = Vec::new();
     let mut baseline_cfgs: Vec<(u64, TrainConfig)> = Vec::new();
+    for (label, seed, enabled) in agent_labels(c) {
+        let mut t = c.train.clone();
+        t.seed = seed;
+        t.total_steps = c.steps;
+        t.curriculum.enabled = enabled;
+        agent_cfgs.push((label.to_string(), seed, t));
+    }
     for s in 0..c.seeds {
         let seed = c.seed + s as u64;
-        for (label, on, enabled) in [
-            ("curriculum", c.curriculum, true),
-            ("no-curriculum", c.no_curriculum, false),
-        ] {
-            if on {
-                let mut t = c.train.clone();
-                t.seed = seed;
-                t.total_steps = c.steps;
-                t.curriculum.enabled = enabled;
-                agent_cfgs.push((label.to_string(), seed, t));
-            }
-        }
         if !baseline_specs.is_empty() {
             let mut t = c.train.clone();
             t.seed = seed;
@@ -361,10 +406,26 @@ pub fn run_config(
             }));
         }
     }
+    let labels = job_labels(c, label_prefix);
+    if labels.len() != jobs.len() {
+        return Err(Failure::other(format!(
+            "the zero-shot run has {} jobs but {} job names",
+            jobs.len(),
+            labels.len()
+        )));
+    }
+    if let Some(i) = only {
+        let job = jobs
+            .into_iter()
+            .nth(i)
+            .ok_or_else(|| Failure::other(format!("job {i} of {} does not exist", labels.len())))?;
+        job()?;
+        return Ok(None);
+    }
     let rows: Vec<Row> = pool::run_jobs(threads, jobs)?
         .into_iter()
         .flatten()
         .collect();
     let summary = stats::summarise(&rows);
-    Ok(ZeroShotResult { rows, summary })
+    Ok(Some(ZeroShotResult { rows, summary }))
 }
