@@ -91,7 +91,8 @@ enum Command {
     /// writes the run folder's config.json, DIR/jobs.jsonl (one job per line: id, name, command
     /// line) and DIR/commands.txt (for GNU parallel), and with --slurm / --k8s the files of those
     /// engines. Run each job with `job`, then `merge`. A warm-start without --from pretrains its
-    /// agent here, in this process, first.
+    /// agent here, in this process, first; `policies` and `encodings` (one pretrained agent) are
+    /// not split and run as a single process.
     Plan(PlanArgs),
     /// Run one job of a planned run (a finished job is left as it is, so retries are harmless).
     Job(plan::JobArgs),

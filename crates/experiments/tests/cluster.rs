@@ -240,6 +240,13 @@ fn a_planned_grid_merges_to_the_single_process_run() {
     plan_run_merge(tmp.path(), "grid", &[]);
 }
 
+/// Two seeds: each seed's agents and baseline chunks are jobs of their own.
+#[test]
+fn a_planned_zero_shot_run_of_two_seeds_merges_to_the_single_process_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    plan_run_merge(tmp.path(), "zero-shot", &["--seeds", "2"]);
+}
+
 #[test]
 fn a_planned_linear_run_merges_to_the_single_process_run() {
     let tmp = tempfile::tempdir().unwrap();
@@ -286,4 +293,20 @@ fn a_folder_that_is_not_planned_is_refused() {
         "job of no folder",
     );
     assert!(err.contains("no config.json"), "{err}");
+    // A run of a command that is not split into jobs.
+    let other = tmp.path().join("policies");
+    std::fs::create_dir_all(&other).unwrap();
+    std::fs::write(
+        other.join("config.json"),
+        r#"{"experiment": "policies", "config": {}}"#,
+    )
+    .unwrap();
+    let err = refused(
+        bin()
+            .args(["merge", other.to_str().unwrap()])
+            .output()
+            .unwrap(),
+        "merge of a policies run",
+    );
+    assert!(err.contains("not split into jobs"), "{err}");
 }
