@@ -556,6 +556,9 @@ fn job_index(flag: Option<usize>, n: usize) -> Result<usize, Failure> {
             (i, name.to_string())
         }
     };
+    if n == 0 {
+        return Err(Failure::input("error: the planned run lists no jobs"));
+    }
     if i >= n {
         return Err(Failure::input(format!(
             "error: {from} = {i} is out of range: the run has {n} jobs (0 to {})",
@@ -700,6 +703,7 @@ mod tests {
             panic!("index 3 of 3 jobs")
         };
         assert!(m.contains("out of range") && m.contains("0 to 2"), "{m}");
+        assert!(matches!(job_index(Some(0), 0), Err(Failure::Input(m)) if m.contains("no jobs")));
     }
 
     #[test]
