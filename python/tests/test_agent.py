@@ -102,3 +102,12 @@ def test_agent_acts_in_its_gymnasium_world(agent):
         assert action == policy[info["state"]]
         obs, _, terminated, truncated, info = env.step(action)
         done = terminated or truncated
+
+
+def test_an_agent_of_a_port_is_refused_by_name(tmp_path):
+    from conftest import run_cli
+
+    out = tmp_path / "zs-rg"
+    run_cli("zero-shot", "--quick", "--env", "resource-gathering", "--out", str(out))
+    with pytest.raises(ValueError, match="resource-gathering"):
+        Agent.load(out / "checkpoints" / "curriculum.ckpt")

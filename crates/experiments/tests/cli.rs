@@ -590,3 +590,38 @@ fn the_mo_gymnasium_worlds_run_by_name() {
     let out = run(&["oracle", "--env", "mars", "--spec", "o1"]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("mars"));
 }
+
+#[test]
+fn shipped_agents_answer_by_name_with_their_recorded_scores() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/agents");
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(root.join("agents.json")).unwrap()).unwrap();
+    let agents = manifest["agents"].as_array().unwrap();
+    assert!(
+        agents.iter().any(|a| a["name"] == "12x12-o3"),
+        "zero-shot's agent is shipped"
+    );
+    // Every shipped agent scores as recorded (by the scorer that recorded it).
+    ok(&["agents", "check"]);
+    // `query` by short name, through the navigation grid's own oracle.
+    for a in agents.iter().filter(|a| a["env"] == "nav-12x12") {
+        let name = a["name"].as_str().unwrap();
+        for s in a["test_specs"].as_array().unwrap().iter().take(2) {
+            let q = json(&[
+                "query",
+                "--agent",
+                name,
+                s["spec"].as_str().unwrap(),
+                "--json",
+            ]);
+            let (now, was) = (
+                q["normalised"].as_f64().unwrap(),
+                s["normalised"].as_f64().unwrap(),
+            );
+            assert!((now - was).abs() < 1e-6, "{name} {s}: {now} vs {was}");
+        }
+    }
+    let out = run(&["query", "--agent", "no-such-agent", "o1"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("12x12-o3"));
+}

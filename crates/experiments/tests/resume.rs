@@ -123,3 +123,102 @@ fn a_run_killed_at_any_moment_resumes_to_the_identical_result() {
     assert!(err.contains("steps"), "{err}");
     assert_eq!(std::fs::read(cut.join("metrics.csv")).unwrap(), a);
 }
+
+/// Every job folder's files: name → (length, modification time).
+fn job_files(jobs: &Path) -> Vec<(String, u64, std::time::SystemTime)> {
+    let mut out = Vec::new();
+    for job in std::fs::read_dir(jobs).into_iter().flatten().flatten() {
+        for f in std::fs::read_dir(job.path())
+            .into_iter()
+            .flatten()
+            .flatten()
+        {
+            if let Ok(m) = f.metadata() {
+                let name = format!(
+                    "{}/{}",
+                    job.file_name().to_string_lossy(),
+                    f.file_name().to_string_lossy()
+                );
+                out.push((name, m.len(), m.modified().unwrap()));
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn a_run_killed_while_writing_its_checkpoints_resumes_to_the_identical_result() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = tmp.path().join("c.toml");
+    std::fs::write(&config, "steps = 600\n[train]\ncheckpoint_every = 50\n").unwrap();
+    let config = config.to_str().unwrap();
+    let whole = tmp.path().join("whole");
+    let out = bin()
+        .args(args(whole.to_str().unwrap(), config))
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+
+    // Each time, the child is killed the moment a job's files change: while a checkpoint's
+    // temporary file exists (a write in progress) or just after one was renamed into place.
+    let cut = tmp.path().join("cut");
+    let cut_s = cut.to_str().unwrap();
+    let jobs = cut.join("jobs");
+    let (mut kills, mut mid_write) = (0, 0);
+    for round in 0..8 {
+        let before = job_files(&jobs);
+        let mut child = bin()
+            .args(args(cut_s, config))
+            .arg("--resume")
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let deadline = Instant::now() + Duration::from_secs(120);
+        loop {
+            if child.try_wait().unwrap().is_some() || Instant::now() > deadline {
+                break;
+            }
+            let now = job_files(&jobs);
+            let writing = now
+                .iter()
+                .any(|f| f.0.ends_with(".tmp") && !before.iter().any(|b| b.0 == f.0));
+            let written = now
+                .iter()
+                .any(|f| f.0.ends_with("state.bin") && !before.contains(f));
+            if writing || written {
+                child.kill().unwrap(); // SIGKILL
+                kills += 1;
+                mid_write += usize::from(writing);
+                break;
+            }
+            std::thread::sleep(Duration::from_micros(200));
+        }
+        child.wait().unwrap();
+        // A write cut short leaves its temporary file behind; a resume must not care.
+        if let Some(job) = std::fs::read_dir(&jobs).ok().and_then(|mut d| d.next()) {
+            let job = job.unwrap().path();
+            std::fs::write(job.join(format!(".state.bin.{round}.tmp")), b"cut short").unwrap();
+        }
+    }
+    let out = bin()
+        .args(args(cut_s, config))
+        .arg("--resume")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        kills >= 4,
+        "only {kills} runs were killed at a checkpoint write"
+    );
+    eprintln!("{kills} kills at a checkpoint write, {mid_write} with the write in progress");
+    let a = std::fs::read(whole.join("metrics.csv")).unwrap();
+    let b = std::fs::read(cut.join("metrics.csv")).unwrap();
+    assert!(a == b, "metrics.csv differs after resuming");
+    assert_eq!(summary_without_wall(&whole), summary_without_wall(&cut));
+}
