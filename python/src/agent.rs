@@ -286,8 +286,7 @@ impl PyAgent {
             .policies(std::slice::from_ref(&spec))
             .map_err(|e| PyValueError::new_err(e.to_string()))?
             .remove(0);
-        g.agent
-            .env
+        g.nav
             .map()
             .render_policy(&p)
             .map_err(|e| PyValueError::new_err(e.to_string()))
@@ -319,8 +318,7 @@ impl PyAgent {
             .map_err(|e| PyValueError::new_err(e.to_string()))?
             .remove(0);
         let arrows = g
-            .agent
-            .env
+            .nav
             .map()
             .render_policy(&policy)
             .map_err(|e| PyValueError::new_err(e.to_string()))?;
