@@ -146,16 +146,18 @@ pub fn render(dir: &std::path::Path) -> Result<String, Failure> {
         if metrics.exists() {
             let rows = metrics::read_metrics(&metrics)?;
             md.push_str(&format!("## Final scores (`{name}`)\n\n"));
-            md.push_str("| agent | step | specs | mean normalised | median normalised | mean exact | mean sampled | mean optimum | mean random |\n");
-            md.push_str("|---|---:|---:|---:|---:|---:|---:|---:|---:|\n");
-            for s in stats::summarise(&rows) {
+            md.push_str("| agent | step | specs × seeds | mean normalised | median normalised | IQM normalised | mean exact | mean sampled | mean optimum | mean random |\n");
+            md.push_str("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+            let summary = stats::summarise(&rows);
+            for s in &summary {
                 md.push_str(&format!(
-                    "| {} | {} | {} | {:.3} | {:.3} | {:.2} | {:.2} | {:.2} | {:.2} |\n",
+                    "| {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.2} | {:.2} | {:.2} | {:.2} |\n",
                     s.agent,
                     s.step,
                     s.n,
                     s.mean_normalised,
                     s.median_normalised,
+                    s.iqm_normalised,
                     s.mean_exact,
                     s.mean_sampled,
                     s.mean_optimum,
@@ -163,6 +165,33 @@ pub fn render(dir: &std::path::Path) -> Result<String, Failure> {
                 ));
             }
             md.push('\n');
+            if summary.iter().any(|s| s.seeds.len() > 1) {
+                md.push_str(
+                    "Per seed (mean normalised), and 95% stratified-bootstrap confidence intervals \
+                     (seeds resampled within each spec, as `rliable` does):\n\n\
+                     | agent | per seed | mean [95% CI] | IQM [95% CI] |\n|---|---|---|---|\n",
+                );
+                for s in &summary {
+                    let per: Vec<String> = s
+                        .seeds
+                        .iter()
+                        .map(|x| format!("{}: {:.3}", x.seed, x.mean_normalised))
+                        .collect();
+                    let ci = |c: Option<[f64; 2]>| {
+                        c.map_or("-".to_string(), |[lo, hi]| format!("[{lo:.3}, {hi:.3}]"))
+                    };
+                    md.push_str(&format!(
+                        "| {} | {} | {:.3} {} | {:.3} {} |\n",
+                        s.agent,
+                        per.join(", "),
+                        s.mean_normalised,
+                        ci(s.ci95_mean_normalised),
+                        s.iqm_normalised,
+                        ci(s.ci95_iqm_normalised)
+                    ));
+                }
+                md.push('\n');
+            }
         }
     }
     let mut figures: Vec<String> = std::fs::read_dir(dir)

@@ -17,6 +17,8 @@ pub const WARM_START: Stream = Stream { base: 0 };
 pub const BASELINE_CHUNKS: Stream = Stream { base: WIDTH };
 /// Index 0: the sampled episodes of every evaluation of a run.
 pub const EVAL_EPISODES: Stream = Stream { base: 2 * WIDTH };
+/// Index 0: the resamples of a summary's bootstrap confidence intervals (under the smallest seed).
+pub const BOOTSTRAP: Stream = Stream { base: 3 * WIDTH };
 
 impl Stream {
     /// The seed of index `i` of this stream under the run seed `seed`.
@@ -32,14 +34,14 @@ mod tests {
 
     #[test]
     fn streams_do_not_overlap() {
-        let all = [WARM_START, BASELINE_CHUNKS, EVAL_EPISODES];
+        let all = [WARM_START, BASELINE_CHUNKS, EVAL_EPISODES, BOOTSTRAP];
         let mut seeds: Vec<u64> = all
             .iter()
             .flat_map(|s| (0..100).map(move |i| s.seed(7, i)))
             .collect();
         seeds.sort_unstable();
         seeds.dedup();
-        assert_eq!(seeds.len(), 300);
+        assert_eq!(seeds.len(), 400);
         // The baselines' chunks keep the seeds they always had.
         assert_eq!(BASELINE_CHUNKS.seed(7, 3), morl_env::sub_seed(7, 10_003));
     }

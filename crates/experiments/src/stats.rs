@@ -1,9 +1,16 @@
-//! Statistics of evaluations: mean, quantile, and each agent's final-step summary.
+//! Statistics of evaluations: mean, quantile, interquartile mean, stratified-bootstrap
+//! confidence intervals over seeds, and each agent's final-step summary.
 
 use agent::eval::EvalRecord;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::metrics::Row;
+use crate::seeds;
+
+/// Resamples of the bootstrap confidence intervals.
+const BOOTSTRAP_REPS: usize = 2000;
 
 /// Mean of an iterator (NaN when empty).
 pub fn mean(it: impl Iterator<Item = f64>) -> f64 {
@@ -19,6 +26,50 @@ pub fn quantile(sorted: &[f64], q: f64) -> f64 {
     let pos = q.clamp(0.0, 1.0) * (sorted.len() - 1) as f64;
     let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
     sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64)
+}
+
+/// Interquartile mean of a sorted slice: the mean of what remains when a quarter of the values
+/// (rounded down) is dropped at each end, as `rliable`'s IQM (`scipy.stats.trim_mean(x, 0.25)`).
+pub fn iqm(sorted: &[f64]) -> f64 {
+    let k = sorted.len() / 4;
+    mean(sorted[k..sorted.len() - k].iter().copied())
+}
+
+/// 95% percentile confidence intervals `[lo, hi]` of the mean and of the IQM of a table of scores
+/// `[task][run]`, by the stratified bootstrap of `rliable`: each resample draws, for every task,
+/// as many runs as it has, with replacement, from that task's runs. `None` when no task has two
+/// runs (nothing to resample).
+pub fn bootstrap_ci95(table: &[Vec<f64>], seed: u64) -> Option<([f64; 2], [f64; 2])> {
+    if !table.iter().any(|runs| runs.len() > 1) {
+        return None;
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (mut means, mut iqms) = (Vec::with_capacity(BOOTSTRAP_REPS), Vec::new());
+    let mut sample = Vec::new();
+    for _ in 0..BOOTSTRAP_REPS {
+        sample.clear();
+        for runs in table.iter().filter(|r| !r.is_empty()) {
+            for _ in 0..runs.len() {
+                sample.push(runs[rng.random_range(0..runs.len())]);
+            }
+        }
+        means.push(mean(sample.iter().copied()));
+        sample.sort_by(f64::total_cmp);
+        iqms.push(iqm(&sample));
+    }
+    means.sort_by(f64::total_cmp);
+    iqms.sort_by(f64::total_cmp);
+    let ci = |v: &[f64]| [quantile(v, 0.025), quantile(v, 0.975)];
+    Some((ci(&means), ci(&iqms)))
+}
+
+/// One seed's final mean normalised score.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SeedScore {
+    /// The seed.
+    pub seed: u64,
+    /// Mean normalised score over the specs at the agent's last step.
+    pub mean_normalised: f64,
 }
 
 /// Final-step summary per agent: mean/median normalised, mean exact and sampled scores.
@@ -42,6 +93,19 @@ pub struct AgentSummary {
     pub mean_optimum: f64,
     /// Mean random-policy value of the specs.
     pub mean_random: f64,
+    /// Interquartile mean of the normalised scores (over specs × seeds).
+    #[serde(default)]
+    pub iqm_normalised: f64,
+    /// Each seed's mean normalised score.
+    #[serde(default)]
+    pub seeds: Vec<SeedScore>,
+    /// 95% stratified-bootstrap confidence interval of the mean normalised score (seeds resampled
+    /// within each spec); `None` with one seed.
+    #[serde(default)]
+    pub ci95_mean_normalised: Option<[f64; 2]>,
+    /// The same for the interquartile mean.
+    #[serde(default)]
+    pub ci95_iqm_normalised: Option<[f64; 2]>,
 }
 
 /// The final-step summary of every agent in `rows`.
@@ -52,6 +116,41 @@ pub fn summarise(rows: &[Row]) -> Vec<AgentSummary> {
             let (last, at) = final_records(rows, a);
             let mut norm: Vec<f64> = at.iter().map(|r| r.normalised).collect();
             norm.sort_by(f64::total_cmp);
+            let finals: Vec<&Row> = rows
+                .iter()
+                .filter(|r| r.agent == a && r.rec.step == last)
+                .collect();
+            let mut seed_list: Vec<u64> = finals.iter().map(|r| r.seed).collect();
+            seed_list.sort_unstable();
+            seed_list.dedup();
+            let seeds: Vec<SeedScore> = seed_list
+                .iter()
+                .map(|&seed| SeedScore {
+                    seed,
+                    mean_normalised: mean(
+                        finals
+                            .iter()
+                            .filter(|r| r.seed == seed)
+                            .map(|r| r.rec.normalised),
+                    ),
+                })
+                .collect();
+            // Tasks are the specs; each spec's runs are its seeds.
+            let mut specs: Vec<&str> = finals.iter().map(|r| r.rec.spec.as_str()).collect();
+            specs.sort_unstable();
+            specs.dedup();
+            let table: Vec<Vec<f64>> = specs
+                .iter()
+                .map(|spec| {
+                    finals
+                        .iter()
+                        .filter(|r| r.rec.spec == *spec)
+                        .map(|r| r.rec.normalised)
+                        .collect()
+                })
+                .collect();
+            let first_seed = seed_list.first().copied().unwrap_or(0);
+            let ci = bootstrap_ci95(&table, seeds::BOOTSTRAP.seed(first_seed, 0));
             AgentSummary {
                 agent: a.to_string(),
                 step: last,
@@ -62,6 +161,10 @@ pub fn summarise(rows: &[Row]) -> Vec<AgentSummary> {
                 mean_sampled: mean(at.iter().map(|r| r.sampled)),
                 mean_optimum: mean(at.iter().map(|r| r.optimum)),
                 mean_random: mean(at.iter().map(|r| r.random)),
+                iqm_normalised: iqm(&norm),
+                seeds,
+                ci95_mean_normalised: ci.map(|c| c.0),
+                ci95_iqm_normalised: ci.map(|c| c.1),
             }
         })
         .collect()
@@ -104,27 +207,69 @@ pub fn print_summary(title: &str, summary: &[AgentSummary]) {
         .unwrap_or(0)
         .max(16);
     println!(
-        "  {:<w$} {:>8} {:>5} {:>10} {:>10} {:>10} {:>10} {:>10}",
-        "agent", "step", "n", "norm.mean", "norm.med", "exact", "optimum", "random"
+        "  {:<w$} {:>8} {:>5} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10}",
+        "agent", "step", "n", "norm.mean", "norm.med", "norm.IQM", "exact", "optimum", "random"
     );
     for s in summary {
         println!(
-            "  {:<w$} {:>8} {:>5} {:>10.3} {:>10.3} {:>10.2} {:>10.2} {:>10.2}",
+            "  {:<w$} {:>8} {:>5} {:>10.3} {:>10.3} {:>10.3} {:>10.2} {:>10.2} {:>10.2}",
             s.agent,
             s.step,
             s.n,
             s.mean_normalised,
             s.median_normalised,
+            s.iqm_normalised,
             s.mean_exact,
             s.mean_optimum,
             s.mean_random
         );
+    }
+    for s in summary.iter().filter(|s| s.seeds.len() > 1) {
+        let per: Vec<String> = s
+            .seeds
+            .iter()
+            .map(|x| format!("{:.3}", x.mean_normalised))
+            .collect();
+        if let (Some(m), Some(q)) = (s.ci95_mean_normalised, s.ci95_iqm_normalised) {
+            println!(
+                "  {:<w$} per seed {}; mean 95% CI [{:.3}, {:.3}], IQM 95% CI [{:.3}, {:.3}]",
+                s.agent,
+                per.join(" "),
+                m[0],
+                m[1],
+                q[0],
+                q[1]
+            );
+        }
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn iqm_drops_a_quarter_at_each_end() {
+        assert_eq!(iqm(&[0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 100.0]), 3.5);
+        assert_eq!(iqm(&[2.0, 4.0]), 3.0);
+    }
+
+    #[test]
+    fn bootstrap_intervals_cover_the_mean_and_need_two_runs() {
+        let table = vec![
+            vec![0.8, 0.9, 1.0],
+            vec![0.5, 0.6, 0.7],
+            vec![0.9, 0.9, 0.95],
+        ];
+        let (m, q) = bootstrap_ci95(&table, 1).unwrap();
+        let all: Vec<f64> = table.iter().flatten().copied().collect();
+        let mu = mean(all.iter().copied());
+        assert!(m[0] < mu && mu < m[1], "{m:?} {mu}");
+        assert!(m[1] - m[0] < 0.2 && q[0] <= q[1]);
+        // Seeded: the same intervals again.
+        assert_eq!(bootstrap_ci95(&table, 1).unwrap(), (m, q));
+        assert!(bootstrap_ci95(&[vec![0.5], vec![0.7]], 1).is_none());
+    }
 
     #[test]
     fn quantiles_interpolate() {

@@ -245,6 +245,23 @@ fn a_planned_grid_merges_to_the_single_process_run() {
 fn a_planned_zero_shot_run_of_two_seeds_merges_to_the_single_process_run() {
     let tmp = tempfile::tempdir().unwrap();
     plan_run_merge(tmp.path(), "zero-shot", &["--seeds", "2"]);
+    // The summary gives each seed's score, the IQM and bootstrap intervals around the mean.
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(tmp.path().join("zero-shot-whole/summary.json")).unwrap(),
+    )
+    .unwrap();
+    for a in summary["agents"].as_array().unwrap() {
+        assert_eq!(a["seeds"].as_array().unwrap().len(), 2, "{a}");
+        let mean = a["mean_normalised"].as_f64().unwrap();
+        let ci: Vec<f64> = a["ci95_mean_normalised"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        assert!(ci[0] <= mean + 1e-12 && mean <= ci[1] + 1e-12, "{a}");
+        assert!(a["iqm_normalised"].as_f64().unwrap().is_finite(), "{a}");
+    }
 }
 
 #[test]
