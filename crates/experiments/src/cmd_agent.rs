@@ -623,30 +623,32 @@ pub fn run_query(a: QueryArgs) -> CmdResult {
             })
         );
     } else {
-        println!("spec:       {spec}");
-        println!(
-            "agent:      {} ({} steps), {}x{} with {} objectives",
-            ag.meta.label,
-            ag.meta.step,
-            nav.size(),
-            nav.size(),
-            ag.meta.objectives
-        );
-        println!("exact:      {:.4}", rec.exact);
-        println!("optimum:    {:.4}", rec.optimum);
-        println!("random:     {:.4}", rec.random);
-        println!(
-            "normalised: {:.4}  (1 = optimal, 0 = random)",
-            rec.normalised
-        );
-        println!(
-            "sampled:    {:.4}  (mean of {} episodes)",
-            rec.sampled, a.episodes
-        );
+        let n = nav.size();
+        print_scores(&spec, &ag, &format!("{n}x{n}"), &rec, a.episodes);
         println!("greedy policy:");
         print!("{arrows}");
     }
     Ok(())
+}
+
+/// `query`'s text output: the spec, the agent in `world`, and its scores.
+fn print_scores(spec: &Spec, ag: &LoadedAgent, world: &str, rec: &EvalRecord, episodes: usize) {
+    println!("spec:       {spec}");
+    println!(
+        "agent:      {} ({} steps), {world} with {} objectives",
+        ag.meta.label, ag.meta.step, ag.meta.objectives
+    );
+    println!("exact:      {:.4}", rec.exact);
+    println!("optimum:    {:.4}", rec.optimum);
+    println!("random:     {:.4}", rec.random);
+    println!(
+        "normalised: {:.4}  (1 = optimal, 0 = random)",
+        rec.normalised
+    );
+    println!(
+        "sampled:    {:.4}  (mean of {episodes} episodes)",
+        rec.sampled
+    );
 }
 
 /// `query` for an agent of a world without a map (the MO-Gymnasium ports): exact scores by the
@@ -681,22 +683,7 @@ fn query_tabular(a: &QueryArgs, ag: &LoadedAgent, spec: &Spec, device: &Device) 
             })
         );
     } else {
-        println!("spec:       {spec}");
-        println!(
-            "agent:      {} ({} steps), {world} with {} objectives",
-            ag.meta.label, ag.meta.step, ag.meta.objectives
-        );
-        println!("exact:      {:.4}", rec.exact);
-        println!("optimum:    {:.4}", rec.optimum);
-        println!("random:     {:.4}", rec.random);
-        println!(
-            "normalised: {:.4}  (1 = optimal, 0 = random)",
-            rec.normalised
-        );
-        println!(
-            "sampled:    {:.4}  (mean of {} episodes)",
-            rec.sampled, a.episodes
-        );
+        print_scores(spec, ag, &world, &rec, a.episodes);
         println!("greedy policy: on the {reached} states it reaches");
     }
     Ok(())

@@ -33,18 +33,16 @@ fn summary_without_wall(dir: &Path) -> serde_json::Value {
     v
 }
 
-#[test]
-fn a_run_killed_at_any_moment_resumes_to_the_identical_result() {
-    let tmp = tempfile::tempdir().unwrap();
-    let config = tmp.path().join("c.toml");
+/// The configuration file (600 steps, state saved every 50) in `tmp`, and the uninterrupted run
+/// of it in `tmp/whole` with its wall time.
+fn uninterrupted(tmp: &Path) -> (String, std::path::PathBuf, Duration) {
+    let config = tmp.join("c.toml");
     std::fs::write(&config, "steps = 600\n[train]\ncheckpoint_every = 50\n").unwrap();
-    let config = config.to_str().unwrap();
-
-    // The uninterrupted run, timed.
-    let whole = tmp.path().join("whole");
+    let config = config.to_str().unwrap().to_string();
+    let whole = tmp.join("whole");
     let t0 = Instant::now();
     let out = bin()
-        .args(args(whole.to_str().unwrap(), config))
+        .args(args(whole.to_str().unwrap(), &config))
         .output()
         .unwrap();
     assert!(
@@ -52,7 +50,14 @@ fn a_run_killed_at_any_moment_resumes_to_the_identical_result() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let wall = t0.elapsed();
+    (config, whole, t0.elapsed())
+}
+
+#[test]
+fn a_run_killed_at_any_moment_resumes_to_the_identical_result() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (config, whole, wall) = uninterrupted(tmp.path());
+    let config = config.as_str();
 
     // The same run, killed at several moments and resumed each time.
     let cut = tmp.path().join("cut");
@@ -150,15 +155,8 @@ fn job_files(jobs: &Path) -> Vec<(String, u64, std::time::SystemTime)> {
 #[test]
 fn a_run_killed_while_writing_its_checkpoints_resumes_to_the_identical_result() {
     let tmp = tempfile::tempdir().unwrap();
-    let config = tmp.path().join("c.toml");
-    std::fs::write(&config, "steps = 600\n[train]\ncheckpoint_every = 50\n").unwrap();
-    let config = config.to_str().unwrap();
-    let whole = tmp.path().join("whole");
-    let out = bin()
-        .args(args(whole.to_str().unwrap(), config))
-        .output()
-        .unwrap();
-    assert!(out.status.success());
+    let (config, whole, _) = uninterrupted(tmp.path());
+    let config = config.as_str();
 
     // Each time, the child is killed the moment a job's files change: while a checkpoint's
     // temporary file exists (a write in progress) or just after one was renamed into place.
