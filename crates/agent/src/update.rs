@@ -22,7 +22,7 @@ use std::time::{Duration, Instant};
 
 use crate::encoder::EncoderTape;
 use crate::model::{BatchedQ, BatchedTape, HostBatched, LogicQ, PlainQ, WeightQ};
-use crate::qnet::{HostQNet, QTape, argmax_rows, register_q_grads};
+use crate::qnet::{HostQNet, QNetwork, QTape, argmax_rows, register_q_grads};
 
 /// Settings of a learning step.
 #[derive(Config, Debug)]
@@ -629,10 +629,64 @@ pub struct QNetTape {
     tape: QTape,
 }
 
+// The passes of a Q-network fed its condition rows directly (`cond`: `[M, C]`, or empty with
+// `m = 1` for none), shared by the linear and single-spec agents.
+
+fn qnet_online(
+    net: &QNetwork,
+    states: &[f32],
+    b: usize,
+    cond: &[f32],
+    m: usize,
+    tm: &mut UpdateTimings,
+) -> (Vec<f32>, QNetTape) {
+    let t0 = Instant::now();
+    let q = HostQNet::of(net);
+    let (values, tape) = q.forward_pairs(states, b, cond, m, true);
+    tm.q_forward += t0.elapsed();
+    let tape = tape.expect("tape kept");
+    (values, QNetTape { q, tape })
+}
+
+/// The target side; the target network's host parameters are read once per target period.
+fn qnet_target(
+    net: &QNetwork,
+    cache: &mut Option<HostQNet>,
+    next: &[f32],
+    b: usize,
+    cond: &[f32],
+    m: usize,
+    tm: &mut UpdateTimings,
+) -> Vec<f32> {
+    let t0 = Instant::now();
+    let q = cache
+        .get_or_insert_with(|| HostQNet::of(net))
+        .forward_pairs(next, b, cond, m, false)
+        .0;
+    tm.target_q += t0.elapsed();
+    q
+}
+
+fn qnet_gradients(
+    net: &QNetwork,
+    tape: QNetTape,
+    dq: Vec<f32>,
+    device: &Device,
+    tm: &mut UpdateTimings,
+) -> GradientsParams {
+    let t0 = Instant::now();
+    let mut params = GradientsParams::new();
+    let g = tape.q.backward(tape.tape, dq);
+    register_q_grads(&mut params, net, g, device);
+    tm.backward += t0.elapsed();
+    params
+}
+
 impl QModel for WeightQ {
     type Conds = Vec<Vec<f32>>;
     type Tape = QNetTape;
-    type Cache = ();
+    /// The target network's parameters on the host, read once per target period.
+    type Cache = Option<HostQNet>;
 
     fn n_conds(&self, conds: &Self::Conds) -> usize {
         conds.len()
@@ -646,12 +700,7 @@ impl QModel for WeightQ {
         _: bool,
         tm: &mut UpdateTimings,
     ) -> (Vec<f32>, QNetTape) {
-        let t0 = Instant::now();
-        let q = HostQNet::of(&self.q);
-        let (values, tape) = q.forward_pairs(states, b, &weight_rows(conds), conds.len(), true);
-        tm.q_forward += t0.elapsed();
-        let tape = tape.expect("tape kept");
-        (values, QNetTape { q, tape })
+        qnet_online(&self.q, states, b, &weight_rows(conds), conds.len(), tm)
     }
 
     fn online_next_q(
@@ -668,18 +717,21 @@ impl QModel for WeightQ {
 
     fn target_q(
         &self,
-        _: &mut (),
+        cache: &mut Option<HostQNet>,
         next: &[f32],
         b: usize,
         conds: &Self::Conds,
         tm: &mut UpdateTimings,
     ) -> Vec<f32> {
-        let t0 = Instant::now();
-        let q = HostQNet::of(&self.q)
-            .forward_pairs(next, b, &weight_rows(conds), conds.len(), false)
-            .0;
-        tm.target_q += t0.elapsed();
-        q
+        qnet_target(
+            &self.q,
+            cache,
+            next,
+            b,
+            &weight_rows(conds),
+            conds.len(),
+            tm,
+        )
     }
 
     fn gradients(
@@ -690,12 +742,7 @@ impl QModel for WeightQ {
         device: &Device,
         tm: &mut UpdateTimings,
     ) -> GradientsParams {
-        let t0 = Instant::now();
-        let mut params = GradientsParams::new();
-        let g = tape.q.backward(tape.tape, dq);
-        register_q_grads(&mut params, &self.q, g, device);
-        tm.backward += t0.elapsed();
-        params
+        qnet_gradients(&self.q, tape, dq, device, tm)
     }
 }
 
@@ -705,7 +752,8 @@ impl QModel for WeightQ {
 impl QModel for PlainQ {
     type Conds = ();
     type Tape = QNetTape;
-    type Cache = ();
+    /// The target network's parameters on the host, read once per target period.
+    type Cache = Option<HostQNet>;
 
     fn n_conds(&self, _: &()) -> usize {
         1
@@ -719,12 +767,7 @@ impl QModel for PlainQ {
         _: bool,
         tm: &mut UpdateTimings,
     ) -> (Vec<f32>, QNetTape) {
-        let t0 = Instant::now();
-        let q = HostQNet::of(&self.q);
-        let (values, tape) = q.forward_pairs(states, b, &[], 1, true);
-        tm.q_forward += t0.elapsed();
-        let tape = tape.expect("tape kept");
-        (values, QNetTape { q, tape })
+        qnet_online(&self.q, states, b, &[], 1, tm)
     }
 
     fn online_next_q(&self, tape: &QNetTape, next: &[f32], b: usize, _: &()) -> Vec<f32> {
@@ -733,18 +776,13 @@ impl QModel for PlainQ {
 
     fn target_q(
         &self,
-        _: &mut (),
+        cache: &mut Option<HostQNet>,
         next: &[f32],
         b: usize,
         _: &(),
         tm: &mut UpdateTimings,
     ) -> Vec<f32> {
-        let t0 = Instant::now();
-        let q = HostQNet::of(&self.q)
-            .forward_pairs(next, b, &[], 1, false)
-            .0;
-        tm.target_q += t0.elapsed();
-        q
+        qnet_target(&self.q, cache, next, b, &[], 1, tm)
     }
 
     fn gradients(
@@ -755,12 +793,7 @@ impl QModel for PlainQ {
         device: &Device,
         tm: &mut UpdateTimings,
     ) -> GradientsParams {
-        let t0 = Instant::now();
-        let mut params = GradientsParams::new();
-        let g = tape.q.backward(tape.tape, dq);
-        register_q_grads(&mut params, &self.q, g, device);
-        tm.backward += t0.elapsed();
-        params
+        qnet_gradients(&self.q, tape, dq, device, tm)
     }
 }
 

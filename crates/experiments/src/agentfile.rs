@@ -5,7 +5,11 @@
 use std::path::{Path, PathBuf};
 
 use agent::checkpoint::Checkpoint;
+use agent::eval::EvalRecord;
+use agent::scoring::Scorer;
 use burn::tensor::Device;
+use morl_env::ReachedPolicy;
+use spec_lang::Spec;
 
 pub use agent::agentfile::{AgentMeta, LoadedAgent};
 
@@ -20,6 +24,21 @@ pub fn save(path: &Path, meta: &AgentMeta, ck: &Checkpoint) -> Result<(), Failur
 /// or a name that is neither, is an input error naming it.
 pub fn load(path: &Path, device: &Device) -> Result<LoadedAgent, Failure> {
     Ok(agent::agentfile::load(&resolve(path)?, device)?)
+}
+
+/// Exact scores (and `episodes` sampled ones) of a loaded agent of any world on `specs`, by the
+/// tabular oracle of its world, with the greedy policies on the states they reach.
+pub fn exact_scores(
+    ag: &LoadedAgent,
+    specs: &[Spec],
+    episodes: usize,
+    seed: u64,
+    device: &Device,
+) -> Result<(Vec<EvalRecord>, Vec<ReachedPolicy>), Failure> {
+    let scorer = Scorer::new(ag.env.clone())?;
+    let policies = scorer.logic_policies(&ag.model, &ag.meta.vocab, specs, device)?;
+    let recs = scorer.score(specs, &policies, ag.meta.step, episodes, seed)?;
+    Ok((recs, policies))
 }
 
 /// The folder of the shipped trained agents.

@@ -6,7 +6,6 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use agent::eval::{EvalRecord, LogicEval};
-use agent::scoring::Scorer;
 use agent::train::{Logic, Trainer};
 use burn::tensor::Device;
 use clap::Args;
@@ -608,20 +607,10 @@ pub fn run_query(a: QueryArgs) -> CmdResult {
         plot_query(dir, nav, &spec, &policy, &oracle, &ev, &rec)?;
     }
     if a.json {
-        println!(
-            "{}",
-            json!({
-                "spec": spec.to_string(),
-                "agent_step": ag.meta.step,
-                "exact": rec.exact,
-                "normalised": rec.normalised,
-                "sampled": rec.sampled,
-                "optimum": rec.optimum,
-                "random": rec.random,
-                "policy": policy,
-                "policy_arrows": arrows.lines().collect::<Vec<_>>(),
-            })
-        );
+        let mut v = scores_json(&spec, &ag, &rec);
+        v["policy"] = json!(policy);
+        v["policy_arrows"] = json!(arrows.lines().collect::<Vec<_>>());
+        println!("{v}");
     } else {
         let n = nav.size();
         print_scores(&spec, &ag, &format!("{n}x{n}"), &rec, a.episodes);
@@ -629,6 +618,19 @@ pub fn run_query(a: QueryArgs) -> CmdResult {
         print!("{arrows}");
     }
     Ok(())
+}
+
+/// `query --json`'s fields common to every world: the spec, the agent's step and its scores.
+fn scores_json(spec: &Spec, ag: &LoadedAgent, rec: &EvalRecord) -> serde_json::Value {
+    json!({
+        "spec": spec.to_string(),
+        "agent_step": ag.meta.step,
+        "exact": rec.exact,
+        "normalised": rec.normalised,
+        "sampled": rec.sampled,
+        "optimum": rec.optimum,
+        "random": rec.random,
+    })
 }
 
 /// `query`'s text output: the spec, the agent in `world`, and its scores.
@@ -660,28 +662,15 @@ fn query_tabular(a: &QueryArgs, ag: &LoadedAgent, spec: &Spec, device: &Device) 
             "error: --plot draws the navigation grid; this agent was trained in `{world}`"
         )));
     }
-    let scorer = Scorer::new(ag.env.clone())?;
     let specs = std::slice::from_ref(spec);
-    let policies = scorer.logic_policies(&ag.model, &ag.meta.vocab, specs, device)?;
-    let rec = scorer
-        .score(specs, &policies, ag.meta.step, a.episodes, a.seed)?
-        .remove(0);
+    let (mut recs, policies) = agentfile::exact_scores(ag, specs, a.episodes, a.seed, device)?;
+    let rec = recs.remove(0);
     let reached = policies[0].len();
     if a.json {
-        println!(
-            "{}",
-            json!({
-                "spec": spec.to_string(),
-                "env": world,
-                "agent_step": ag.meta.step,
-                "exact": rec.exact,
-                "normalised": rec.normalised,
-                "sampled": rec.sampled,
-                "optimum": rec.optimum,
-                "random": rec.random,
-                "reached_states": reached,
-            })
-        );
+        let mut v = scores_json(spec, ag, &rec);
+        v["env"] = json!(world);
+        v["reached_states"] = json!(reached);
+        println!("{v}");
     } else {
         print_scores(spec, ag, &world, &rec, a.episodes);
         println!("greedy policy: on the {reached} states it reaches");

@@ -4,7 +4,6 @@
 
 use std::path::PathBuf;
 
-use agent::scoring::Scorer;
 use clap::{Args, Subcommand};
 use morl_env::MoEnv;
 use serde::{Deserialize, Serialize};
@@ -95,9 +94,7 @@ fn read_manifest() -> Result<Manifest, Failure> {
 /// Exact scores of `ag` on `specs`.
 fn score(ag: &LoadedAgent, specs: &[Spec]) -> Result<Vec<Scored>, Failure> {
     let (device, _) = backend::device().map_err(Failure::other)?;
-    let scorer = Scorer::new(ag.env.clone())?;
-    let policies = scorer.logic_policies(&ag.model, &ag.meta.vocab, specs, &device)?;
-    let recs = scorer.score(specs, &policies, ag.meta.step, 0, 0)?;
+    let (recs, _) = agentfile::exact_scores(ag, specs, 0, 0, &device)?;
     Ok(recs
         .into_iter()
         .map(|r| Scored {
