@@ -5,13 +5,23 @@ use std::path::PathBuf;
 
 use spec_lang::{Spec, Vocab};
 
-/// (objectives, count, seed) of each shipped set, as `experiments specs generate` makes them.
-const SETS: [(usize, usize, u64); 4] = [
-    (3, 50_000, 3),
-    (2, 40_000, 2),
-    (4, 60_000, 4),
-    (6, 80_000, 6),
+/// (objectives, count, seed, constant steps) of each shipped set, as `experiments specs
+/// generate` makes them.
+const SETS: [(usize, usize, u64, u32); 5] = [
+    (3, 50_000, 3, 10),
+    (2, 40_000, 2, 10),
+    (4, 60_000, 4, 10),
+    (6, 80_000, 6, 10),
+    (3, 50_000, 103, 100),
 ];
+
+fn file(n: usize, count: usize, steps: u32, split: &str) -> PathBuf {
+    let name = match steps {
+        10 => format!("o{n}-{count}.{split}.txt"),
+        s => format!("o{n}-{count}-c{s}.{split}.txt"),
+    };
+    specs_dir().join(name)
+}
 
 fn specs_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/specs")
@@ -23,8 +33,9 @@ fn text(specs: &[Spec]) -> String {
 
 #[test]
 fn shipped_sets_match_a_regeneration() {
-    for (n, count, seed) in SETS {
-        let set = spec_lang::spec_set(n, count, seed);
+    for (n, count, seed, steps) in SETS {
+        let cfg = spec_lang::GeneratorConfig::new(n).with_constant_steps(steps);
+        let set = spec_lang::spec_set_with(&cfg, count, seed);
         assert_eq!(
             set.train.len(),
             count * 4 / 5,
@@ -32,7 +43,7 @@ fn shipped_sets_match_a_regeneration() {
         );
         assert_eq!(set.train.len() + set.test.len(), count);
         for (split, specs) in [("train", &set.train), ("test", &set.test)] {
-            let path = specs_dir().join(format!("o{n}-{count}.{split}.txt"));
+            let path = file(n, count, steps, split);
             let on_disk = std::fs::read_to_string(&path)
                 .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
             assert!(
@@ -46,11 +57,11 @@ fn shipped_sets_match_a_regeneration() {
 
 #[test]
 fn shipped_specs_parse_are_unique_and_encodable() {
-    for (n, count, _) in SETS {
+    for (n, count, _, steps) in SETS {
         let vocab = Vocab::new(n);
         let mut seen = std::collections::HashSet::new();
         for split in ["train", "test"] {
-            let path = specs_dir().join(format!("o{n}-{count}.{split}.txt"));
+            let path = file(n, count, steps, split);
             let body = std::fs::read_to_string(&path).unwrap();
             for (i, line) in body.lines().enumerate() {
                 let spec = spec_lang::parse_for(line, n)

@@ -240,8 +240,8 @@ impl PySpec {
 
     /// The tokens the agent's encoder reads, of the text as typed (redundant parentheses are
     /// tokens too), as `experiments spec check` prints them. The vocabulary has `objectives`
-    /// objectives (6 when the spec was given none) and the constants 0, .1, …, 1: other constants
-    /// raise `SpecError`.
+    /// objectives (6 when the spec was given none; others raise `SpecError`); a constant off the
+    /// tenths grid is one token read by value.
     #[getter]
     fn tokens(&self, py: Python<'_>) -> PyResult<Vec<String>> {
         let vocab = Vocab::new(self.objectives.unwrap_or(DEFAULT_MAX_OBJECTIVES));

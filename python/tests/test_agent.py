@@ -49,8 +49,10 @@ def test_policy_act_and_q_values_agree(agent):
 def test_bad_specs_and_observations(agent):
     with pytest.raises(SpecError, match="o4"):
         agent.policy("o4")
-    with pytest.raises(SpecError, match="vocabulary"):
-        agent.act(0, "o1 >= .55")
+    with pytest.raises(SpecError, match="1.5"):
+        agent.act(0, "o1 >= 1.5")
+    # Any constant in [0, 1] is read by value, off the tenths grid too.
+    assert 0 <= agent.act(0, "o1 >= .55") < 4
     with pytest.raises(ValueError, match="outside"):
         agent.act(25, "o1")
     with pytest.raises(ValueError, match="values"):

@@ -145,8 +145,9 @@ def test_tokens_as_the_cli_prints_them(cli):
     out = json.loads(cli("spec", "check", "o2 >= 1 & ((o1 | -o3))", "--json").stdout)
     assert s.tokens == out["tokens"]
     assert s.tokens[:3] == ["o2", ">=", "1"]
+    assert Spec("o1 >= .55").tokens == ["o1", ">=", ".55"]
     with pytest.raises(SpecError, match="not in the vocabulary"):
-        Spec("o1 >= .55").tokens
+        Spec("o7").tokens
 
 
 def test_type_errors():

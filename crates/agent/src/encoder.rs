@@ -217,22 +217,36 @@ impl SpecEncoder {
         let idx = BatchIndex::new(b, t, lengths);
         let tb = t * b;
 
-        // Layer-0 token rows of the stacked input matrix [2V, 3H], ordered (t, d, b).
-        let tok = tokens
-            .reshape([b * t])
-            .select(0, int_tensor(&idx.token_pos, &device))
-            .clamp(0, v.saturating_sub(1) as i64)
-            .reshape([t, 2, b]);
-        let offset: Tensor<3, Int> =
-            Tensor::from_data(TensorData::new(vec![0i64, v as i64], [1, 2, 1]), &device);
-        let tok = (tok + offset).reshape([2 * tb]);
+        // Layer-0 inputs: each (t, d, b) row mixes two rows of the stacked input matrix
+        // [2V, 3H] (`input_of`; one row with weight 1 except for constants off the grid).
+        let ids: Vec<i64> = tokens.into_data().iter::<i64>().collect();
+        let mut rows_a = Vec::with_capacity(2 * tb);
+        let mut rows_b = Vec::with_capacity(2 * tb);
+        let mut weights = Vec::with_capacity(4 * tb);
+        for (i, &pos) in idx.token_pos.iter().enumerate() {
+            let d = (i / b) % 2;
+            let [(ra, wa), (rb, wb)] = input_of(ids[pos as usize], v);
+            rows_a.push((d * v + ra) as i64);
+            rows_b.push((d * v + rb) as i64);
+            weights.extend([wa, wb]);
+        }
+        let mixed = weights.chunks_exact(2).any(|w| w[1] != 0.0);
+        let weights: Tensor<2> = Tensor::from_data(TensorData::new(weights, [2 * tb, 2]), &device);
 
         let mut out: Option<Tensor<2>> = None; // stacked outputs [T·2·B, H]
         for (l, layer) in self.layers.iter().enumerate() {
             let b_ih = layer.b_ih.val().unsqueeze_dim::<4>(0); // [1, 2, 1, 3H]
             let gi = if l == 0 {
                 let w = layer.w_ih.val().reshape([2 * v, 3 * h]);
-                w.select(0, tok.clone()).reshape([t, 2, b, 3 * h]) + b_ih
+                let a = w.clone().select(0, int_tensor(&rows_a, &device));
+                let x = if mixed {
+                    let wa = weights.clone().slice([0..2 * tb, 0..1]);
+                    let wb = weights.clone().slice([0..2 * tb, 1..2]);
+                    a * wa + w.select(0, int_tensor(&rows_b, &device)) * wb
+                } else {
+                    a
+                };
+                x.reshape([t, 2, b, 3 * h]) + b_ih
             } else {
                 let prev = out.take().expect("previous layer output");
                 let x = prev
@@ -327,12 +341,11 @@ impl SpecEncoder {
         let v = self.vocab_size;
         let pk = Packing::new(b, t, lengths);
         let rows = pk.rows();
-        // Layer-0 inputs: the token of each packed (position-major) row.
+        // Layer-0 inputs of each packed (position-major) row (`input_of`).
         let mut tok = Vec::with_capacity(rows);
         for p in 0..pk.t {
             for i in 0..pk.active[p] {
-                let id = tokens[pk.order[i] * t + p];
-                tok.push(id.clamp(0, v.saturating_sub(1) as i64) as usize);
+                tok.push(input_of(tokens[pk.order[i] * t + p], v));
             }
         }
         let weights: Vec<HostLayer> = self.layers.iter().map(HostLayer::of).collect();
@@ -348,9 +361,18 @@ impl SpecEncoder {
                 let mut gi = vec![0.0f32; rows * g];
                 match prev {
                     None => {
-                        for (row, &id) in gi.chunks_exact_mut(g).zip(&tok) {
-                            for ((o, &wv), &bv) in row.iter_mut().zip(&w_ih[id * g..]).zip(b_ih) {
-                                *o = wv + bv;
+                        for (row, &[(a, wa), (c, wc)]) in gi.chunks_exact_mut(g).zip(&tok) {
+                            let ra = &w_ih[a * g..(a + 1) * g];
+                            if wc == 0.0 {
+                                for ((o, &wv), &bv) in row.iter_mut().zip(ra).zip(b_ih) {
+                                    *o = wv + bv;
+                                }
+                            } else {
+                                let rc = &w_ih[c * g..(c + 1) * g];
+                                for (((o, &x), &y), &bv) in row.iter_mut().zip(ra).zip(rc).zip(b_ih)
+                                {
+                                    *o = wa * x + wc * y + bv;
+                                }
                             }
                         }
                     }
@@ -452,9 +474,18 @@ impl SpecEncoder {
                 let mut d_w_ih = vec![0.0f32; f * g];
                 match x {
                     None => {
-                        for (row, &id) in dg.dgi.chunks_exact(g).zip(&tok) {
-                            for (o, &dv) in d_w_ih[id * g..(id + 1) * g].iter_mut().zip(row) {
-                                *o += dv;
+                        for (row, &[(a, wa), (c, wc)]) in dg.dgi.chunks_exact(g).zip(&tok) {
+                            if wc == 0.0 {
+                                for (o, &dv) in d_w_ih[a * g..(a + 1) * g].iter_mut().zip(row) {
+                                    *o += dv;
+                                }
+                            } else {
+                                for (o, &dv) in d_w_ih[a * g..(a + 1) * g].iter_mut().zip(row) {
+                                    *o += wa * dv;
+                                }
+                                for (o, &dv) in d_w_ih[c * g..(c + 1) * g].iter_mut().zip(row) {
+                                    *o += wc * dv;
+                                }
                             }
                         }
                     }
@@ -498,6 +529,20 @@ fn both<T: Send>(parallel: bool, f: impl Fn(usize) -> T + Sync) -> (T, T) {
         })
     } else {
         (f(0), f(1))
+    }
+}
+
+/// The first layer's input for token `id`: two rows of its input matrix and their weights
+/// (`spec_lang::vocab::input_rows`: one row with weight 1, or for a constant off the tenths
+/// grid the two nearest tenths), each row clamped into `0..v` as padding and unknown ids are.
+fn input_of(id: i64, v: usize) -> [(usize, f32); 2] {
+    let clamp = |r: i64| r.clamp(0, v.saturating_sub(1) as i64) as usize;
+    match u32::try_from(id) {
+        Ok(u) => {
+            let [(a, wa), (c, wc)] = spec_lang::vocab::input_rows(u);
+            [(clamp(a.into()), wa), (clamp(c.into()), wc)]
+        }
+        Err(_) => [(clamp(id), 1.0), (clamp(id), 0.0)],
     }
 }
 
@@ -669,7 +714,7 @@ struct DirTape {
 pub struct EncoderTape {
     pk: Packing,
     /// The token of each packed row (the layer-0 input).
-    tok: Vec<usize>,
+    tok: Vec<[(usize, f32); 2]>,
     /// The parameters the pass used.
     weights: Vec<HostLayer>,
     /// Each layer's output `[R, 2H]` (the next layer's input).
@@ -868,30 +913,37 @@ mod tests {
         Device::flex()
     }
 
+    /// The vocabulary size of the tests: 3 objectives.
+    const V: usize = 21;
+
+    /// Token sequences, the last with constants off the tenths grid (`o1 >= .75 & o2 <= .05 |
+    /// o3 >= .99`).
     fn seqs() -> Vec<Vec<u32>> {
+        let c = |x: f32| spec_lang::vocab::constant_id(x).unwrap();
         vec![
             vec![3, 1, 4, 1, 5, 9, 2, 6],
             vec![5, 3],
             vec![8, 9, 7, 9, 3, 2, 3, 8, 4, 6, 2, 6],
             vec![0],
+            vec![18, 5, c(0.75), 2, 19, 6, c(0.05), 3, 20, 5, c(0.99)],
         ]
     }
 
     #[test]
     fn shapes() {
         let d = dev();
-        let enc = SpecEncoderConfig::new(10).init_seeded(&d, 1);
+        let enc = SpecEncoderConfig::new(V).init_seeded(&d, 1);
         assert_eq!(enc.output_dim(), 128);
         let (tok, len) = token_batch(&seqs(), &d);
-        assert_eq!(tok.dims(), [4, 12]);
-        assert_eq!(len, vec![8, 2, 12, 1]);
-        assert_eq!(enc.forward(tok, &len).dims(), [4, 128]);
+        assert_eq!(tok.dims(), [5, 12]);
+        assert_eq!(len, vec![8, 2, 12, 1, 11]);
+        assert_eq!(enc.forward(tok, &len).dims(), [5, 128]);
     }
 
     #[test]
     fn padding_does_not_change_an_encoding() {
         let d = dev();
-        let enc = SpecEncoderConfig::new(10).init_seeded(&d, 2);
+        let enc = SpecEncoderConfig::new(V).init_seeded(&d, 2);
         let all = seqs();
         let (tok, len) = token_batch(&all, &d);
         let batch = to_host(enc.forward(tok, &len));
@@ -924,8 +976,11 @@ mod tests {
         let mut inputs: Vec<Vec<f32>> = seq
             .iter()
             .map(|&v| {
+                // One-hot, or for a constant off the grid the mix of two tenths' one-hots.
                 let mut x = vec![0.0; enc.vocab_size];
-                x[v as usize] = 1.0;
+                for (row, w) in spec_lang::vocab::input_rows(v) {
+                    x[row as usize] += w;
+                }
                 x
             })
             .collect();
@@ -981,7 +1036,7 @@ mod tests {
     #[test]
     fn matches_a_reference_gru() {
         let d = dev();
-        let enc = SpecEncoderConfig::new(10)
+        let enc = SpecEncoderConfig::new(V)
             .with_hidden(8)
             .with_layers(3)
             .init_seeded(&d, 3);
@@ -1000,7 +1055,7 @@ mod tests {
     fn backward_through_time_matches_autodiff() {
         let d = dev();
         let ad = d.clone().autodiff();
-        let enc = SpecEncoderConfig::new(10)
+        let enc = SpecEncoderConfig::new(V)
             .with_hidden(8)
             .with_layers(3)
             .init_seeded(&ad, 5);
@@ -1038,7 +1093,7 @@ mod tests {
     #[test]
     fn host_path_equals_the_tensor_path_and_ignores_padding() {
         let d = dev();
-        let enc = SpecEncoderConfig::new(10).init_seeded(&d, 12);
+        let enc = SpecEncoderConfig::new(V).init_seeded(&d, 12);
         let all = seqs();
         let (tok, len) = token_batch(&all, &d);
         let burn = to_host(enc.forward(tok.clone(), &len));
@@ -1063,9 +1118,7 @@ mod tests {
     #[test]
     fn two_threads_give_the_same_bits_as_one() {
         let d = dev();
-        let enc = SpecEncoderConfig::new(10)
-            .with_hidden(8)
-            .init_seeded(&d, 13);
+        let enc = SpecEncoderConfig::new(V).with_hidden(8).init_seeded(&d, 13);
         let all = seqs();
         let g_values = crate::qnet::ParamInit::new(14).uniform_vec(all.len() * 16, 1.0);
         let g: Tensor<2> = Tensor::from_data(TensorData::new(g_values, [all.len(), 16]), &d);
@@ -1084,11 +1137,33 @@ mod tests {
     }
 
     #[test]
+    fn constants_are_read_by_value() {
+        // `o1 >= c` for c across [0, 1]: the encoding is continuous in c (the two sides of a
+        // tenth meet it), equal to the one-hot encoding on the grid, and distinct in between.
+        let d = dev();
+        let enc = SpecEncoderConfig::new(V).init_seeded(&d, 15);
+        let at = |c: f32| {
+            let id = spec_lang::vocab::constant_id(c).unwrap();
+            to_host(enc.encode_specs(&[vec![18, 5, id]], &d))
+        };
+        let dist = |a: &[f32], b: &[f32]| {
+            a.iter()
+                .zip(b)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0, f32::max)
+        };
+        let (grid, below, above) = (at(0.7), at(0.7 - 1e-4), at(0.7 + 1e-4));
+        assert!(dist(&grid, &below) < 1e-3 && dist(&grid, &above) < 1e-3);
+        assert!(dist(&grid, &at(0.75)) > 1e-2 && dist(&at(0.8), &at(0.75)) > 1e-2);
+        assert!(dist(&at(0.74), &at(0.76)) > 1e-4);
+    }
+
+    #[test]
     fn seed_fixes_init() {
         let d = dev();
         let (tok, len) = token_batch(&seqs(), &d);
-        let a = SpecEncoderConfig::new(10).init_seeded(&d, 4);
-        let b = SpecEncoderConfig::new(10).init_seeded(&d, 4);
+        let a = SpecEncoderConfig::new(V).init_seeded(&d, 4);
+        let b = SpecEncoderConfig::new(V).init_seeded(&d, 4);
         assert_eq!(
             to_host(a.forward(tok.clone(), &len)),
             to_host(b.forward(tok, &len))

@@ -1,4 +1,4 @@
-//! `agents list`, `agents export` and `agents check`: the trained agents shipped in
+//! `agents list`, `agents export`, `agents check` and `agents score`: the trained agents shipped in
 //! `assets/agents/` (`<name>.ckpt`, model-only agent files) and their manifest `agents.json`,
 //! which records each agent's world, training steps and exact scores on a few test specs.
 
@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use spec_lang::Spec;
 
 use crate::agentfile::{self, LoadedAgent};
-use crate::{CmdResult, Failure, backend, runfs, specs};
+use crate::{CmdResult, Failure, backend, runfs, specs, stats};
 
 /// The shipped agents.
 #[derive(Subcommand, Debug)]
@@ -22,6 +22,32 @@ pub enum AgentsCmd {
     Export(ExportArgs),
     /// Score every shipped agent again on its recorded specs; fails if a score differs.
     Check,
+    /// Score an agent (a file or a shipped name) exactly on specs: the first test specs of a
+    /// shipped set (tenths, or hundredths with --constant-steps 100), or a spec file.
+    Score(ScoreArgs),
+}
+
+/// `agents score`.
+#[derive(Args, Debug)]
+pub struct ScoreArgs {
+    /// The agent: an agent file or the name of a shipped agent.
+    #[arg(long_help = agentfile::agent_help())]
+    pub agent: PathBuf,
+    /// A spec file (one spec per line, `#` comments) instead of a shipped test split.
+    #[arg(long)]
+    pub specs: Option<PathBuf>,
+    /// The shipped test split whose constants are k / N (10: tenths; 100: hundredths).
+    #[arg(long, default_value_t = specs::TENTHS, conflicts_with = "specs")]
+    pub constant_steps: u32,
+    /// Score the first this many specs.
+    #[arg(long, default_value_t = 100)]
+    pub count: usize,
+    /// Also write each spec's scores to this CSV file (spec, exact, normalised).
+    #[arg(long)]
+    pub csv: Option<PathBuf>,
+    /// Print one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `agents export`.
@@ -111,7 +137,77 @@ pub fn run_agents(c: AgentsCmd) -> CmdResult {
         AgentsCmd::List => list(),
         AgentsCmd::Export(a) => export(a),
         AgentsCmd::Check => check(),
+        AgentsCmd::Score(a) => score_cmd(a),
     }
+}
+
+fn score_cmd(a: ScoreArgs) -> CmdResult {
+    if !(1..=specs::MAX_SCORED).contains(&a.count) {
+        return Err(Failure::input(format!(
+            "error: --count {}: between 1 and {}",
+            a.count,
+            specs::MAX_SCORED
+        )));
+    }
+    let (device, _) = backend::device().map_err(Failure::other)?;
+    let ag = agentfile::load(&a.agent, &device)?;
+    let k = ag.meta.objectives;
+    let (from, all) = match &a.specs {
+        Some(path) => (path.display().to_string(), specs::read_spec_file(path, k)?),
+        None => {
+            let (_, test) = specs::load_spec_set(k, a.constant_steps)?;
+            let def = specs::SpecSetDef::find(k, a.constant_steps).expect("loaded above");
+            (def.file_name("test"), test)
+        }
+    };
+    let chosen: Vec<Spec> = all.into_iter().take(a.count).collect();
+    if chosen.is_empty() {
+        return Err(Failure::input(format!("error: {from} holds no specs")));
+    }
+    let scored = score(&ag, &chosen)?;
+    let mut sorted: Vec<f64> = scored.iter().map(|s| s.normalised).collect();
+    sorted.sort_by(f64::total_cmp);
+    let mean = stats::mean(sorted.iter().copied());
+    let median = stats::quantile(&sorted, 0.5);
+    let iqm = stats::iqm(&sorted);
+    let below = sorted.iter().filter(|&&v| v < 0.5).count();
+    if let Some(path) = &a.csv {
+        let mut csv = runfs::Csv::new(&["spec", "exact", "normalised"]);
+        for s in &scored {
+            csv.push(vec![
+                s.spec.clone(),
+                s.exact.to_string(),
+                s.normalised.to_string(),
+            ]);
+        }
+        csv.write(path)?;
+    }
+    if a.json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "agent": a.agent.display().to_string(),
+                "env": ag.env.name(),
+                "specs": from,
+                "count": scored.len(),
+                "mean": mean,
+                "median": median,
+                "iqm": iqm,
+                "min": sorted[0],
+                "below_half": below,
+                "scores": scored,
+            })
+        );
+    } else {
+        println!(
+            "{} on the first {} specs of {from} ({}): normalised mean {mean:.4}, median {median:.4}, IQM {iqm:.4}, min {:.4}, {below} below 0.5",
+            a.agent.display(),
+            scored.len(),
+            ag.env.name(),
+            sorted[0]
+        );
+    }
+    Ok(())
 }
 
 fn list() -> CmdResult {
@@ -159,7 +255,7 @@ fn export(a: ExportArgs) -> CmdResult {
     let bytes = std::fs::read(&path)
         .map_err(|e| Failure::input(format!("error: cannot read {}: {e}", path.display())))?;
     let (meta, ck) = agent::agentfile::from_bytes(&bytes)?;
-    let (_, test) = specs::load_spec_set(ag.meta.objectives)?;
+    let (_, test) = specs::load_spec_set(ag.meta.objectives, specs::TENTHS)?;
     let specs: Vec<Spec> = test.into_iter().take(a.specs).collect();
     let scores = score(&ag, &specs)?;
     let mut m = read_manifest()?;

@@ -190,7 +190,7 @@ pub fn run(a: BenchArgs) -> CmdResult {
         quick: a.quick,
         ..CommonArgs::default()
     })?;
-    let (train, _) = specs::load_spec_set(3)?;
+    let (train, _) = specs::load_spec_set(3, specs::TENTHS)?;
     let vocab = Vocab::new(3);
     let steps = (a.train_steps / scale).max(200);
     let cfg = TrainConfig {

@@ -243,7 +243,7 @@ fn warm_agent(
 
 /// The test specs fine-tuned on.
 fn warm_specs(c: &WarmStartConfig, ag: &LoadedAgent) -> Result<Vec<Spec>, Failure> {
-    let (_, test) = specs::load_spec_set(ag.meta.objectives)?;
+    let (_, test) = specs::load_spec_set(ag.meta.objectives, specs::TENTHS)?;
     Ok(test.into_iter().take(c.specs).collect())
 }
 

@@ -75,6 +75,9 @@ pub struct GenerateArgs {
     /// Generator seed; needs --objectives.
     #[arg(long, requires = "objectives")]
     pub seed: Option<u64>,
+    /// Constants k / N (default 10, tenths); needs --objectives.
+    #[arg(long, requires = "objectives")]
+    pub constant_steps: Option<u32>,
     /// Output folder.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -179,10 +182,17 @@ fn selected(a: &GenerateArgs) -> Result<Vec<SpecSetDef>, Failure> {
     match a.objectives {
         None => Ok(SPEC_SETS.to_vec()),
         Some(n) => {
-            let base = SpecSetDef::for_objectives(n).unwrap_or(SpecSetDef {
+            let steps = a.constant_steps.unwrap_or(specs::TENTHS);
+            if !(1..=1_000_000).contains(&steps) {
+                return Err(Failure::input(format!(
+                    "error: --constant-steps {steps}: between 1 and 1000000"
+                )));
+            }
+            let base = SpecSetDef::find(n, steps).unwrap_or(SpecSetDef {
                 objectives: n,
                 count: 10_000,
                 seed: n as u64,
+                constant_steps: steps,
             });
             if !(1..=6).contains(&n) {
                 return Err(Failure::input(format!(
@@ -193,6 +203,7 @@ fn selected(a: &GenerateArgs) -> Result<Vec<SpecSetDef>, Failure> {
                 objectives: n,
                 count: a.count.unwrap_or(base.count),
                 seed: a.seed.unwrap_or(base.seed),
+                constant_steps: steps,
             }])
         }
     }
@@ -214,7 +225,7 @@ fn generate(a: GenerateArgs) -> CmdResult {
         .clone()
         .unwrap_or_else(|| specs::assets_dir().join("specs"));
     for def in selected(&a)? {
-        let set = spec_lang::spec_set(def.objectives, def.count, def.seed);
+        let set = spec_lang::spec_set_with(&def.generator(), def.count, def.seed);
         if set.train.len() + set.test.len() < def.count {
             return Err(Failure::other(format!(
                 "the generator found only {} unique specs over {} objectives (asked for {})",
@@ -236,7 +247,7 @@ fn verify(a: VerifyArgs) -> CmdResult {
     let dir = a.dir.unwrap_or_else(|| specs::assets_dir().join("specs"));
     let mut bad = Vec::new();
     for def in SPEC_SETS {
-        let set = spec_lang::spec_set(def.objectives, def.count, def.seed);
+        let set = spec_lang::spec_set_with(&def.generator(), def.count, def.seed);
         for (split, specs) in [("train", &set.train), ("test", &set.test)] {
             let path = dir.join(def.file_name(split));
             let on_disk = std::fs::read_to_string(&path).unwrap_or_default();

@@ -33,6 +33,10 @@ pub struct ZeroShotArgs {
     /// Number of held-out test specs to evaluate.
     #[arg(long)]
     pub test_specs: Option<usize>,
+    /// Constants of the spec set are k / N: 10 (tenths, the paper's) or 100 (hundredths, a
+    /// shipped set over 3 objectives), for training and test specs alike.
+    #[arg(long)]
+    pub constant_steps: Option<u32>,
     /// A built-in world by name: nav-5x5, nav-12x12, nav-20x20, four-room or resource-gathering
     /// (MO-Gymnasium's, 3 objectives).
     #[arg(long)]
@@ -58,6 +62,9 @@ fn zero_shot_config(a: &ZeroShotArgs) -> Result<ZeroShotConfig, Failure> {
     }
     if let Some(t) = a.test_specs {
         c.test_specs = t;
+    }
+    if let Some(n) = a.constant_steps {
+        c.constant_steps = n;
     }
     if a.env.is_some() {
         c.env.clone_from(&a.env);

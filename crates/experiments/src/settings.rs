@@ -432,9 +432,10 @@ pub fn check_zero_shot(c: &crate::zero_shot::ZeroShotConfig) -> Result<(), Failu
             c.objectives
         }
     };
-    let def = crate::specs::SpecSetDef::for_objectives(k).ok_or_else(|| {
+    let def = crate::specs::SpecSetDef::find(k, c.constant_steps).ok_or_else(|| {
         Failure::input(format!(
-            "error: no shipped spec set for {k} objectives (there are sets for 2, 3, 4 and 6)"
+            "error: {}",
+            crate::specs::SpecSetDef::missing(k, c.constant_steps)
         ))
     })?;
     let (train, test) = (def.train_count(), def.test_count());

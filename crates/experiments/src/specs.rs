@@ -17,7 +17,8 @@ pub fn parse_spec(src: &str, n_objectives: Option<usize>) -> Result<Spec, Failur
     parsed.map_err(|e| Failure::Input(diag::render(src, &e)))
 }
 
-/// One of the shipped spec sets: `assets/specs/o{N}-{count}.{train,test}.txt`.
+/// One of the shipped spec sets: `assets/specs/o{N}-{count}.{train,test}.txt`, or
+/// `o{N}-{count}-c{S}.…` for constants `k / S` other than tenths.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct SpecSetDef {
     /// Number of objectives.
@@ -26,40 +27,82 @@ pub struct SpecSetDef {
     pub count: usize,
     /// The generator's seed.
     pub seed: u64,
+    /// Constants are `k / constant_steps` (10: tenths, the paper's).
+    pub constant_steps: u32,
 }
 
-/// The four shipped sets: 50,000 over 3 objectives (zero-shot), 40k / 60k / 80k over 2 / 4 / 6
-/// (the environment grid).
-pub const SPEC_SETS: [SpecSetDef; 4] = [
+/// Most specs one command scores at once (`agents score --count`).
+pub const MAX_SCORED: usize = 100_000;
+
+/// The paper's constants: tenths.
+pub const TENTHS: u32 = 10;
+
+/// The shipped sets: 50,000 over 3 objectives (zero-shot), 40k / 60k / 80k over 2 / 4 / 6
+/// (the environment grid), all with tenths; and 50,000 over 3 objectives with hundredths.
+pub const SPEC_SETS: [SpecSetDef; 5] = [
     SpecSetDef {
         objectives: 3,
         count: 50_000,
         seed: 3,
+        constant_steps: TENTHS,
     },
     SpecSetDef {
         objectives: 2,
         count: 40_000,
         seed: 2,
+        constant_steps: TENTHS,
     },
     SpecSetDef {
         objectives: 4,
         count: 60_000,
         seed: 4,
+        constant_steps: TENTHS,
     },
     SpecSetDef {
         objectives: 6,
         count: 80_000,
         seed: 6,
+        constant_steps: TENTHS,
+    },
+    SpecSetDef {
+        objectives: 3,
+        count: 50_000,
+        seed: 103,
+        constant_steps: 100,
     },
 ];
 
 impl SpecSetDef {
-    /// The shipped set for `objectives`, if any.
-    pub fn for_objectives(objectives: usize) -> Option<SpecSetDef> {
+    /// The shipped set for `objectives` with constants `k / constant_steps`, if any.
+    pub fn find(objectives: usize, constant_steps: u32) -> Option<SpecSetDef> {
         SPEC_SETS
             .iter()
             .copied()
-            .find(|d| d.objectives == objectives)
+            .find(|d| d.objectives == objectives && d.constant_steps == constant_steps)
+    }
+
+    /// The sets' error text when [`Self::find`] finds none.
+    pub fn missing(objectives: usize, constant_steps: u32) -> String {
+        let have: Vec<String> = SPEC_SETS
+            .iter()
+            .map(|d| match d.constant_steps {
+                TENTHS => format!("{} objectives", d.objectives),
+                s => format!("{} objectives with constants k/{s}", d.objectives),
+            })
+            .collect();
+        let what = match constant_steps {
+            TENTHS => format!("{objectives} objectives"),
+            s => format!("{objectives} objectives with constants k/{s}"),
+        };
+        format!(
+            "no shipped spec set for {what} (there are sets for {})",
+            have.join(", ")
+        )
+    }
+
+    /// The generator of this set.
+    pub fn generator(&self) -> spec_lang::GeneratorConfig {
+        spec_lang::GeneratorConfig::new(self.objectives).with_constant_steps(self.constant_steps)
     }
 
     /// Number of training specs (the first 80 %, as [`spec_lang::spec_set`] splits them).
@@ -74,7 +117,10 @@ impl SpecSetDef {
 
     /// File name of a split (`"train"` or `"test"`).
     pub fn file_name(&self, split: &str) -> String {
-        format!("o{}-{}.{split}.txt", self.objectives, self.count)
+        match self.constant_steps {
+            TENTHS => format!("o{}-{}.{split}.txt", self.objectives, self.count),
+            s => format!("o{}-{}-c{s}.{split}.txt", self.objectives, self.count),
+        }
     }
 }
 
@@ -120,11 +166,16 @@ pub fn read_spec_file(path: &Path, n_objectives: usize) -> Result<Vec<Spec>, Fai
     Ok(out)
 }
 
-/// The train and test splits of the shipped set for `objectives`.
-pub fn load_spec_set(objectives: usize) -> Result<(Vec<Spec>, Vec<Spec>), Failure> {
-    let def = SpecSetDef::for_objectives(objectives).ok_or_else(|| {
+/// The train and test splits of the shipped set for `objectives` with constants
+/// `k / constant_steps` ([`TENTHS`]: the paper's sets).
+pub fn load_spec_set(
+    objectives: usize,
+    constant_steps: u32,
+) -> Result<(Vec<Spec>, Vec<Spec>), Failure> {
+    let def = SpecSetDef::find(objectives, constant_steps).ok_or_else(|| {
         Failure::input(format!(
-            "error: no shipped spec set for {objectives} objectives (there are sets for 2, 3, 4 and 6)"
+            "error: {}",
+            SpecSetDef::missing(objectives, constant_steps)
         ))
     })?;
     let dir = assets_dir().join("specs");

@@ -42,7 +42,7 @@ impl World {
             },
         )?;
         let k = env.n_objectives();
-        let (mut train, mut test) = specs::load_spec_set(k)?;
+        let (mut train, mut test) = specs::load_spec_set(k, c.constant_steps)?;
         if c.train_specs > 0 {
             train.truncate(c.train_specs);
         }

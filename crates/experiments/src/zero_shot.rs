@@ -47,6 +47,9 @@ pub struct ZeroShotConfig {
     pub test_specs: usize,
     /// Use only the first this many training specs (0 = all).
     pub train_specs: usize,
+    /// The spec set's constants are `k / constant_steps`: 10 (tenths, the paper's) or 100
+    /// (hundredths; a shipped set over 3 objectives), for training and test specs alike.
+    pub constant_steps: u32,
     /// Single-spec DQN baselines, trained on the first this many test specs (0 = none).
     pub baselines: usize,
     /// Baselines per batched network (fixes the random streams; each chunk is one job).
@@ -78,6 +81,7 @@ impl Default for ZeroShotConfig {
             eval_every: 5_000,
             test_specs: 100,
             train_specs: 0,
+            constant_steps: specs::TENTHS,
             baselines: 100,
             baseline_chunk: 25,
             baseline_batch_size: 32,
@@ -245,11 +249,9 @@ impl ExperimentConfig for GridConfig {
         if let Some(k) = self
             .objectives
             .iter()
-            .find(|k| specs::SpecSetDef::for_objectives(**k).is_none())
+            .find(|k| specs::SpecSetDef::find(**k, self.panel.constant_steps).is_none())
         {
-            return Err(format!(
-                "no shipped spec set for {k} objectives (2, 3, 4, 6)"
-            ));
+            return Err(specs::SpecSetDef::missing(*k, self.panel.constant_steps));
         }
         check_common(&self.panel)
     }

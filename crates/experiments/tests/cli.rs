@@ -247,8 +247,18 @@ fn every_experiment_runs_at_quick_scale() {
     assert_eq!(q["spec"], "o1 >= .8 & o3 <= .6");
     assert!(q["optimum"].as_f64().unwrap() > q["random"].as_f64().unwrap());
     assert_figure(&p("q"), "query");
+    // Any constant in [0, 1] is read by value, off the tenths grid too.
+    let q = json(&[
+        "query",
+        "--agent",
+        ckpt.to_str().unwrap(),
+        "o1 >= .55",
+        "--json",
+    ]);
+    assert_eq!(q["spec"], "o1 >= .55");
+    assert!(q["normalised"].as_f64().unwrap().is_finite());
     // A spec the agent cannot take: the spec-lang error with a caret, exit code 2.
-    let bad = run(&["query", "--agent", ckpt.to_str().unwrap(), "o1 >= .55"]);
+    let bad = run(&["query", "--agent", ckpt.to_str().unwrap(), "o1 >= 1.5"]);
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains('^'));
     let bad = run(&["query", "--agent", s("zs/config.json").as_str(), "o1"]);
@@ -624,4 +634,48 @@ fn shipped_agents_answer_by_name_with_their_recorded_scores() {
     let out = run(&["query", "--agent", "no-such-agent", "o1"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("12x12-o3"));
+    // `agents score`: exact scores on the first specs of a shipped test split, any constants;
+    // the same spec scores as `query` scores it.
+    let sc = json(&[
+        "agents",
+        "score",
+        "12x12-o3",
+        "--count",
+        "3",
+        "--constant-steps",
+        "100",
+        "--json",
+    ]);
+    assert_eq!(sc["count"], 3);
+    assert_eq!(sc["specs"], "o3-50000-c100.test.txt");
+    let first = &sc["scores"][0];
+    let q = json(&[
+        "query",
+        "--agent",
+        "12x12-o3",
+        first["spec"].as_str().unwrap(),
+        "--json",
+    ]);
+    assert!(
+        (q["normalised"].as_f64().unwrap() - first["normalised"].as_f64().unwrap()).abs() < 1e-9
+    );
+    let mean = sc["mean"].as_f64().unwrap();
+    let by_hand: f64 = (0..3)
+        .map(|i| sc["scores"][i]["normalised"].as_f64().unwrap())
+        .sum::<f64>()
+        / 3.0;
+    assert!((mean - by_hand).abs() < 1e-12);
+    let out = run(&["agents", "score", "12x12-o3", "--constant-steps", "7"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("constants k/7"));
+    let out = run(&[
+        "zero-shot",
+        "--quick",
+        "--constant-steps",
+        "7",
+        "--out",
+        "/nonexistent/x",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("constants k/7"));
 }

@@ -71,8 +71,8 @@ pub enum Error {
     /// Holds at least one diagnostic, in source order.
     #[error("{}", summary(.0))]
     Syntax(Vec<Diagnostic>),
-    /// The specification is valid but a [`crate::Vocab`] cannot encode it (a constant not in
-    /// {0, .1, …, 1}, or an objective beyond the vocabulary's maximum).
+    /// The specification is valid but a [`crate::Vocab`] cannot encode it (an objective beyond
+    /// the vocabulary's maximum).
     #[error("cannot encode: {}", summary(.0))]
     Unencodable(Vec<Diagnostic>),
 }

@@ -9,7 +9,8 @@
 //!    `1..L`, recursively, so nesting happens on both sides; every inner node is `&` with
 //!    probability `p_and`, else `|`;
 //! 3. every leaf: with probability `p_hard` a hard constraint `oN >= c` or `oN <= c` (equally
-//!    likely, `c` uniform in {0, .1, …, 1}), else a soft atom `oN` or (probability `p_negated`)
+//!    likely, `c` uniform in {0, 1/s, 2/s, …, 1} for `constant_steps` = s, by default 10, so
+//!    {0, .1, …, 1}), else a soft atom `oN` or (probability `p_negated`)
 //!    `!oN`; `N` uniform in `1..=n_objectives`.
 //!
 //! A draw whose canonical text is longer than `max_len` (90) characters, or that was drawn
@@ -35,7 +36,6 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::ast::Spec;
-use crate::vocab::{N_CONSTANTS, grid_constant};
 
 /// Parameters of the spec generator (see the module docs for how they are used).
 #[derive(Clone, Debug, PartialEq)]
@@ -52,6 +52,9 @@ pub struct GeneratorConfig {
     pub p_and: f64,
     /// Longest canonical text kept, in characters.
     pub max_len: usize,
+    /// Constants are `k / constant_steps`, `k` uniform in `0..=constant_steps` (0 is treated
+    /// as 1): 10 gives the vocabulary's tenths, 100 hundredths.
+    pub constant_steps: u32,
 }
 
 impl GeneratorConfig {
@@ -66,7 +69,14 @@ impl GeneratorConfig {
             p_negated: 0.4,
             p_and: 0.5,
             max_len: 90,
+            constant_steps: 10,
         }
+    }
+
+    /// The default distribution with constants `k / constant_steps`.
+    pub fn with_constant_steps(mut self, constant_steps: u32) -> GeneratorConfig {
+        self.constant_steps = constant_steps;
+        self
     }
 
     /// Draws one spec (not checked for length or uniqueness).
@@ -99,7 +109,10 @@ impl GeneratorConfig {
     pub fn atom(&self, rng: &mut ChaCha8Rng) -> Spec {
         let n = rng.random_range(1..=self.n_objectives.max(1));
         if rng.random_bool(self.p_hard) {
-            let c = grid_constant(rng.random_range(0..N_CONSTANTS));
+            let steps = self.constant_steps.max(1);
+            // `0..steps + 1`, not `0..=steps`: the two draw differently, and the shipped sets
+            // were drawn with the former.
+            let c = rng.random_range(0..steps + 1) as f32 / steps as f32;
             if rng.random_bool(0.5) {
                 Spec::Ge(n, c)
             } else {
@@ -146,7 +159,12 @@ pub struct SpecSet {
 /// split 80:20 (train first: `count * 4 / 5` specs). Deterministic for a seed: generation uses
 /// `seed`, the shuffle a `ChaCha8Rng` seeded with `seed ^ 0x5EED_5B11_7000_0000`.
 pub fn spec_set(n_objectives: usize, count: usize, seed: u64) -> SpecSet {
-    let mut specs = generate_unique(&GeneratorConfig::new(n_objectives), count, seed);
+    spec_set_with(&GeneratorConfig::new(n_objectives), count, seed)
+}
+
+/// [`spec_set`] with the generator `cfg`.
+pub fn spec_set_with(cfg: &GeneratorConfig, count: usize, seed: u64) -> SpecSet {
+    let mut specs = generate_unique(cfg, count, seed);
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_5B11_7000_0000);
     specs.shuffle(&mut rng);
     let test = specs.split_off(specs.len() * 4 / 5);
@@ -205,6 +223,47 @@ mod tests {
                 l[l.len() - 1]
             );
         }
+    }
+
+    #[test]
+    fn constants_off_the_grid() {
+        let cfg = GeneratorConfig::new(3).with_constant_steps(100);
+        let specs = generate_unique(&cfg, 2000, 1);
+        let mut consts = Vec::new();
+        fn walk(s: &Spec, out: &mut Vec<f32>) {
+            match s {
+                Spec::Ge(_, c) | Spec::Le(_, c) => out.push(*c),
+                Spec::And(a, b) | Spec::Or(a, b) => {
+                    walk(a, out);
+                    walk(b, out);
+                }
+                _ => {}
+            }
+        }
+        for s in &specs {
+            walk(s, &mut consts);
+            assert_eq!(parse_for(&s.to_string(), 3).as_ref(), Ok(s));
+        }
+        let off = consts
+            .iter()
+            .filter(|&&c| crate::vocab::grid_index(c).is_none())
+            .count();
+        assert!(consts.iter().all(|c| (0.0..=1.0).contains(c)));
+        assert!(
+            (off as f64 / consts.len() as f64) > 0.8,
+            "{off} of {}",
+            consts.len()
+        );
+        // Tenths by default.
+        let mut tenths = Vec::new();
+        for s in generate_unique(&GeneratorConfig::new(3), 500, 1) {
+            walk(&s, &mut tenths);
+        }
+        assert!(
+            tenths
+                .iter()
+                .all(|&c| crate::vocab::grid_index(c).is_some())
+        );
     }
 
     #[test]

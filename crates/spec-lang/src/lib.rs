@@ -31,7 +31,7 @@ pub mod vocab;
 pub use ast::Spec;
 pub use error::{Diagnostic, Error, Result};
 pub use eval::{CompiledSpec, eval, eval_many};
-pub use generate::{GeneratorConfig, SpecSet, generate_unique, spec_set};
+pub use generate::{GeneratorConfig, SpecSet, generate_unique, spec_set, spec_set_with};
 pub use parser::{parse, parse_for};
 pub use rewrite::{agree, equivalent_variants};
 pub use vocab::Vocab;

@@ -13,9 +13,19 @@
 //! | 6 | `<=` |
 //! | 7 ..= 17 | constants `0`, `.1`, `.2`, …, `.9`, `1` (id `7 + k` is `k / 10`) |
 //! | 18 ..= 17 + N | objectives `o1` … `oN` (id `17 + n` is `on`) |
+//! | `CONST_VALUE \| c.to_bits()` | any other constant `c` in [0, 1] (e.g. `.75`) |
 //!
 //! Ids never depend on `N` except for how many objective tokens exist, so a vocabulary for
 //! more objectives extends one for fewer. Aliases (`and`, `∧`, `¬`, `≥`, …) map to the same ids.
+//!
+//! # Constants off the tenths grid
+//! The one-hot vocabulary has a token for each tenth. Every other constant in [0, 1] is encoded
+//! by value: its id carries the constant's `f32` bits (flag [`CONST_VALUE`]), and the encoder's
+//! input for it is the linear interpolation of the one-hot vectors of the two nearest tenths
+//! ([`input_rows`]: `.75` is ½·`.7` + ½·`.8`, `.71` is .9·`.7` + .1·`.8`). The input is thus a
+//! continuous, piecewise-linear function of the constant that equals the one-hot vector on the
+//! grid, so encodings of grid constants are unchanged and every agent trained on tenths reads
+//! any constant; an agent also trained on constants off the grid reads them better.
 
 use serde::{Deserialize, Serialize};
 
@@ -44,6 +54,10 @@ pub const CONST0: u32 = 7;
 pub const N_CONSTANTS: u32 = 11;
 /// Id of `o1`; objective `n` has id `OBJ1 + n - 1`.
 pub const OBJ1: u32 = CONST0 + N_CONSTANTS;
+/// Flag of the id of a constant off the tenths grid: the id is `CONST_VALUE | c.to_bits()`.
+/// The bits of any `c` in [0, 1] are at most `0x3F80_0000 < 1 << 30`, so the flag is
+/// unambiguous and every id is below `1 << 31`: it fits the `i32` of a backend's Int tensor.
+pub const CONST_VALUE: u32 = 1 << 30;
 
 /// The constants the vocabulary can encode, in id order: `k / 10` for k = 0..=10 (as `f32`).
 pub fn grid_constant(k: u32) -> f32 {
@@ -57,6 +71,48 @@ pub fn grid_index(c: f32) -> Option<u32> {
     }
     let k = (c * 10.0).round() as u32;
     (grid_constant(k) == c).then_some(k)
+}
+
+/// The id of the constant `c`: `CONST0 + k` if `c` is `k / 10`, `CONST_VALUE | c.to_bits()`
+/// for any other `c` in [0, 1], `None` outside [0, 1] (and for NaN).
+pub fn constant_id(c: f32) -> Option<u32> {
+    if !(0.0..=1.0).contains(&c) {
+        return None;
+    }
+    Some(match grid_index(c) {
+        Some(k) => CONST0 + k,
+        None => CONST_VALUE | c.to_bits(),
+    })
+}
+
+/// The constant a token id stands for, if it is a constant token (on the grid or off it).
+pub fn constant_of(id: u32) -> Option<f32> {
+    if id & CONST_VALUE != 0 {
+        let c = f32::from_bits(id & !CONST_VALUE);
+        (0.0..=1.0).contains(&c).then_some(c)
+    } else if (CONST0..CONST0 + N_CONSTANTS).contains(&id) {
+        Some(grid_constant(id - CONST0))
+    } else {
+        None
+    }
+}
+
+/// The encoder's input for token `id` as a weighted sum of two one-hot rows,
+/// `[(row, weight), (row, weight)]`: `[(id, 1), (id, 0)]` for every token of the one-hot
+/// vocabulary; for a constant `c` off the grid, with `x = 10c` and `k = min(⌊x⌋, 9)`, the
+/// tenths `k` and `k + 1` weighted `1 − (x − k)` and `x − k` (module docs). An id with the
+/// flag whose bits are not a constant in [0, 1] maps to `[(id, 1), (id, 0)]`, an id outside
+/// the vocabulary (the encoder clamps those, like padding).
+pub fn input_rows(id: u32) -> [(u32, f32); 2] {
+    match (id & CONST_VALUE != 0).then(|| constant_of(id)).flatten() {
+        Some(c) => {
+            let x = c * 10.0;
+            let k = (x.floor() as u32).min(N_CONSTANTS - 2);
+            let f = x - k as f32;
+            [(CONST0 + k, 1.0 - f), (CONST0 + k + 1, f)]
+        }
+        None => [(id, 1.0), (id, 0.0)],
+    }
 }
 
 /// A fixed token vocabulary for specs over at most `max_objectives` objectives.
@@ -101,8 +157,9 @@ impl Vocab {
     }
 
     /// Tokenises the SOURCE text `src` (so redundant parentheses are kept) after checking that it
-    /// is a valid spec. Errors: any parse error ([`Error::Syntax`]), or [`Error::Unencodable`]
-    /// with spans for constants outside {0, .1, …, 1} and objectives beyond `max_objectives`.
+    /// is a valid spec. Every constant in [0, 1] is encodable (off the tenths grid by value, see
+    /// the module docs). Errors: any parse error ([`Error::Syntax`]), or [`Error::Unencodable`]
+    /// with spans for objectives beyond `max_objectives`.
     pub fn encode(&self, src: &str) -> Result<Vec<u32>> {
         parse_impl(src, None)?;
         let (tokens, _) = lex(src);
@@ -117,23 +174,8 @@ impl Vocab {
                 TokenKind::Not => NOT,
                 TokenKind::Ge => GE,
                 TokenKind::Le => LE,
-                TokenKind::Num(c) => match grid_index(c) {
-                    Some(k) => CONST0 + k,
-                    None => {
-                        diags.push(
-                            Diagnostic::new(
-                                format!(
-                                    "constant `{}` is not in the vocabulary",
-                                    &src[t.span.clone()]
-                                ),
-                                t.span.clone(),
-                                "not a multiple of .1",
-                            )
-                            .with_help("the vocabulary has the constants 0, .1, .2, …, 1"),
-                        );
-                        continue;
-                    }
-                },
+                // The parser has checked that every constant lies in [0, 1].
+                TokenKind::Num(c) => constant_id(c).expect("a valid spec's constant is in [0, 1]"),
                 TokenKind::Obj(n) => match self.objective_id(n) {
                     Some(id) => id,
                     None => {
@@ -167,14 +209,16 @@ impl Vocab {
         self.encode(&spec.to_string())
     }
 
-    /// The token strings of `ids` (`<unk:ID>` for ids outside the vocabulary).
+    /// The token strings of `ids` (a constant off the grid by its canonical text, `<unk:ID>` for
+    /// ids outside the vocabulary).
     pub fn token_strings(&self, ids: &[u32]) -> Vec<String> {
         ids.iter()
-            .map(|&id| {
-                self.tokens
-                    .get(id as usize)
-                    .cloned()
-                    .unwrap_or_else(|| format!("<unk:{id}>"))
+            .map(|&id| match self.tokens.get(id as usize) {
+                Some(t) => t.clone(),
+                None => match constant_of(id) {
+                    Some(c) => crate::printer::format_constant(c),
+                    None => format!("<unk:{id}>"),
+                },
             })
             .collect()
     }
@@ -244,20 +288,65 @@ mod tests {
     #[test]
     fn unencodable() {
         let v = Vocab::new(3);
-        let e = v.encode("o1 >= .55 & o4").unwrap_err();
+        let e = v.encode("o1 >= .55 & o4 | o5").unwrap_err();
         assert!(matches!(e, Error::Unencodable(_)));
         let d = e.diagnostics();
         assert_eq!(d.len(), 2);
-        assert_eq!(d[0].message, "constant `.55` is not in the vocabulary");
-        assert_eq!(d[0].span, 6..9);
         assert_eq!(
-            d[1].message,
+            d[0].message,
             "objective `o4` is not in the vocabulary, which has 3 objectives"
         );
-        assert_eq!(d[1].span, 12..14);
+        assert_eq!(d[0].span, 12..14);
+        assert_eq!(d[1].span, 17..19);
         let e = v.encode("o1 &").unwrap_err();
         assert!(matches!(e, Error::Syntax(_)));
-        assert!(v.encode_spec(&Spec::Ge(1, 0.25)).is_err());
+    }
+
+    #[test]
+    fn constants_off_the_grid() {
+        let v = Vocab::new(3);
+        let ids = v.encode("o1 >= .75 & o2 <= 0.125 | o3 >= .3").unwrap();
+        assert_eq!(ids[2], CONST_VALUE | 0.75f32.to_bits());
+        assert_eq!(ids[6], CONST_VALUE | 0.125f32.to_bits());
+        assert_eq!(
+            ids[10],
+            CONST0 + 3,
+            "grid constants keep their one-hot token"
+        );
+        assert_eq!(v.decode(&ids), "o1 >= .75 & o2 <= .125 | o3 >= .3");
+        assert_eq!(
+            v.encode_spec(&Spec::Ge(1, 0.25)).unwrap()[2],
+            CONST_VALUE | 0.25f32.to_bits()
+        );
+        assert_eq!(constant_of(ids[2]), Some(0.75));
+        assert_eq!(constant_of(CONST0 + 4), Some(0.4));
+        assert_eq!(constant_of(OBJ1), None);
+        assert_eq!(constant_of(CONST_VALUE | 1.5f32.to_bits()), None);
+        assert_eq!(constant_id(1.5), None);
+        assert_eq!(constant_id(f32::NAN), None);
+        assert_eq!(constant_id(-0.0), Some(CONST0));
+        // The interpolation weights: .75 halfway between .7 and .8; near 1 on the last interval.
+        assert_eq!(input_rows(ids[2]), [(CONST0 + 7, 0.5), (CONST0 + 8, 0.5)]);
+        let [(a, wa), (b, wb)] = input_rows(constant_id(0.99).unwrap());
+        assert_eq!((a, b), (CONST0 + 9, CONST0 + 10));
+        assert!((wa - 0.1).abs() < 1e-5 && (wb - 0.9).abs() < 1e-5);
+        let [(a, wa), (b, wb)] = input_rows(constant_id(0.01).unwrap());
+        assert_eq!((a, b), (CONST0, CONST0 + 1));
+        assert!((wa - 0.9).abs() < 1e-5 && (wb - 0.1).abs() < 1e-5);
+        assert_eq!(input_rows(AND), [(AND, 1.0), (AND, 0.0)]);
+        assert_eq!(
+            input_rows(CONST0 + 2),
+            [(CONST0 + 2, 1.0), (CONST0 + 2, 0.0)]
+        );
+        for k in 0..1000u32 {
+            let c = k as f32 / 1000.0;
+            let [(_, wa), (_, wb)] = input_rows(constant_id(c).unwrap());
+            assert!(
+                (0.0..=1.0).contains(&wa) && (0.0..=1.0).contains(&wb),
+                "{c}"
+            );
+            assert!((wa + wb - 1.0).abs() < 1e-6, "{c}");
+        }
     }
 
     #[test]
