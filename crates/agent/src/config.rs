@@ -24,6 +24,11 @@
 //! γ .9, .987 at γ .8 and ≈ 1 at .95–.98, so γ is chosen for learnability, not for the ceiling. The
 //! normalised mean is dragged down by a few near-degenerate specs whose optimum is within a point of
 //! the random policy (any imperfection there scores far below 0); the median is robust to them.
+//!
+//! Constants off the tenths grid (the encoder reads them by value, see `spec_lang::vocab`): at the
+//! default, the agent trained on tenths scores .887 on the first 1000 tenths test specs and .871
+//! on 1000 specs with constants in hundredths; trained on hundredths (`experiments zero-shot
+//! --constant-steps 100`), .883 and .890 (seed 0).
 
 use morl_env::ObsKind;
 use serde::{Deserialize, Serialize};

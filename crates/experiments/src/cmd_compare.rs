@@ -79,8 +79,11 @@ pub struct WarmStartConfig {
     pub eval_every: usize,
     /// Sampled episodes per evaluation.
     pub episodes: usize,
-    /// Seed.
+    /// Seed of the first run.
     pub seed: u64,
+    /// Number of seeds (runs `seed`, `seed + 1`, …): each pretrains its own agent (unless `from`
+    /// is given) and fine-tunes and trains baselines with its own seed.
+    pub seeds: usize,
     /// Fine-tuning and baseline settings (ε starts low for the warm agent: see `warm_eps_start`).
     pub train: TrainConfig,
     /// ε at the start of fine-tuning (the warm agent already acts well).
@@ -101,6 +104,7 @@ impl Default for WarmStartConfig {
             eval_every: 2_000,
             episodes: 10,
             seed: 0,
+            seeds: 1,
             train: TrainConfig {
                 eps_decay_steps: 10_000,
                 ..TrainConfig::default()
@@ -136,9 +140,10 @@ impl ExperimentConfig for WarmStartConfig {
     }
 
     fn validate(&self) -> Result<(), String> {
-        if self.specs == 0 || self.steps == 0 || self.eval_every == 0 {
-            return Err("specs, steps and eval_every must be >= 1".into());
+        if self.specs == 0 || self.steps == 0 || self.eval_every == 0 || self.seeds == 0 {
+            return Err("specs, steps, eval_every and seeds must be >= 1".into());
         }
+        settings::bounded("seeds", self.seeds)?;
         if !(0.0..=1.0).contains(&self.warm_eps_start) {
             return Err("warm_eps_start must be in [0, 1]".into());
         }
@@ -157,6 +162,9 @@ pub struct WarmStartArgs {
     /// Number of test specs.
     #[arg(long)]
     pub specs: Option<usize>,
+    /// Number of seeds (figures band over specs × seeds).
+    #[arg(long)]
+    pub seeds: Option<usize>,
     /// The world of the agent pretrained when `--from` is not given (`nav-12x12`, `four-room`,
     /// `resource-gathering`, …); with `--from`, the agent's own world is used.
     #[arg(long, conflicts_with = "from")]
@@ -172,6 +180,9 @@ fn warm_config(a: &WarmStartArgs) -> Result<(WarmStartConfig, Option<LoadedAgent
     }
     if let Some(s) = a.specs {
         c.specs = s;
+    }
+    if let Some(s) = a.seeds {
+        c.seeds = s;
     }
     if a.env.is_some() {
         c.pretrain.env = a.env.clone();
@@ -195,50 +206,81 @@ fn warm_config(a: &WarmStartArgs) -> Result<(WarmStartConfig, Option<LoadedAgent
 /// Baselines per batched network in `warm-start`.
 const WARM_BASELINE_CHUNK: usize = 25;
 
-/// The jobs of `warm-start` over `n` specs, in job order: each fine-tuned agent, then each
-/// baseline chunk.
-fn warm_labels(n: usize, seed: u64) -> Vec<String> {
-    let mut out: Vec<String> = (0..n).map(warm_label).collect();
-    out.extend(training::baseline_labels(n, WARM_BASELINE_CHUNK, seed));
+/// The seeds of a run: `seed`, `seed + 1`, …
+fn run_seeds(c: &WarmStartConfig) -> Vec<u64> {
+    (0..c.seeds).map(|s| c.seed + s as u64).collect()
+}
+
+/// The jobs of `warm-start` over `n` specs, in job order: for each seed, each fine-tuned agent,
+/// then each baseline chunk.
+fn warm_labels(c: &WarmStartConfig, n: usize) -> Vec<String> {
+    let mut out = Vec::new();
+    for seed in run_seeds(c) {
+        out.extend((0..n).map(|i| warm_label(c, i, seed)));
+        out.extend(training::baseline_labels(n, WARM_BASELINE_CHUNK, seed));
+    }
     out
 }
 
-/// The job name of the agent fine-tuned on spec `i` (from 0).
-fn warm_label(i: usize) -> String {
-    format!("warm {}", i + 1)
+/// The job name of the agent fine-tuned on spec `i` (from 0) under `seed` (no seed in the name
+/// of a one-seed run, as before seeds existed).
+fn warm_label(c: &WarmStartConfig, i: usize, seed: u64) -> String {
+    if c.seeds > 1 {
+        format!("warm {} s{seed}", i + 1)
+    } else {
+        format!("warm {}", i + 1)
+    }
 }
 
-/// The agent file `warm-start` starts from: `from`, else the pretrained one in the run folder.
-fn start_agent_path(c: &WarmStartConfig, dir: &RunDir) -> PathBuf {
-    c.from
-        .clone()
-        .unwrap_or_else(|| dir.path("checkpoints/curriculum.ckpt"))
+/// The agent file the run of `seed` starts from: `from`, else the curriculum agent pretrained
+/// with that seed in the run folder (named as `zero-shot` names its seeds' agents).
+fn start_agent_path(c: &WarmStartConfig, dir: &RunDir, seed: u64) -> PathBuf {
+    c.from.clone().unwrap_or_else(|| {
+        if seed == c.seed {
+            dir.path("checkpoints/curriculum.ckpt")
+        } else {
+            dir.path(&format!("checkpoints/curriculum-seed{seed}.ckpt"))
+        }
+    })
 }
 
-/// The starting agent: `given`, else the file `from` names, else the curriculum agent pretrained
-/// into the run folder (trained now unless its job is done).
-fn warm_agent(
+/// The starting agents, one per seed: `given` (or the file `from` names) for every seed, else
+/// the curriculum agents pretrained into the run folder (trained now unless their jobs are done).
+fn warm_agents(
     c: &WarmStartConfig,
     dir: &RunDir,
     device: &Device,
     threads: usize,
     bars: &Bars,
     given: Option<LoadedAgent>,
-) -> Result<LoadedAgent, Failure> {
+) -> Result<Vec<LoadedAgent>, Failure> {
     if let Some(ag) = given {
-        return Ok(ag);
+        return Ok(vec![ag]);
     }
-    if c.from.is_none() {
-        let pre = ZeroShotConfig {
-            seed: c.seed,
-            curriculum: true,
-            no_curriculum: false,
-            baselines: 0,
-            ..c.pretrain.clone()
-        };
-        zero_shot::run_config(&pre, dir.root(), device, threads, bars, "pretrain ")?;
+    if c.from.is_some() {
+        return Ok(vec![agentfile::load(
+            &start_agent_path(c, dir, c.seed),
+            device,
+        )?]);
     }
-    agentfile::load(&start_agent_path(c, dir), device)
+    let pre = ZeroShotConfig {
+        seed: c.seed,
+        seeds: c.seeds,
+        curriculum: true,
+        no_curriculum: false,
+        baselines: 0,
+        ..c.pretrain.clone()
+    };
+    zero_shot::run_config(&pre, dir.root(), device, threads, bars, "pretrain ")?;
+    run_seeds(c)
+        .into_iter()
+        .map(|seed| agentfile::load(&start_agent_path(c, dir, seed), device))
+        .collect()
+}
+
+/// The starting agent of the `s`-th seed (all seeds share a given one).
+fn start_of(agents: &[LoadedAgent], s: usize) -> &LoadedAgent {
+    &agents[s.min(agents.len() - 1)]
 }
 
 /// The test specs fine-tuned on.
@@ -260,9 +302,9 @@ pub fn plan_warm_start(a: WarmStartArgs, engines: &EngineArgs) -> CmdResult {
     let (c, given) = warm_config(&a)?;
     let (dir, device, threads) = settings::start_run(&a.common, "warm-start", &c)?;
     let bars = Bars::new().in_folder(dir.root());
-    let ag = warm_agent(&c, &dir, &device, threads, &bars, given)?;
-    let n = warm_specs(&c, &ag)?.len();
-    let jobs = plan::planned("", "", warm_labels(n, c.seed));
+    let agents = warm_agents(&c, &dir, &device, threads, &bars, given)?;
+    let n = warm_specs(&c, &agents[0])?.len();
+    let jobs = plan::planned("", "", warm_labels(&c, n));
     plan::write_plan(&dir, "warm-start", &c, &jobs, engines)
 }
 
@@ -272,15 +314,25 @@ pub fn planned_warm_start(dir: &Path, stage: Stage) -> CmdResult {
         dir,
         stage,
         |c: &WarmStartConfig, run, device| {
-            let ag = agentfile::load(&start_agent_path(c, run), device)?;
+            let ag = agentfile::load(&start_agent_path(c, run, c.seed), device)?;
             Ok(plan::planned(
                 "",
                 "",
-                warm_labels(warm_specs(c, &ag)?.len(), c.seed),
+                warm_labels(c, warm_specs(c, &ag)?.len()),
             ))
         },
         |c, run, device, only| warm_run(c, run, device, 1, None, only),
     )
+}
+
+/// What one seed of `warm-start` trains with: its seed, starting agent, fine-tuning settings of
+/// the warm agent and of the baselines, and its evaluation plan.
+struct WarmSeed<'a> {
+    seed: u64,
+    ag: &'a LoadedAgent,
+    warm_cfg: TrainConfig,
+    fine: TrainConfig,
+    plan: EvalPlan<'a>,
 }
 
 /// The run (or with `only`, its one job) into a folder whose `config.json` is written.
@@ -294,90 +346,101 @@ fn warm_run(
 ) -> CmdResult {
     let start = Instant::now();
     let bars = Bars::new().in_folder(dir.root());
-    let ag = warm_agent(c, dir, device, threads, &bars, given)?;
-    let env = ag.env.clone();
+    let agents = warm_agents(c, dir, device, threads, &bars, given)?;
+    let env = agents[0].env.clone();
     let scorer = Scorer::new(env.clone())?;
-    let specs = warm_specs(c, &ag)?;
-    let mut fine = c.train.clone();
-    fine.seed = c.seed;
-    fine.total_steps = c.steps;
-    fine.obs = ag.config.obs;
-    fine.learning_starts = fine.learning_starts.min(c.steps / 10);
-    let mut warm_cfg = fine.clone();
-    warm_cfg.eps_start = c.warm_eps_start;
-    warm_cfg.eps_end = warm_cfg.eps_end.min(c.warm_eps_start);
-    // The warm agent keeps the pretrained architecture.
-    warm_cfg.enc_hidden = ag.config.enc_hidden;
-    warm_cfg.enc_layers = ag.config.enc_layers;
-    warm_cfg.q_hidden = ag.config.q_hidden;
-    warm_cfg.q_layers = ag.config.q_layers;
-    let env_ref = &env;
-    let scorer_ref = &scorer;
-    let ag_ref = &ag;
-    let device_ref = device;
-    let bars_ref = &bars;
-    let warm_cfg_ref = &warm_cfg;
-    let plan = EvalPlan {
-        scorer: &scorer,
-        test: &specs,
-        every: c.eval_every,
-        episodes: c.episodes,
-        seed: seeds::EVAL_EPISODES.seed(c.seed, 0),
-    };
-    let mut jobs: Vec<Job<'_, Vec<Row>>> = Vec::new();
-    for (i, spec) in specs.iter().enumerate() {
-        jobs.push(Box::new(move || {
+    let specs = warm_specs(c, &agents[0])?;
+    let per_seed: Vec<WarmSeed<'_>> = run_seeds(c)
+        .into_iter()
+        .enumerate()
+        .map(|(s, seed)| {
+            let ag = start_of(&agents, s);
+            let mut fine = c.train.clone();
+            fine.seed = seed;
+            fine.total_steps = c.steps;
+            fine.obs = ag.config.obs;
+            fine.learning_starts = fine.learning_starts.min(c.steps / 10);
+            let mut warm_cfg = fine.clone();
+            warm_cfg.eps_start = c.warm_eps_start;
+            warm_cfg.eps_end = warm_cfg.eps_end.min(c.warm_eps_start);
+            // The warm agent keeps the pretrained architecture.
+            warm_cfg.enc_hidden = ag.config.enc_hidden;
+            warm_cfg.enc_layers = ag.config.enc_layers;
+            warm_cfg.q_hidden = ag.config.q_hidden;
+            warm_cfg.q_layers = ag.config.q_layers;
             let plan = EvalPlan {
-                scorer: scorer_ref,
-                test: std::slice::from_ref(spec),
+                scorer: &scorer,
+                test: &specs,
                 every: c.eval_every,
                 episodes: c.episodes,
-                seed: seeds::EVAL_EPISODES.seed(c.seed, 0),
+                seed: seeds::EVAL_EPISODES.seed(seed, 0),
             };
-            let cfg = TrainConfig {
-                seed: seeds::WARM_START.seed(c.seed, i),
-                eval_every: c.eval_every,
-                ..warm_cfg_ref.clone()
-            };
-            let mut t = Trainer::warm_start(
-                ag_ref.model.clone(),
-                env_ref,
-                spec,
-                &ag_ref.meta.vocab,
-                &cfg,
-                device_ref,
-            )?;
-            let name = warm_label(i);
-            let pb = bars_ref.bar(c.steps as u64, &name);
-            let out = bars_ref.outputs(&name, warm_cfg_ref.checkpoint_every);
-            let recs = training::logic_run(
-                &mut t,
-                &plan,
-                &ag_ref.meta.vocab,
-                device_ref,
-                c.steps,
-                &pb,
-                out,
-                None,
-                &[],
-            )?;
-            Ok(rows_of("warm start", c.seed, recs))
-        }));
+            WarmSeed {
+                seed,
+                ag,
+                warm_cfg,
+                fine,
+                plan,
+            }
+        })
+        .collect();
+    let (env_ref, scorer_ref, device_ref, bars_ref) = (&env, &scorer, device, &bars);
+    let mut jobs: Vec<Job<'_, Vec<Row>>> = Vec::new();
+    for ws in &per_seed {
+        let seed = ws.seed;
+        for (i, spec) in specs.iter().enumerate() {
+            jobs.push(Box::new(move || {
+                let plan = EvalPlan {
+                    scorer: scorer_ref,
+                    test: std::slice::from_ref(spec),
+                    every: c.eval_every,
+                    episodes: c.episodes,
+                    seed: seeds::EVAL_EPISODES.seed(seed, 0),
+                };
+                let cfg = TrainConfig {
+                    seed: seeds::WARM_START.seed(seed, i),
+                    eval_every: c.eval_every,
+                    ..ws.warm_cfg.clone()
+                };
+                let mut t = Trainer::warm_start(
+                    ws.ag.model.clone(),
+                    env_ref,
+                    spec,
+                    &ws.ag.meta.vocab,
+                    &cfg,
+                    device_ref,
+                )?;
+                let name = warm_label(c, i, seed);
+                let pb = bars_ref.bar(c.steps as u64, &name);
+                let out = bars_ref.outputs(&name, ws.warm_cfg.checkpoint_every);
+                let recs = training::logic_run(
+                    &mut t,
+                    &plan,
+                    &ws.ag.meta.vocab,
+                    device_ref,
+                    c.steps,
+                    &pb,
+                    out,
+                    None,
+                    &[],
+                )?;
+                Ok(rows_of("warm start", seed, recs))
+            }));
+        }
+        for job in training::baseline_jobs(
+            &env,
+            &ws.plan,
+            &specs,
+            &ws.fine,
+            WARM_BASELINE_CHUNK,
+            c.steps,
+            device,
+            &bars,
+        ) {
+            jobs.push(Box::new(move || Ok(rows_of("baseline", seed, job()?))));
+        }
     }
-    let fine_ref = &fine;
-    for job in training::baseline_jobs(
-        &env,
-        &plan,
-        &specs,
-        fine_ref,
-        WARM_BASELINE_CHUNK,
-        c.steps,
-        device,
-        &bars,
-    ) {
-        jobs.push(Box::new(move || Ok(rows_of("baseline", c.seed, job()?))));
-    }
-    let labels = warm_labels(specs.len(), c.seed);
+    let labels = warm_labels(c, specs.len());
     if jobs.len() != labels.len() {
         return Err(Failure::other(format!(
             "warm-start has {} jobs but {} job names",
@@ -397,19 +460,23 @@ fn warm_run(
         .into_iter()
         .flatten()
         .collect();
+    let from: Vec<PathBuf> = run_seeds(c)
+        .into_iter()
+        .map(|seed| start_agent_path(c, dir, seed))
+        .collect();
     finish(
         dir,
         "warm-start",
         &format!(
             "Warm start from the curriculum agent at {} steps vs baselines ({} specs)",
-            ag.meta.step,
+            agents[0].meta.step,
             specs.len()
         ),
         &rows,
         start,
         json!({
-            "from": start_agent_path(c, dir),
-            "from_step": ag.meta.step,
+            "from": if c.from.is_some() || c.seeds == 1 { json!(from[0]) } else { json!(from) },
+            "from_step": agents[0].meta.step,
         }),
     )
 }
@@ -470,6 +537,9 @@ pub struct LinearArgs {
     /// A built-in world by name: nav-5x5, nav-12x12, nav-20x20, four-room or resource-gathering.
     #[arg(long)]
     pub env: Option<String>,
+    /// Number of seeds (each trains both agents; figures band over specs × seeds).
+    #[arg(long)]
+    pub seeds: Option<usize>,
 }
 
 /// The 2^k − 1 conjunctions of soft objectives and their weight vectors (normalised to sum 1, as
@@ -519,14 +589,33 @@ fn linear_config(a: &LinearArgs) -> Result<LinearConfig, Failure> {
     if a.env.is_some() {
         c.run.env.clone_from(&a.env);
     }
+    if let Some(s) = a.seeds {
+        c.run.seeds = s;
+    }
     c.validate()
         .map_err(|e| Failure::input(format!("error: invalid linear configuration: {e}")))?;
     settings::check_zero_shot(&c.run)?;
     Ok(c)
 }
 
-/// The jobs of `linear`, in job order.
+/// The two agents of `linear`.
 const LINEAR_JOBS: [&str; 2] = ["logic", "linear"];
+
+/// The jobs of `linear`, in job order: for each seed, the logic agent and the linear agent (no
+/// seed in the names of a one-seed run, as before seeds existed).
+fn linear_labels(run: &ZeroShotConfig) -> Vec<String> {
+    (0..run.seeds)
+        .flat_map(|s| {
+            LINEAR_JOBS.map(|j| {
+                if run.seeds > 1 {
+                    format!("{j} s{}", run.seed + s as u64)
+                } else {
+                    j.to_string()
+                }
+            })
+        })
+        .collect()
+}
 
 /// Runs `linear`.
 pub fn run_linear(a: LinearArgs) -> CmdResult {
@@ -539,7 +628,7 @@ pub fn run_linear(a: LinearArgs) -> CmdResult {
 pub fn plan_linear(a: LinearArgs, engines: &EngineArgs) -> CmdResult {
     let c = linear_config(&a)?;
     let (dir, _, _) = settings::start_run(&a.common, "linear", &c)?;
-    let jobs = plan::planned("", "", LINEAR_JOBS.map(String::from).to_vec());
+    let jobs = plan::planned("", "", linear_labels(&c.run));
     plan::write_plan(&dir, "linear", &c, &jobs, engines)
 }
 
@@ -548,13 +637,7 @@ pub fn planned_linear(dir: &Path, stage: Stage) -> CmdResult {
     plan::run_stage(
         dir,
         stage,
-        |_: &LinearConfig, _, _| {
-            Ok(plan::planned(
-                "",
-                "",
-                LINEAR_JOBS.map(String::from).to_vec(),
-            ))
-        },
+        |c: &LinearConfig, _, _| Ok(plan::planned("", "", linear_labels(&c.run))),
         |c, run, device, only| linear_run(c, run, device, 1, only),
     )
 }
@@ -572,59 +655,74 @@ fn linear_run(
     let run = &c.run;
     let world = World::load(run)?;
     let combos = conjunctions(world.env.n_objectives());
-    let mut t = run.train.clone();
-    t.seed = run.seed;
-    t.total_steps = run.steps;
-    let (w, combos_ref, t_ref, device_ref, bars_ref) = (&world, &combos, &t, device, &bars);
+    let labels = linear_labels(run);
+    // Per seed: its training settings and where its logic agent is saved. Only the logic agent
+    // is saved: an agent file holds a logic agent (`query`, `policies`, `encodings` and
+    // `warm-start` take one); the linear agent's scores are in metrics.csv.
+    let per_seed: Vec<(u64, TrainConfig, PathBuf)> = (0..run.seeds)
+        .map(|s| {
+            let seed = run.seed + s as u64;
+            let mut t = run.train.clone();
+            t.seed = seed;
+            t.total_steps = run.steps;
+            let file = if s == 0 {
+                dir.path("checkpoints/logic.ckpt")
+            } else {
+                dir.path(&format!("checkpoints/logic-seed{seed}.ckpt"))
+            };
+            (seed, t, file)
+        })
+        .collect();
+    let (w, combos_ref, device_ref, bars_ref) = (&world, &combos, device, &bars);
     let env = &world.env;
     let scorer = &world.scorer;
-    // Only the logic agent is saved: an agent file holds a logic agent (`query`, `policies`,
-    // `encodings` and `warm-start` take one); the linear agent's scores are in metrics.csv.
-    let logic_ck = dir.path("checkpoints/logic.ckpt");
-    let logic_meta = AgentMeta::logic("logic", &w.env, &w.vocab);
-    let logic_ck = &logic_ck;
-    // Both agents' policies are scored the same way (by the specs and by the weights).
-    let at = |step: usize| (run.seed, step, run.episodes);
-    let logic_job = move || -> Result<Vec<Row>, Failure> {
-        let pb = bars_ref.bar(run.steps as u64, LINEAR_JOBS[0]);
-        let out = bars_ref.outputs(LINEAR_JOBS[0], t_ref.checkpoint_every);
-        let t = training::evaluated(t_ref, run.eval_every);
-        let mut tr = Trainer::new(env, Logic::new(&w.train, &w.vocab)?, &t, device_ref)?;
-        let specs: Vec<Spec> = combos_ref.iter().map(|c| c.0.clone()).collect();
-        training::train_run(
-            &mut tr,
-            run.steps,
-            &pb,
-            out,
-            Some((logic_ck.as_path(), logic_meta)),
-            &[],
-            &mut |tr: &LogicTrainer<morl_env::World>| {
-                let pol = scorer.logic_policies(&tr.model(), &w.vocab, &specs, device_ref)?;
-                score_both(scorer, combos_ref, &pol, "logic", at(tr.step()))
-            },
-        )
-    };
-    let linear_job = move || -> Result<Vec<Row>, Failure> {
-        let pb = bars_ref.bar(run.steps as u64, LINEAR_JOBS[1]);
-        let out = bars_ref.outputs(LINEAR_JOBS[1], t_ref.checkpoint_every);
-        let t = training::evaluated(t_ref, run.eval_every);
-        let k = env.n_objectives();
-        let mut tr = Trainer::new(env, Linear::new(k), &t, device_ref)?;
-        let weights: Vec<Vec<f32>> = combos_ref.iter().map(|c| c.1.clone()).collect();
-        training::train_run(
-            &mut tr,
-            run.steps,
-            &pb,
-            out,
-            None,
-            &[],
-            &mut |tr: &LinearTrainer<morl_env::World>| {
-                let pol = scorer.weight_policies(&tr.model(), &weights, device_ref)?;
-                score_both(scorer, combos_ref, &pol, "linear", at(tr.step()))
-            },
-        )
-    };
-    let jobs: Vec<Job<'_, Vec<Row>>> = vec![Box::new(logic_job), Box::new(linear_job)];
+    let mut jobs: Vec<Job<'_, Vec<Row>>> = Vec::new();
+    for (s, (seed, t_ref, logic_ck)) in per_seed.iter().enumerate() {
+        let seed = *seed;
+        let (logic_name, linear_name) = (&labels[2 * s], &labels[2 * s + 1]);
+        // Both agents' policies are scored the same way (by the specs and by the weights).
+        let at = move |step: usize| (seed, step, run.episodes);
+        jobs.push(Box::new(move || -> Result<Vec<Row>, Failure> {
+            let pb = bars_ref.bar(run.steps as u64, logic_name);
+            let out = bars_ref.outputs(logic_name, t_ref.checkpoint_every);
+            let t = training::evaluated(t_ref, run.eval_every);
+            let mut tr = Trainer::new(env, Logic::new(&w.train, &w.vocab)?, &t, device_ref)?;
+            let specs: Vec<Spec> = combos_ref.iter().map(|c| c.0.clone()).collect();
+            let meta = AgentMeta::logic("logic", &w.env, &w.vocab);
+            training::train_run(
+                &mut tr,
+                run.steps,
+                &pb,
+                out,
+                Some((logic_ck.as_path(), meta)),
+                &[],
+                &mut |tr: &LogicTrainer<morl_env::World>| {
+                    let pol = scorer.logic_policies(&tr.model(), &w.vocab, &specs, device_ref)?;
+                    score_both(scorer, combos_ref, &pol, "logic", at(tr.step()))
+                },
+            )
+        }));
+        jobs.push(Box::new(move || -> Result<Vec<Row>, Failure> {
+            let pb = bars_ref.bar(run.steps as u64, linear_name);
+            let out = bars_ref.outputs(linear_name, t_ref.checkpoint_every);
+            let t = training::evaluated(t_ref, run.eval_every);
+            let k = env.n_objectives();
+            let mut tr = Trainer::new(env, Linear::new(k), &t, device_ref)?;
+            let weights: Vec<Vec<f32>> = combos_ref.iter().map(|c| c.1.clone()).collect();
+            training::train_run(
+                &mut tr,
+                run.steps,
+                &pb,
+                out,
+                None,
+                &[],
+                &mut |tr: &LinearTrainer<morl_env::World>| {
+                    let pol = scorer.weight_policies(&tr.model(), &weights, device_ref)?;
+                    score_both(scorer, combos_ref, &pol, "linear", at(tr.step()))
+                },
+            )
+        }));
+    }
     if let Some(i) = only {
         let job = jobs
             .into_iter()

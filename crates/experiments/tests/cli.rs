@@ -679,3 +679,54 @@ fn shipped_agents_answer_by_name_with_their_recorded_scores() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("constants k/7"));
 }
+
+#[test]
+fn several_seeds_are_the_single_seed_runs_side_by_side() {
+    // `--seeds 2` on linear and warm-start: one run folder whose seed 1 scores exactly what a
+    // run with `--seed 1` alone scores, with each seed's agent saved.
+    let root = tempfile::tempdir().unwrap();
+    let s = |name: &str| root.path().join(name).to_str().unwrap().to_string();
+    let seeds_of = |dir: &str| -> Vec<(String, u64, f64)> {
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(format!("{dir}/summary.json")).unwrap())
+                .unwrap();
+        let mut out = Vec::new();
+        for a in v["agents"].as_array().unwrap() {
+            for x in a["seeds"].as_array().unwrap() {
+                out.push((
+                    a["agent"].as_str().unwrap().to_string(),
+                    x["seed"].as_u64().unwrap(),
+                    x["mean_normalised"].as_f64().unwrap(),
+                ));
+            }
+        }
+        out
+    };
+    for (cmd, ckpt) in [("linear", "logic"), ("warm-start", "curriculum")] {
+        ok(&[
+            cmd,
+            "--quick",
+            "--seeds",
+            "2",
+            "--out",
+            &s(&format!("{cmd}-2")),
+        ]);
+        ok(&[
+            cmd,
+            "--quick",
+            "--seed",
+            "1",
+            "--out",
+            &s(&format!("{cmd}-1")),
+        ]);
+        let both = seeds_of(&s(&format!("{cmd}-2")));
+        let one = seeds_of(&s(&format!("{cmd}-1")));
+        assert_eq!(both.iter().filter(|x| x.1 == 0).count(), one.len(), "{cmd}");
+        for x in &one {
+            assert!(both.contains(x), "{cmd}: {x:?} not in {both:?}");
+        }
+        let dir = root.path().join(format!("{cmd}-2/checkpoints"));
+        assert!(dir.join(format!("{ckpt}.ckpt")).exists(), "{cmd}");
+        assert!(dir.join(format!("{ckpt}-seed1.ckpt")).exists(), "{cmd}");
+    }
+}
