@@ -133,7 +133,8 @@ impl PyAgent {
         let loaded = py.detach(move || {
             catch_unwind(AssertUnwindSafe(|| {
                 let device = Device::flex();
-                let agent = agentfile::load(&p, &device).map_err(|e| e.to_string())?;
+                let agent = agentfile::load_read(&p, std::fs::read(&p), &device)
+                    .map_err(|e| e.to_string())?;
                 let nav = agent.env.as_nav().cloned().ok_or_else(|| {
                     format!(
                         "{}: an agent trained in `{}`; Agent loads navigation-grid agents \

@@ -1,7 +1,8 @@
 //! Trained-agent files (`*.ckpt`): a [`Checkpoint`] plus what is needed to use the agent on its
 //! own — the environment (map rows, objectives), the vocabulary and the training configuration.
-//! Only logic agents are written. [`save`] writes atomically (temporary file + rename); [`load`]
-//! rebuilds the model ready to act.
+//! Only logic agents are written. [`to_bytes`] makes a file's bytes and [`load_read`] rebuilds
+//! the model ready to act from them; the caller does the file I/O (`experiments` writes
+//! atomically: temporary file, then rename).
 //!
 //! Format v2 (little endian): the 8 magic bytes `MORLAGNT`, a `u32` version (2), a `u64` length
 //! and that many bytes of JSON metadata ([`AgentMeta`]), a `u64` length and that many bytes of
@@ -10,7 +11,6 @@
 //! bytes past the checksum as trailing bytes. Format v1 (no version, no checksum: the magic, then
 //! the metadata length directly) is refused by name.
 
-use std::io::Write;
 use std::path::Path;
 
 use burn::tensor::Device;
@@ -250,16 +250,14 @@ pub fn slim(ck: &Checkpoint) -> Checkpoint {
     }
 }
 
-/// Writes an agent file atomically (a sibling temporary file, fsync, rename); an I/O error names
-/// the path.
-pub fn save(path: &Path, meta: &AgentMeta, ck: &Checkpoint) -> Result<()> {
-    let bytes = to_bytes(meta, ck)?;
-    write_atomic(path, &bytes)
-        .map_err(|e| Error::Io(format!("cannot write {}: {e}", path.display())))
-}
-
-/// Reads an agent file; any failure is an [`Error::AgentFile`] naming the path.
-pub fn load(path: &Path, device: &Device) -> Result<LoadedAgent> {
+/// Loads an agent from the `bytes` read from `path` (or the error reading them); the caller does
+/// the reading (this crate does no I/O), `path` only names the file in errors: any failure is an
+/// [`Error::AgentFile`] naming it, a read error in words without Rust's "(os error N)".
+pub fn load_read(
+    path: &Path,
+    bytes: std::io::Result<Vec<u8>>,
+    device: &Device,
+) -> Result<LoadedAgent> {
     let named = |e: Error| {
         let why = match e {
             Error::AgentFile(m) => m,
@@ -267,37 +265,12 @@ pub fn load(path: &Path, device: &Device) -> Result<LoadedAgent> {
         };
         Error::AgentFile(format!("{}: {why}", path.display()))
     };
-    let bytes = std::fs::read(path).map_err(|e| {
-        // The cause in words, without Rust's "(os error N)".
+    let bytes = bytes.map_err(|e| {
         let cause = e.to_string();
         let cause = cause.split(" (os error ").next().unwrap_or_default();
         named(bad(format!("cannot read agent file: {cause}")))
     })?;
     load_bytes(&bytes, device).map_err(named)
-}
-
-fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => std::path::PathBuf::from("."),
-    };
-    std::fs::create_dir_all(&dir)?;
-    let name = path
-        .file_name()
-        .ok_or_else(|| std::io::Error::other("path has no file name"))?
-        .to_string_lossy()
-        .into_owned();
-    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
 }
 
 #[cfg(test)]
@@ -365,18 +338,21 @@ mod tests {
     }
 
     #[test]
-    fn save_writes_atomically_and_load_names_the_path() {
-        let dir = tempfile::tempdir().unwrap();
-        let p = dir.path().join("sub/a.ckpt");
-        save(&p, &meta(), &small_checkpoint()).unwrap();
-        let (m, _) = from_bytes(&std::fs::read(&p).unwrap()).unwrap();
-        assert_eq!(m, meta());
-        assert_eq!(std::fs::read_dir(p.parent().unwrap()).unwrap().count(), 1);
+    fn a_read_error_names_the_path_in_words() {
         let device = Device::flex();
-        let missing = dir.path().join("none.ckpt");
-        let e = load(&missing, &device).err().unwrap().to_string();
+        let missing = Path::new("some/none.ckpt");
+        let read = Err(std::io::Error::from(std::io::ErrorKind::NotFound));
+        let e = load_read(missing, read, &device).err().unwrap().to_string();
         assert!(e.contains("none.ckpt") && e.contains("cannot read"), "{e}");
         assert!(!e.contains("os error"), "{e}");
+        let e = load_read(missing, Ok(b"hello".to_vec()), &device)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            e.starts_with("some/none.ckpt: ") && e.contains("not a morl-logic agent file"),
+            "{e}"
+        );
     }
 
     proptest::proptest! {

@@ -22,9 +22,6 @@ pub enum Error {
     /// the path when the file was read from one).
     #[error("{0}")]
     AgentFile(String),
-    /// A file could not be written (the message names the path and the cause).
-    #[error("{0}")]
-    Io(String),
     /// A Burn record could not be (de)serialised.
     #[error("model record: {0}")]
     Record(String),

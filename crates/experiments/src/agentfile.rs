@@ -13,17 +13,22 @@ use spec_lang::Spec;
 
 pub use agent::agentfile::{AgentMeta, LoadedAgent};
 
-use crate::{Failure, specs};
+use crate::{Failure, runfs, specs};
 
-/// Writes an agent file atomically.
+/// Writes an agent file atomically (a temporary file, then a rename).
 pub fn save(path: &Path, meta: &AgentMeta, ck: &Checkpoint) -> Result<(), Failure> {
-    Ok(agent::agentfile::save(path, meta, ck)?)
+    runfs::write_file(path, &agent::agentfile::to_bytes(meta, ck)?)
 }
 
 /// Reads an agent file, given by path or by the name of a shipped agent; a bad or foreign file,
 /// or a name that is neither, is an input error naming it.
 pub fn load(path: &Path, device: &Device) -> Result<LoadedAgent, Failure> {
-    Ok(agent::agentfile::load(&resolve(path)?, device)?)
+    let path = resolve(path)?;
+    Ok(agent::agentfile::load_read(
+        &path,
+        std::fs::read(&path),
+        device,
+    )?)
 }
 
 /// Exact scores (and `episodes` sampled ones) of a loaded agent of any world on `specs`, by the

@@ -49,7 +49,7 @@ impl From<agent::Error> for Failure {
             | E::Env(_)
             | E::Checkpoint(_)
             | E::AgentFile(_) => Failure::Input(format!("error: {e}")),
-            E::Record(_) | E::Io(_) => Failure::Other(e.to_string()),
+            E::Record(_) => Failure::Other(e.to_string()),
         }
     }
 }
@@ -76,10 +76,6 @@ mod tests {
         }
         assert_eq!(
             Failure::from(agent::Error::Record("x".into())).exit_code(),
-            1
-        );
-        assert_eq!(
-            Failure::from(agent::Error::Io("cannot write a.ckpt: denied".into())).exit_code(),
             1
         );
     }
