@@ -613,6 +613,18 @@ fn shipped_agents_answer_by_name_with_their_recorded_scores() {
     );
     // Every shipped agent scores as recorded (by the scorer that recorded it).
     ok(&["agents", "check"]);
+    // The README's table of shipped agents lists each one with its recorded test mean.
+    let readme = std::fs::read_to_string(root.join("../../README.md")).unwrap();
+    for a in agents {
+        let name = a["name"].as_str().unwrap();
+        let row = readme
+            .lines()
+            .find(|l| l.starts_with(&format!("| `{name}` |")))
+            .unwrap_or_else(|| panic!("README has no row for the shipped agent {name}"));
+        if let Some(mean) = a["test_mean"].as_f64() {
+            assert!(row.contains(&format!("{mean:.3}")), "{name}: {row} lacks {mean:.3}");
+        }
+    }
     // `query` by short name, through the navigation grid's own oracle.
     for a in agents.iter().filter(|a| a["env"] == "nav-12x12") {
         let name = a["name"].as_str().unwrap();
