@@ -92,7 +92,12 @@ class Agent:
 
     @staticmethod
     def load(path: Union[str, PathLike[str]]) -> "Agent":
-        """Loads an agent file; a missing, corrupt or foreign file raises ``ValueError``."""
+        """Loads an agent file, or a shipped agent by name (``Agent.load("12x12-o3")``); a
+        missing, corrupt or foreign file raises ``ValueError``."""
+    @staticmethod
+    def shipped() -> list[str]:
+        """The names of the shipped agents (``assets/agents`` of the source tree the package was
+        built from, or ``$MORL_ASSETS/agents``)."""
     @property
     def label(self) -> str:
         """The agent's label (``curriculum``, ``no-curriculum``, …)."""

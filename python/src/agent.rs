@@ -2,7 +2,7 @@
 //! for actions, Q-values, policies and the exact scores that `experiments query` prints.
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::{Mutex, MutexGuard};
 
 use agent::agentfile::{self, LoadedAgent};
@@ -48,6 +48,51 @@ fn panic_message(what: &str, payload: Box<dyn std::any::Any + Send>) -> PyErr {
         .or_else(|| payload.downcast_ref::<&str>().map(|s| s.to_string()))
         .unwrap_or_else(|| "internal error".into());
     PyValueError::new_err(format!("{what}: {msg}"))
+}
+
+/// The folder of the shipped agents: `$MORL_ASSETS/agents`, else `assets/agents` of the source
+/// tree this package was built from (`pip install ./python` in a clone), as the CLI finds them.
+fn shipped_dir() -> PathBuf {
+    std::env::var_os("MORL_ASSETS")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets"))
+        .join("agents")
+}
+
+/// The shipped agents' names (`<name>.ckpt` in [`shipped_dir`]), sorted.
+fn shipped_names() -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(shipped_dir())
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| {
+            e.file_name()
+                .into_string()
+                .ok()?
+                .strip_suffix(".ckpt")
+                .map(str::to_string)
+        })
+        .collect();
+    names.sort();
+    names
+}
+
+/// `path` itself, or for a bare name that is not a file (`"12x12-o3"`) the shipped agent of
+/// that name; an error lists the shipped agents.
+fn resolve(path: &Path) -> Result<PathBuf, String> {
+    let bare = path.components().count() == 1 && path.extension().is_none();
+    if path.exists() || !bare {
+        return Ok(path.to_path_buf());
+    }
+    let shipped = shipped_dir().join(format!("{}.ckpt", path.display()));
+    if shipped.is_file() {
+        return Ok(shipped);
+    }
+    Err(format!(
+        "`{}` is neither an agent file nor a shipped agent (shipped: {})",
+        path.display(),
+        shipped_names().join(", ")
+    ))
 }
 
 impl PyAgent {
@@ -125,10 +170,12 @@ impl PyAgent {
 
 #[pymethods]
 impl PyAgent {
-    /// Loads an agent file (the `.ckpt` files of `experiments zero-shot` and `grid` runs). A
-    /// missing, corrupt or foreign file raises ValueError naming the path and the problem.
+    /// Loads an agent file (the `.ckpt` files of `experiments zero-shot` and `grid` runs), or a
+    /// shipped agent by name (`Agent.load("12x12-o3")`, see `Agent.shipped()`). A missing,
+    /// corrupt or foreign file raises ValueError naming the path and the problem.
     #[staticmethod]
     fn load(py: Python<'_>, path: PathBuf) -> PyResult<PyAgent> {
+        let path = resolve(&path).map_err(PyValueError::new_err)?;
         let p = path.clone();
         let loaded = py.detach(move || {
             catch_unwind(AssertUnwindSafe(|| {
@@ -166,6 +213,13 @@ impl PyAgent {
                 payload,
             )),
         }
+    }
+
+    /// The names of the shipped agents that `Agent.load` takes (`experiments agents list`
+    /// describes them).
+    #[staticmethod]
+    fn shipped() -> Vec<String> {
+        shipped_names()
     }
 
     /// The agent's label (`curriculum`, `no-curriculum`, …).

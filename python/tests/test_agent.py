@@ -113,3 +113,19 @@ def test_an_agent_of_a_port_is_refused_by_name(tmp_path):
     run_cli("zero-shot", "--quick", "--env", "resource-gathering", "--out", str(out))
     with pytest.raises(ValueError, match="resource-gathering"):
         Agent.load(out / "checkpoints" / "curriculum.ckpt")
+
+
+def test_shipped_agents_load_by_name():
+    import json
+    from pathlib import Path
+
+    names = Agent.shipped()
+    assert "12x12-o3" in names
+    manifest = json.loads((Path(__file__).parents[2] / "assets/agents/agents.json").read_text())
+    entry = next(a for a in manifest["agents"] if a["name"] == "12x12-o3")
+    agent = Agent.load("12x12-o3")
+    assert agent.world == "nav-12x12" and agent.step == entry["steps"]
+    first = entry["test_specs"][0]
+    assert abs(agent.score(first["spec"], episodes=1)["normalised"] - first["normalised"]) < 1e-6
+    with pytest.raises(ValueError, match="shipped: .*12x12-o3"):
+        Agent.load("no-such-agent")

@@ -1,5 +1,6 @@
 //! The spec encoder: stacked bidirectional GRU layers (3 × hidden 64 by default) over the one-hot
-//! tokens of a spec; the encoding is the final hidden state of the last layer in each direction
+//! tokens of a spec (a constant off the tenths grid is the mix of its two nearest tenths' one-hot
+//! rows, `spec_lang::vocab::input_rows`); the encoding is the final hidden state of the last layer in each direction
 //! (`[forward state at len−1, backward state at position 0]`, `2·hidden` values).
 //!
 //! The GRU is PyTorch/cuDNN's reset-after formulation

@@ -61,6 +61,10 @@ pub struct ExportArgs {
     /// How many of the shipped test specs (the first ones) to score and record.
     #[arg(long, default_value_t = 5)]
     pub specs: usize,
+    /// The shipped test split those specs come from: constants k / N (10: tenths; 100:
+    /// hundredths, for an agent trained on them).
+    #[arg(long, default_value_t = specs::TENTHS)]
+    pub constant_steps: u32,
     /// The run's final mean normalised score over its test specs, recorded beside the agent.
     #[arg(long)]
     pub test_mean: Option<f64>,
@@ -88,8 +92,15 @@ struct Entry {
     bytes: u64,
     /// The run's final mean normalised score over its test specs, if given at export.
     test_mean: Option<f64>,
+    /// The test split `test_specs` come from: constants k / N (absent: tenths).
+    #[serde(default = "tenths", skip_serializing_if = "specs::is_tenths")]
+    constant_steps: u32,
     /// Exact scores on the first shipped test specs.
     test_specs: Vec<Scored>,
+}
+
+fn tenths() -> u32 {
+    specs::TENTHS
 }
 
 /// `agents.json`.
@@ -255,7 +266,7 @@ fn export(a: ExportArgs) -> CmdResult {
     let bytes = std::fs::read(&path)
         .map_err(|e| Failure::input(format!("error: cannot read {}: {e}", path.display())))?;
     let (meta, ck) = agent::agentfile::from_bytes(&bytes)?;
-    let (_, test) = specs::load_spec_set(ag.meta.objectives, specs::TENTHS)?;
+    let (_, test) = specs::load_spec_set(ag.meta.objectives, a.constant_steps)?;
     let specs: Vec<Spec> = test.into_iter().take(a.specs).collect();
     let scores = score(&ag, &specs)?;
     let mut m = read_manifest()?;
@@ -271,6 +282,7 @@ fn export(a: ExportArgs) -> CmdResult {
         seed: ag.config.seed,
         bytes: size,
         test_mean: a.test_mean,
+        constant_steps: a.constant_steps,
         test_specs: scores,
     };
     m.agents.retain(|e| e.name != a.name);

@@ -62,6 +62,11 @@ fn finish(
 // ------------------------------------------------------------------------------------------------
 // warm-start
 
+/// Whether `n` is 1 (serde's `skip_serializing_if`).
+fn is_one(n: &usize) -> bool {
+    *n == 1
+}
+
 /// Configuration of `warm-start`.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -71,7 +76,8 @@ pub struct WarmStartConfig {
     pub from: Option<PathBuf>,
     /// How to pretrain the agent when `from` is not given.
     pub pretrain: ZeroShotConfig,
-    /// Test specs fine-tuned on (each against a baseline from scratch).
+    /// Test specs fine-tuned on (each against a baseline from scratch): the first test specs of
+    /// the spec set that `pretrain.constant_steps` names, whether or not `from` is given.
     pub specs: usize,
     /// Fine-tuning (and baseline) steps per spec.
     pub steps: usize,
@@ -82,7 +88,9 @@ pub struct WarmStartConfig {
     /// Seed of the first run.
     pub seed: u64,
     /// Number of seeds (runs `seed`, `seed + 1`, …): each pretrains its own agent (unless `from`
-    /// is given) and fine-tunes and trains baselines with its own seed.
+    /// is given) and fine-tunes and trains baselines with its own seed. Left out of `config.json`
+    /// at 1, so that runs from before the field resume and merge.
+    #[serde(skip_serializing_if = "is_one")]
     pub seeds: usize,
     /// Fine-tuning and baseline settings (ε starts low for the warm agent: see `warm_eps_start`).
     pub train: TrainConfig,
@@ -285,7 +293,7 @@ fn start_of(agents: &[LoadedAgent], s: usize) -> &LoadedAgent {
 
 /// The test specs fine-tuned on.
 fn warm_specs(c: &WarmStartConfig, ag: &LoadedAgent) -> Result<Vec<Spec>, Failure> {
-    let (_, test) = specs::load_spec_set(ag.meta.objectives, specs::TENTHS)?;
+    let (_, test) = specs::load_spec_set(ag.meta.objectives, c.pretrain.constant_steps)?;
     Ok(test.into_iter().take(c.specs).collect())
 }
 

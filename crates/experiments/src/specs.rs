@@ -37,6 +37,11 @@ pub const MAX_SCORED: usize = 100_000;
 /// The paper's constants: tenths.
 pub const TENTHS: u32 = 10;
 
+/// Whether `constant_steps` is [`TENTHS`] (serde's `skip_serializing_if`).
+pub fn is_tenths(constant_steps: &u32) -> bool {
+    *constant_steps == TENTHS
+}
+
 /// The shipped sets: 50,000 over 3 objectives (zero-shot), 40k / 60k / 80k over 2 / 4 / 6
 /// (the environment grid), all with tenths; and 50,000 over 3 objectives with hundredths.
 pub const SPEC_SETS: [SpecSetDef; 5] = [

@@ -48,7 +48,9 @@ pub struct ZeroShotConfig {
     /// Use only the first this many training specs (0 = all).
     pub train_specs: usize,
     /// The spec set's constants are `k / constant_steps`: 10 (tenths, the paper's) or 100
-    /// (hundredths; a shipped set over 3 objectives), for training and test specs alike.
+    /// (hundredths; a shipped set over 3 objectives), for training and test specs alike. Left
+    /// out of `config.json` at 10, so that runs from before the field resume and merge.
+    #[serde(skip_serializing_if = "specs::is_tenths")]
     pub constant_steps: u32,
     /// Single-spec DQN baselines, trained on the first this many test specs (0 = none).
     pub baselines: usize,

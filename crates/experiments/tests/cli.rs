@@ -622,7 +622,10 @@ fn shipped_agents_answer_by_name_with_their_recorded_scores() {
             .find(|l| l.starts_with(&format!("| `{name}` |")))
             .unwrap_or_else(|| panic!("README has no row for the shipped agent {name}"));
         if let Some(mean) = a["test_mean"].as_f64() {
-            assert!(row.contains(&format!("{mean:.3}")), "{name}: {row} lacks {mean:.3}");
+            assert!(
+                row.contains(&format!("{mean:.3}")),
+                "{name}: {row} lacks {mean:.3}"
+            );
         }
     }
     // `query` by short name, through the navigation grid's own oracle.

@@ -52,8 +52,8 @@ pub struct GeneratorConfig {
     pub p_and: f64,
     /// Longest canonical text kept, in characters.
     pub max_len: usize,
-    /// Constants are `k / constant_steps`, `k` uniform in `0..=constant_steps` (0 is treated
-    /// as 1): 10 gives the vocabulary's tenths, 100 hundredths.
+    /// Constants are `k / constant_steps`, `k` uniform in `0..=constant_steps` (clamped to
+    /// `1..=1_000_000`): 10 gives the vocabulary's tenths, 100 hundredths.
     pub constant_steps: u32,
 }
 
@@ -109,7 +109,7 @@ impl GeneratorConfig {
     pub fn atom(&self, rng: &mut ChaCha8Rng) -> Spec {
         let n = rng.random_range(1..=self.n_objectives.max(1));
         if rng.random_bool(self.p_hard) {
-            let steps = self.constant_steps.max(1);
+            let steps = self.constant_steps.clamp(1, 1_000_000);
             // `0..steps + 1`, not `0..=steps`: the two draw differently, and the shipped sets
             // were drawn with the former.
             let c = rng.random_range(0..steps + 1) as f32 / steps as f32;

@@ -7,7 +7,7 @@
 //! - association: `(a & b) & c ≡ a & (b & c)`, likewise for `|`;
 //! - idempotence: `a ≡ a & a ≡ a | a`;
 //! - absorption: `a ≡ a & (a | φ) ≡ a | (a & φ)` for any `φ` (here a random atom, or two,
-//!   over the spec's objectives with constants from {0, .1, …, 1}, so variants stay encodable);
+//!   over the spec's objectives with constants from {0, .1, …, 1});
 //! - redundant parentheses: `a ≡ (a)`.
 //!
 //! A variant is the result of a few random rewrite steps (few first; more only once few stop
