@@ -449,25 +449,10 @@ fn warm_run(
         }
     }
     let labels = warm_labels(c, specs.len());
-    if jobs.len() != labels.len() {
-        return Err(Failure::other(format!(
-            "warm-start has {} jobs but {} job names",
-            jobs.len(),
-            labels.len()
-        )));
-    }
-    if let Some(i) = only {
-        let job = jobs
-            .into_iter()
-            .nth(i)
-            .ok_or_else(|| Failure::other(format!("warm-start has no job {i}")))?;
-        job()?;
+    let Some(done) = pool::run_named(threads, jobs, &labels, only, "warm-start")? else {
         return Ok(());
-    }
-    let rows: Vec<Row> = pool::run_jobs(threads, jobs)?
-        .into_iter()
-        .flatten()
-        .collect();
+    };
+    let rows: Vec<Row> = done.into_iter().flatten().collect();
     let from: Vec<PathBuf> = run_seeds(c)
         .into_iter()
         .map(|seed| start_agent_path(c, dir, seed))
@@ -731,18 +716,10 @@ fn linear_run(
             )
         }));
     }
-    if let Some(i) = only {
-        let job = jobs
-            .into_iter()
-            .nth(i)
-            .ok_or_else(|| Failure::other(format!("linear has no job {i}")))?;
-        job()?;
+    let Some(done) = pool::run_named(threads, jobs, &labels, only, "linear")? else {
         return Ok(());
-    }
-    let rows: Vec<Row> = pool::run_jobs(threads, jobs)?
-        .into_iter()
-        .flatten()
-        .collect();
+    };
+    let rows: Vec<Row> = done.into_iter().flatten().collect();
     finish(
         dir,
         "linear",

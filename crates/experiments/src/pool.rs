@@ -8,6 +8,39 @@ use crate::Failure;
 /// An independent unit of work for [`run_jobs`].
 pub type Job<'a, R> = Box<dyn FnOnce() -> Result<R, Failure> + Send + 'a>;
 
+/// The jobs of a run, named `labels` in job order (what `plan` lists): with `only = Some(i)`
+/// just job `i`, a planned run's one job (its results stay in its job folder: `None`), else all
+/// of them on `threads` workers, results in job order. `run` names the run in errors; a job
+/// count that differs from the names is an internal error.
+pub fn run_named<'a, R: Send>(
+    threads: usize,
+    jobs: Vec<Job<'a, R>>,
+    labels: &[String],
+    only: Option<usize>,
+    run: &str,
+) -> Result<Option<Vec<R>>, Failure> {
+    if jobs.len() != labels.len() {
+        return Err(Failure::other(format!(
+            "{run} has {} jobs but {} job names",
+            jobs.len(),
+            labels.len()
+        )));
+    }
+    match only {
+        Some(i) => {
+            let job = jobs.into_iter().nth(i).ok_or_else(|| {
+                Failure::other(format!(
+                    "job {i} of {run}'s {} does not exist",
+                    labels.len()
+                ))
+            })?;
+            job()?;
+            Ok(None)
+        }
+        None => run_jobs(threads, jobs).map(Some),
+    }
+}
+
 /// Runs independent jobs on `threads` worker threads; results come back in job order.
 pub fn run_jobs<'a, R: Send>(threads: usize, jobs: Vec<Job<'a, R>>) -> Result<Vec<R>, Failure> {
     let n = jobs.len();

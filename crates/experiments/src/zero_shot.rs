@@ -411,25 +411,10 @@ pub fn run_config_only(
         }
     }
     let labels = job_labels(c, label_prefix);
-    if labels.len() != jobs.len() {
-        return Err(Failure::other(format!(
-            "the zero-shot run has {} jobs but {} job names",
-            jobs.len(),
-            labels.len()
-        )));
-    }
-    if let Some(i) = only {
-        let job = jobs
-            .into_iter()
-            .nth(i)
-            .ok_or_else(|| Failure::other(format!("job {i} of {} does not exist", labels.len())))?;
-        job()?;
+    let Some(done) = pool::run_named(threads, jobs, &labels, only, "the zero-shot run")? else {
         return Ok(None);
-    }
-    let rows: Vec<Row> = pool::run_jobs(threads, jobs)?
-        .into_iter()
-        .flatten()
-        .collect();
+    };
+    let rows: Vec<Row> = done.into_iter().flatten().collect();
     let summary = stats::summarise(&rows);
     Ok(Some(ZeroShotResult { rows, summary }))
 }
