@@ -4,6 +4,7 @@
 
 use std::path::PathBuf;
 
+use burn::tensor::Device;
 use clap::{Args, Subcommand};
 use morl_env::MoEnv;
 use serde::{Deserialize, Serialize};
@@ -129,9 +130,8 @@ fn read_manifest() -> Result<Manifest, Failure> {
 }
 
 /// Exact scores of `ag` on `specs`.
-fn score(ag: &LoadedAgent, specs: &[Spec]) -> Result<Vec<Scored>, Failure> {
-    let (device, _) = backend::device().map_err(Failure::other)?;
-    let (recs, _) = agentfile::exact_scores(ag, specs, 0, 0, &device)?;
+fn score(ag: &LoadedAgent, specs: &[Spec], device: &Device) -> Result<Vec<Scored>, Failure> {
+    let (recs, _) = agentfile::exact_scores(ag, specs, 0, 0, device)?;
     Ok(recs
         .into_iter()
         .map(|r| Scored {
@@ -166,16 +166,17 @@ fn score_cmd(a: ScoreArgs) -> CmdResult {
     let (from, all) = match &a.specs {
         Some(path) => (path.display().to_string(), specs::read_spec_file(path, k)?),
         None => {
-            let (_, test) = specs::load_spec_set(k, a.constant_steps)?;
-            let def = specs::SpecSetDef::find(k, a.constant_steps).expect("loaded above");
-            (def.file_name("test"), test)
+            let name = specs::SpecSetDef::find(k, a.constant_steps)
+                .map(|d| d.file_name("test"))
+                .unwrap_or_default();
+            (name, specs::load_spec_set(k, a.constant_steps)?.1)
         }
     };
     let chosen: Vec<Spec> = all.into_iter().take(a.count).collect();
     if chosen.is_empty() {
         return Err(Failure::input(format!("error: {from} holds no specs")));
     }
-    let scored = score(&ag, &chosen)?;
+    let scored = score(&ag, &chosen, &device)?;
     let mut sorted: Vec<f64> = scored.iter().map(|s| s.normalised).collect();
     sorted.sort_by(f64::total_cmp);
     let mean = stats::mean(sorted.iter().copied());
@@ -187,8 +188,8 @@ fn score_cmd(a: ScoreArgs) -> CmdResult {
         for s in &scored {
             csv.push(vec![
                 s.spec.clone(),
-                s.exact.to_string(),
-                s.normalised.to_string(),
+                runfs::f(s.exact),
+                runfs::f(s.normalised),
             ]);
         }
         csv.write(path)?;
@@ -268,7 +269,7 @@ fn export(a: ExportArgs) -> CmdResult {
     let (meta, ck) = agent::agentfile::from_bytes(&bytes)?;
     let (_, test) = specs::load_spec_set(ag.meta.objectives, a.constant_steps)?;
     let specs: Vec<Spec> = test.into_iter().take(a.specs).collect();
-    let scores = score(&ag, &specs)?;
+    let scores = score(&ag, &specs, &device)?;
     let mut m = read_manifest()?;
     let out = agentfile::shipped_dir().join(format!("{}.ckpt", a.name));
     agentfile::save(&out, &meta, &agent::agentfile::slim(&ck))?;
@@ -308,7 +309,7 @@ fn check() -> CmdResult {
             .iter()
             .map(|s| specs::parse_spec(&s.spec, Some(e.objectives)))
             .collect::<Result<_, _>>()?;
-        for (now, was) in score(&ag, &specs)?.iter().zip(&e.test_specs) {
+        for (now, was) in score(&ag, &specs, &device)?.iter().zip(&e.test_specs) {
             let ok = (now.normalised - was.normalised).abs() <= TOLERANCE
                 && (now.exact - was.exact).abs() <= TOLERANCE;
             println!(
