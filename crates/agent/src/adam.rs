@@ -1,29 +1,39 @@
 //! Adam with the update of each parameter fused into one pass over host memory.
 //!
-//! Burn's `Adam` computes a step as eleven whole-tensor operations; on Flex five of them
-//! (`mul_scalar`) run as allocating scalar loops, and for the baselines' batched networks (25 ×
-//! 52 k parameters) they took over half of all training time (measured with `perf`). [`FusedAdam`]
-//! implements Burn's [`Optimizer`] trait with the same arithmetic, in the same order and in `f32`,
-//! in one loop per parameter: its steps are those of `AdamConfig` bit for bit (tested; but see
-//! below on subnormals), and its state
-//! is Burn's own [`AdamState`], so optimiser records (and checkpoints) are unchanged. Gradient
-//! clipping stays Burn's ([`ModuleOptimizer::with_grad_clipping`]).
+//! [`HostAdam`] is the learners' optimiser: the learning step's gradients are host vectors (the
+//! backward passes are hand-written, see [`crate::update`]), so it keeps Adam's moments on the host
+//! too and, per parameter, reads the value once, clips the gradient by its L2 norm, updates both
+//! moments and the value in one loop and writes the value back. Nothing else crosses between the
+//! host and the backend: Burn's `ModuleOptimizer` on these gradients copied each parameter, its
+//! gradient and both moments out and back every step and ran the clipping as whole-tensor
+//! operations, which for the baselines' batched networks (25 × 52 k parameters) took about a
+//! third of training time (measured with `perf`).
 //!
-//! One deliberate difference: moments that decay below `f32::MIN_POSITIVE` are set to zero. Rows
-//! of a one-hot input layer get no gradient while their state is not in a batch, so their moments
-//! decay geometrically (×0.9, ×0.999 per step) into subnormal floats, and x86 computes on subnormals
-//! some hundred times slower: in long runs most of the optimiser's time went there. A flushed moment
-//! differs from Burn's by less than 1.2e-38, so the update it gives differs by less than
-//! `lr · 1.2e-38 / ε` (≈ 1e-33 here). Everywhere else the steps are bit for bit Burn's.
+//! The arithmetic is Burn's `Adam` (β 0.9 / 0.999, no weight decay, no AMSGrad), in the same order
+//! and in `f32`, and its checkpoints are Burn's optimiser records ([`HostAdam::to_bytes`] writes
+//! an `OptimizerRecord` of `AdamState`s, [`HostAdam::from_bytes`] reads one, so checkpoints
+//! written before this optimiser load). Two deliberate differences:
+//! - The clipping norm sums the squares in another order than Burn's, so a clipped gradient can
+//!   differ from Burn's in its last bits.
+//! - Moments that decay below `f32::MIN_POSITIVE` are set to zero. Rows of a one-hot input layer
+//!   get no gradient while their state is not in a batch, so their moments decay geometrically
+//!   (×0.9, ×0.999 per step) into subnormal floats, and x86 computes on subnormals some hundred
+//!   times slower: in long runs most of the optimiser's time went there. A flushed moment differs
+//!   from Burn's by less than 1.2e-38, so the update it gives differs by less than
+//!   `lr · 1.2e-38 / ε` (≈ 1e-33 here).
 //!
-//! The price of the host pass is one copy of the parameter, gradient and moments each way; on GPU
-//! backends that is a device round trip, so there Burn's `Adam` is the better choice
-//! ([`fused_or_burn_adam`] picks by device).
+//! [`FusedAdam`] is the same arithmetic behind Burn's [`Optimizer`] trait; it is how records are
+//! read and written (and the reference [`HostAdam`] is tested against).
 
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
+
+use burn::module::{Module, ModuleMapper, ModuleVisitor, Param, ParamId};
 use burn::optim::{
-    AdamConfig, AdamState, AdaptiveMomentumState, LearningRate, ModuleOptimizer, Optimizer,
+    AdamState, AdaptiveMomentumState, GradientsParams, LearningRate, ModuleOptimizer, Optimizer,
 };
-use burn::tensor::{Device, Tensor, TensorData};
+use burn::store::RecordError;
+use burn::tensor::{Bytes, Device, Tensor, TensorData};
 
 /// Adam (no weight decay, no AMSGrad) as one fused host loop per parameter; see the module docs.
 #[derive(Clone, Debug)]
@@ -44,32 +54,28 @@ fn flush(x: f32) -> f32 {
     if x.abs() < f32::MIN_POSITIVE { 0.0 } else { x }
 }
 
-impl Optimizer for FusedAdam {
-    type State<const D: usize> = AdamState<D>;
+/// Adam's state of one parameter: the step count and both moments.
+#[derive(Clone, Debug, PartialEq)]
+struct Moments {
+    time: usize,
+    m: Vec<f32>,
+    v: Vec<f32>,
+}
 
-    fn step<const D: usize>(
-        &self,
-        lr: LearningRate,
-        tensor: Tensor<D>,
-        grad: Tensor<D>,
-        state: Option<Self::State<D>>,
-    ) -> (Tensor<D>, Option<Self::State<D>>) {
-        let device = tensor.device();
-        let dims = tensor.dims();
-        let mut p = host(tensor);
-        let g = host(grad);
+impl FusedAdam {
+    /// One step of the values `p` along the gradient `g`, from the moments `state` (`None`: the
+    /// first step); returns the new moments. The expressions of Burn's
+    /// `AdaptiveMomentum::transform` and `Adam::step`, element by element.
+    fn step_host(&self, lr: f32, p: &mut [f32], g: &[f32], state: Option<Moments>) -> Moments {
         let (b1, b2) = (self.beta_1, self.beta_2);
         let (f1, f2) = (1.0 - b1, 1.0 - b2);
-        // The same expressions as Burn's `AdaptiveMomentum::transform`, element by element.
         let (time, m, v) = match state {
-            Some(s) => {
-                let mut m = host(s.momentum.moment_1);
-                let mut v = host(s.momentum.moment_2);
-                for ((mi, vi), &gi) in m.iter_mut().zip(v.iter_mut()).zip(&g) {
+            Some(Moments { time, mut m, mut v }) => {
+                for ((mi, vi), &gi) in m.iter_mut().zip(v.iter_mut()).zip(g) {
                     *mi = flush(*mi * b1 + gi * f1);
                     *vi = flush(*vi * b2 + (gi * gi) * f2);
                 }
-                (s.momentum.time + 1, m, v)
+                (time + 1, m, v)
             }
             None => (
                 1,
@@ -83,13 +89,42 @@ impl Optimizer for FusedAdam {
         let bc2 = (1.0 - b2.powi(t)).sqrt();
         let factor = bc2 / (1.0 - b1.powi(t));
         let eps = self.epsilon * bc2;
-        let lr = lr as f32;
         for ((pi, &mi), &vi) in p.iter_mut().zip(&m).zip(&v) {
             *pi -= ((mi * factor) / (vi.sqrt() + eps)) * lr;
         }
-        let back = |x: Vec<f32>| Tensor::<D>::from_data(TensorData::new(x, dims), &device);
-        let momentum = AdaptiveMomentumState::new(time, back(m), back(v));
-        (back(p), Some(AdamState::new(momentum)))
+        Moments { time, m, v }
+    }
+}
+
+fn moments_of<const D: usize>(state: AdamState<D>) -> Moments {
+    Moments {
+        time: state.momentum.time,
+        m: host(state.momentum.moment_1),
+        v: host(state.momentum.moment_2),
+    }
+}
+
+fn state_of<const D: usize>(mo: Moments, dims: [usize; D], device: &Device) -> AdamState<D> {
+    let back = |x: Vec<f32>| Tensor::<D>::from_data(TensorData::new(x, dims), device);
+    AdamState::new(AdaptiveMomentumState::new(mo.time, back(mo.m), back(mo.v)))
+}
+
+impl Optimizer for FusedAdam {
+    type State<const D: usize> = AdamState<D>;
+
+    fn step<const D: usize>(
+        &self,
+        lr: LearningRate,
+        tensor: Tensor<D>,
+        grad: Tensor<D>,
+        state: Option<Self::State<D>>,
+    ) -> (Tensor<D>, Option<Self::State<D>>) {
+        let device = tensor.device();
+        let dims = tensor.dims();
+        let mut p = host(tensor);
+        let mo = self.step_host(lr as f32, &mut p, &host(grad), state.map(moments_of));
+        let p = Tensor::<D>::from_data(TensorData::new(p, dims), &device);
+        (p, Some(state_of(mo, dims, &device)))
     }
 
     fn to_device<const D: usize>(mut state: Self::State<D>, device: &Device) -> Self::State<D> {
@@ -98,48 +133,259 @@ impl Optimizer for FusedAdam {
     }
 }
 
-/// The Adam of the learners (β 0.9 / 0.999): [`FusedAdam`] on CPU backends, Burn's `Adam` on
-/// GPU ones; with per-parameter gradient clipping at `clip` (`None`: off).
-pub fn fused_or_burn_adam(
-    epsilon: f32,
-    clip: Option<burn::grad_clipping::GradientClippingConfig>,
-    device: &Device,
-) -> ModuleOptimizer {
-    let optim = if is_cpu(device) {
-        ModuleOptimizer::from(FusedAdam {
-            beta_1: 0.9,
-            beta_2: 0.999,
-            epsilon,
-        })
-    } else {
-        return AdamConfig::new()
-            .with_epsilon(epsilon)
-            .with_grad_clipping(clip)
-            .init();
-    };
-    match clip {
-        Some(c) => optim.with_grad_clipping(c.init()),
-        None => optim,
+// ---------------------------------------------------------------------------------------------
+// The learners' optimiser
+
+/// Parameter gradients on the host, by parameter (row-major, the parameter's shape).
+pub type HostGrads = HashMap<ParamId, Vec<f32>>;
+
+/// Adam on the host with per-parameter gradient-norm clipping; see the module docs.
+#[derive(Clone, Debug)]
+pub struct HostAdam {
+    adam: FusedAdam,
+    /// Maximum L2 norm of each parameter's gradient (`None`: no clipping).
+    clip: Option<f32>,
+    states: HashMap<ParamId, Moments>,
+}
+
+/// `g` scaled so that its L2 norm is at most `max_norm` (Burn's `GradientClipping::Norm`; the
+/// squares are summed in eight `f32` lanes, then in `f64`).
+fn clip_norm(g: &mut [f32], max_norm: f32) {
+    let mut lanes = [0.0f32; 8];
+    let chunks = g.chunks_exact(8);
+    let tail: f64 = chunks.remainder().iter().map(|&x| f64::from(x * x)).sum();
+    for c in chunks {
+        for (l, &x) in lanes.iter_mut().zip(c) {
+            *l += x * x;
+        }
+    }
+    let sum = lanes.iter().map(|&l| f64::from(l)).sum::<f64>() + tail;
+    let norm = sum.sqrt() as f32;
+    let coef = (max_norm / (norm + f32::MIN_POSITIVE)).min(1.0);
+    if coef < 1.0 {
+        for x in g.iter_mut() {
+            *x *= coef;
+        }
     }
 }
 
-/// Whether `device` is a CPU backend (Flex or ndarray), by its debug name.
-fn is_cpu(device: &Device) -> bool {
-    let name = format!("{device:?}").to_lowercase();
-    name.contains("flex") || name.contains("ndarray") || name.contains("cpu")
+impl HostAdam {
+    /// Adam with β 0.9 / 0.999 and `epsilon`; `clip` is the maximum gradient norm per parameter
+    /// (`None` or `≤ 0`: off).
+    pub fn new(epsilon: f32, clip: Option<f32>) -> Self {
+        Self {
+            adam: FusedAdam {
+                beta_1: 0.9,
+                beta_2: 0.999,
+                epsilon,
+            },
+            clip: clip.filter(|&c| c > 0.0),
+            states: HashMap::new(),
+        }
+    }
+
+    /// One step at learning rate `lr`: every parameter of `module` with a gradient in `grads`
+    /// moves; the others are left as they are.
+    pub fn step<M: Module>(&mut self, lr: f64, module: M, grads: HostGrads) -> M {
+        module.map(&mut Stepper {
+            adam: self,
+            grads,
+            lr: lr as f32,
+        })
+    }
+
+    /// The state as a Burn optimiser record (burnpack bytes: an `AdamState` per parameter that
+    /// has taken a step), for checkpoints; `module` is the optimised model, on its autodiff device.
+    pub fn to_bytes<M: Module>(&self, module: &M) -> Result<Vec<u8>, RecordError> {
+        let module = module.clone();
+        let ids = param_ids(&module);
+        let queue: Vec<Moments> = ids
+            .iter()
+            .filter_map(|id| self.states.get(id).cloned())
+            .collect();
+        // A Burn optimiser whose one step takes each parameter's state from `queue`, in the
+        // order the step visits them, so that the record is Burn's own.
+        let inject = Recorder {
+            queue: Arc::new(Mutex::new(queue.into_iter().rev().map(Some).collect())),
+        };
+        let mut optim = ModuleOptimizer::from(inject);
+        let grads = zero_grads(&module, |id| self.states.contains_key(&id));
+        let _ = optim.step(0.0, module, grads);
+        Ok(optim.to_record().into_bytes()?.to_vec())
+    }
+
+    /// The state recorded by [`Self::to_bytes`] (or by Burn's `Adam`, as in checkpoints of
+    /// earlier versions) for the parameters of `module` (on its autodiff device); settings as in
+    /// [`Self::new`].
+    pub fn from_bytes<M: Module>(
+        epsilon: f32,
+        clip: Option<f32>,
+        module: &M,
+        bytes: &[u8],
+    ) -> Result<Self, RecordError> {
+        let record =
+            burn::optim::OptimizerRecord::from_bytes(Bytes::from_bytes_vec(bytes.to_vec()))?;
+        let module = module.clone();
+        let ids = param_ids(&module);
+        // A Burn optimiser loads the record; its one step hands each parameter's state out, in
+        // the order the step visits them.
+        let seen = Arc::new(Mutex::new(Vec::new()));
+        let mut optim = ModuleOptimizer::from(Reader { seen: seen.clone() }).load_record(record);
+        let grads = zero_grads(&module, |_| true);
+        let _ = optim.step(0.0, module, grads);
+        let seen = std::mem::take(&mut *seen.lock().expect("record reader"));
+        let mut adam = Self::new(epsilon, clip);
+        adam.states = ids
+            .into_iter()
+            .zip(seen)
+            .filter_map(|(id, mo)| Some((id, mo?)))
+            .collect();
+        Ok(adam)
+    }
+}
+
+/// The float parameters of `module`, in the order a mapper visits them.
+fn param_ids<M: Module>(module: &M) -> Vec<ParamId> {
+    struct Ids(Vec<ParamId>);
+    impl ModuleVisitor for Ids {
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            self.0.push(param.id);
+        }
+    }
+    let mut ids = Ids(Vec::new());
+    module.visit(&mut ids);
+    ids.0
+}
+
+/// Zero gradients (on each parameter's plain device) of the parameters `keep` selects.
+fn zero_grads<M: Module>(module: &M, keep: impl Fn(ParamId) -> bool) -> GradientsParams {
+    struct Zeros<F>(GradientsParams, F);
+    impl<F: Fn(ParamId) -> bool> ModuleVisitor for Zeros<F> {
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            if (self.1)(param.id) {
+                self.0.register(param.id, param.val().inner().zeros_like());
+            }
+        }
+    }
+    let mut z = Zeros(GradientsParams::new(), keep);
+    module.visit(&mut z);
+    z.0
+}
+
+/// The mapper of [`HostAdam::step`].
+struct Stepper<'a> {
+    adam: &'a mut HostAdam,
+    grads: HostGrads,
+    lr: f32,
+}
+
+impl ModuleMapper for Stepper<'_> {
+    fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+        let Some(mut g) = self.grads.remove(&param.id) else {
+            return param;
+        };
+        let (id, tensor, mapper) = param.consume();
+        let (autodiff, require_grad) = (tensor.is_autodiff(), tensor.is_require_grad());
+        let dims = tensor.dims();
+        let device = tensor.device().inner();
+        let mut p = host(tensor.inner());
+        assert_eq!(g.len(), p.len(), "a gradient of the wrong size");
+        if let Some(c) = self.adam.clip {
+            clip_norm(&mut g, c);
+        }
+        let state = self.adam.states.remove(&id);
+        let mo = self.adam.adam.step_host(self.lr, &mut p, &g, state);
+        self.adam.states.insert(id, mo);
+        let mut t = Tensor::<D>::from_data(TensorData::new(p, dims), &device);
+        if autodiff {
+            t = Tensor::from_inner(t);
+            if require_grad {
+                t = t.require_grad();
+            }
+        }
+        Param::from_mapped_value(id, t, mapper)
+    }
+}
+
+/// A Burn optimiser that, for [`HostAdam::to_bytes`], leaves each parameter as it is and takes
+/// its state from a queue (last element first).
+#[derive(Clone)]
+struct Recorder {
+    queue: Arc<Mutex<Vec<Option<Moments>>>>,
+}
+
+impl Optimizer for Recorder {
+    type State<const D: usize> = AdamState<D>;
+
+    fn step<const D: usize>(
+        &self,
+        _: LearningRate,
+        tensor: Tensor<D>,
+        _: Tensor<D>,
+        _: Option<Self::State<D>>,
+    ) -> (Tensor<D>, Option<Self::State<D>>) {
+        let mo = self.queue.lock().expect("record writer").pop().flatten();
+        let device = tensor.device();
+        let dims = tensor.dims();
+        (tensor, mo.map(|mo| state_of(mo, dims, &device)))
+    }
+
+    fn to_device<const D: usize>(mut state: Self::State<D>, device: &Device) -> Self::State<D> {
+        state.momentum = state.momentum.to_device(device);
+        state
+    }
+}
+
+/// A Burn optimiser that, for [`HostAdam::from_bytes`], leaves each parameter as it is and hands
+/// out the state it was given, in the order of the calls.
+#[derive(Clone)]
+struct Reader {
+    seen: Arc<Mutex<Vec<Option<Moments>>>>,
+}
+
+impl Optimizer for Reader {
+    type State<const D: usize> = AdamState<D>;
+
+    fn step<const D: usize>(
+        &self,
+        _: LearningRate,
+        tensor: Tensor<D>,
+        _: Tensor<D>,
+        state: Option<Self::State<D>>,
+    ) -> (Tensor<D>, Option<Self::State<D>>) {
+        self.seen
+            .lock()
+            .expect("record reader")
+            .push(state.map(moments_of));
+        (tensor, None)
+    }
+
+    fn to_device<const D: usize>(mut state: Self::State<D>, device: &Device) -> Self::State<D> {
+        state.momentum = state.momentum.to_device(device);
+        state
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use burn::module::Module;
     use burn::nn::{Linear, LinearConfig};
-    use burn::optim::GradientsParams;
+    use burn::optim::AdamConfig;
 
     fn loss_grads(m: &Linear, x: &Tensor<2>) -> GradientsParams {
         let y = m.forward(x.clone());
         let loss = (y.clone() * y).sum();
         GradientsParams::from_grads(loss.backward(), m)
+    }
+
+    /// The same gradients as host vectors.
+    fn host_grads(m: &Linear, x: &Tensor<2>) -> HostGrads {
+        let mut g = loss_grads(m, x);
+        let mut out = HostGrads::new();
+        out.insert(m.weight.id, host(g.remove::<2>(m.weight.id).unwrap()));
+        let b = m.bias.as_ref().unwrap();
+        out.insert(b.id, host(g.remove::<1>(b.id).unwrap()));
+        out
     }
 
     fn weights(m: &Linear) -> Vec<f32> {
@@ -180,17 +426,16 @@ mod tests {
     }
 
     #[test]
-    fn steps_are_bit_for_bit_burns_adam_with_clipping_and_survive_a_record_round_trip() {
+    fn fused_steps_are_bit_for_bit_burns_adam() {
         let dev = Device::flex().autodiff();
-        assert!(is_cpu(&dev));
         let m0 = LinearConfig::new(7, 5).init(&dev);
         let x = Tensor::<2>::random([9, 7], burn::tensor::Distribution::Default, &dev);
-        let clip = || Some(burn::grad_clipping::GradientClippingConfig::Norm(0.5));
-        let mut burn_adam = AdamConfig::new()
-            .with_epsilon(1e-8)
-            .with_grad_clipping(clip())
-            .init();
-        let mut fused = fused_or_burn_adam(1e-8, clip(), &dev);
+        let mut burn_adam = AdamConfig::new().with_epsilon(1e-8).init();
+        let mut fused = ModuleOptimizer::from(FusedAdam {
+            beta_1: 0.9,
+            beta_2: 0.999,
+            epsilon: 1e-8,
+        });
         let (mut a, mut b) = (m0.clone(), m0);
         for step in 0..6 {
             let lr = 1e-2 / (1.0 + step as f64);
@@ -199,14 +444,97 @@ mod tests {
             a = burn_adam.step(lr, a, ga);
             b = fused.step(lr, b, gb);
             assert_eq!(weights(&a), weights(&b), "step {step}");
-            if step == 2 {
-                // The fused optimiser's records are Burn's: a round trip changes nothing.
-                let bytes = fused.to_record().into_bytes().unwrap();
-                let record = burn::optim::OptimizerRecord::from_bytes(bytes).unwrap();
-                fused = fused_or_burn_adam(1e-8, clip(), &dev).load_record(record);
-            }
         }
-        assert_ne!(weights(&a), weights(&LinearConfig::new(7, 5).init(&dev)));
-        let _ = a.num_params();
+    }
+
+    #[test]
+    fn host_steps_match_burns_adam_with_clipping_and_survive_a_record_round_trip() {
+        let dev = Device::flex().autodiff();
+        let m0 = LinearConfig::new(7, 5).init(&dev);
+        let x = Tensor::<2>::random([9, 7], burn::tensor::Distribution::Default, &dev);
+        for clip in [None, Some(0.5)] {
+            let mut burn_adam = AdamConfig::new()
+                .with_epsilon(1e-8)
+                .with_grad_clipping(clip.map(burn::grad_clipping::GradientClippingConfig::Norm))
+                .init();
+            let mut adam = HostAdam::new(1e-8, clip);
+            let (mut a, mut b) = (m0.clone(), m0.clone());
+            for step in 0..6 {
+                let lr = 1e-2 / (1.0 + step as f64);
+                let ga = loss_grads(&a, &x);
+                let gb = host_grads(&b, &x);
+                a = burn_adam.step(lr, a, ga);
+                b = adam.step(lr, b, gb);
+                let (wa, wb) = (weights(&a), weights(&b));
+                if clip.is_none() {
+                    assert_eq!(wa, wb, "step {step}");
+                } else {
+                    for (p, q) in wa.iter().zip(&wb) {
+                        assert!((p - q).abs() <= 1e-6 * p.abs().max(1.0), "step {step}");
+                    }
+                }
+                assert!(
+                    b.weight.val().is_require_grad(),
+                    "still a trainable parameter"
+                );
+                if step == 2 {
+                    // A round trip through the record changes nothing.
+                    let bytes = adam.to_bytes(&b).unwrap();
+                    let again = HostAdam::from_bytes(1e-8, clip, &b, &bytes).unwrap();
+                    assert_eq!(again.states, adam.states);
+                    adam = again;
+                }
+            }
+            assert_ne!(weights(&b), weights(&m0));
+        }
+    }
+
+    #[test]
+    fn records_are_burns_both_ways() {
+        let dev = Device::flex().autodiff();
+        let m0 = LinearConfig::new(4, 3).init(&dev);
+        let x = Tensor::<2>::random([5, 4], burn::tensor::Distribution::Default, &dev);
+        // Burn's Adam writes a record; the host optimiser continues from it exactly.
+        let mut burn_adam = AdamConfig::new().with_epsilon(1e-8).init();
+        let mut a = m0.clone();
+        for _ in 0..3 {
+            let g = loss_grads(&a, &x);
+            a = burn_adam.step(1e-2, a, g);
+        }
+        let bytes = burn_adam.to_record().into_bytes().unwrap().to_vec();
+        let mut host_adam = HostAdam::from_bytes(1e-8, None, &a, &bytes).unwrap();
+        assert_eq!(host_adam.states.len(), 2);
+        assert!(host_adam.states.values().all(|s| s.time == 3));
+        let mut b = a.clone();
+        let g = loss_grads(&a, &x);
+        a = burn_adam.step(1e-2, a, g);
+        let g = host_grads(&b, &x);
+        b = host_adam.step(1e-2, b, g);
+        assert_eq!(weights(&a), weights(&b));
+        // And Burn's Adam continues from the host optimiser's record exactly.
+        let bytes = host_adam.to_bytes(&b).unwrap();
+        let record =
+            burn::optim::OptimizerRecord::from_bytes(Bytes::from_bytes_vec(bytes)).unwrap();
+        let mut burn_adam = AdamConfig::new()
+            .with_epsilon(1e-8)
+            .init()
+            .load_record(record);
+        let g = loss_grads(&a, &x);
+        a = burn_adam.step(1e-2, a, g);
+        let g = host_grads(&b, &x);
+        b = host_adam.step(1e-2, b, g);
+        assert_eq!(weights(&a), weights(&b));
+        // A parameter with no gradient is left alone and has no state.
+        let mut fresh = HostAdam::new(1e-8, None);
+        let mut g = host_grads(&m0, &x);
+        g.remove(&m0.bias.as_ref().unwrap().id);
+        let c = fresh.step(1e-2, m0.clone(), g);
+        assert_eq!(
+            host(c.bias.as_ref().unwrap().val().inner()),
+            host(m0.bias.as_ref().unwrap().val().inner())
+        );
+        assert_eq!(fresh.states.len(), 1);
+        let again = HostAdam::from_bytes(1e-8, None, &c, &fresh.to_bytes(&c).unwrap()).unwrap();
+        assert_eq!(again.states, fresh.states);
     }
 }

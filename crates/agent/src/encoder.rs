@@ -198,6 +198,19 @@ pub struct LayerGrads {
     pub b_hh: Tensor<3>,
 }
 
+/// [`LayerGrads`] as host values (row-major, both directions: `[2, F, 3H]`, `[2, 1, 3H]`,
+/// `[2, H, 3H]`, `[2, 1, 3H]`).
+pub struct HostLayerGrads {
+    /// Of [`BiGruLayer::w_ih`].
+    pub w_ih: Vec<f32>,
+    /// Of [`BiGruLayer::b_ih`].
+    pub b_ih: Vec<f32>,
+    /// Of [`BiGruLayer::w_hh`].
+    pub w_hh: Vec<f32>,
+    /// Of [`BiGruLayer::b_hh`].
+    pub b_hh: Vec<f32>,
+}
+
 impl SpecEncoder {
     /// Size of an encoding (`2·hidden`).
     pub fn output_dim(&self) -> usize {
@@ -430,17 +443,32 @@ impl SpecEncoder {
     /// of each layer run on two threads (same results).
     pub fn backward(&self, tape: EncoderTape, d_enc: Tensor<2>, parallel: bool) -> Vec<LayerGrads> {
         let device = d_enc.device();
-        self.backward_host(tape, &to_host(d_enc.inner()), parallel, &device)
+        let (h, v) = (self.hidden, self.vocab_size);
+        let t3 = |x: Vec<f32>, shape: [usize; 3]| {
+            Tensor::<3>::from_data(TensorData::new(x, shape), &device)
+        };
+        self.backward_host(tape, &to_host(d_enc.inner()), parallel)
+            .into_iter()
+            .enumerate()
+            .map(|(l, g)| {
+                let f = if l == 0 { v } else { 2 * h };
+                LayerGrads {
+                    w_ih: t3(g.w_ih, [2, f, 3 * h]),
+                    b_ih: t3(g.b_ih, [2, 1, 3 * h]),
+                    w_hh: t3(g.w_hh, [2, h, 3 * h]),
+                    b_hh: t3(g.b_hh, [2, 1, 3 * h]),
+                }
+            })
+            .collect()
     }
 
-    /// [`Self::backward`] from host values `g_enc` `[B, 2·hidden]`; the gradients on `device`.
+    /// [`Self::backward`] from host values `g_enc` `[B, 2·hidden]`, to host values.
     pub fn backward_host(
         &self,
         tape: EncoderTape,
         g_enc: &[f32],
         parallel: bool,
-        device: &Device,
-    ) -> Vec<LayerGrads> {
+    ) -> Vec<HostLayerGrads> {
         let EncoderTape {
             pk,
             tok,
@@ -505,14 +533,12 @@ impl SpecEncoder {
                     *o = p + q;
                 }
             }
-            let pair = |a: &[f32], c: &[f32], shape: [usize; 3]| {
-                Tensor::<3>::from_data(TensorData::new([a, c].concat(), shape), device)
-            };
-            grads.push(LayerGrads {
-                w_ih: pair(&g0.1, &g1.1, [2, f, g]),
-                b_ih: pair(&g0.0.b_ih, &g1.0.b_ih, [2, 1, g]),
-                w_hh: pair(&g0.0.w_hh, &g1.0.w_hh, [2, h, g]),
-                b_hh: pair(&g0.0.b_hh, &g1.0.b_hh, [2, 1, g]),
+            let pair = |a: &[f32], c: &[f32]| [a, c].concat();
+            grads.push(HostLayerGrads {
+                w_ih: pair(&g0.1, &g1.1),
+                b_ih: pair(&g0.0.b_ih, &g1.0.b_ih),
+                w_hh: pair(&g0.0.w_hh, &g1.0.w_hh),
+                b_hh: pair(&g0.0.b_hh, &g1.0.b_hh),
             });
         }
         grads.reverse();

@@ -10,11 +10,10 @@ use burn::module::{Module, Param};
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, Int, Tensor};
 
-use crate::encoder::gemm;
 use crate::encoder::{SpecEncoder, SpecEncoderConfig};
 use crate::qnet::{
-    LinRef, ParamInit, QNetwork, QNetworkConfig, argmax_rows, col_sums, mlp_tail,
-    mlp_tail_backward, to_host,
+    LinRef, ParamInit, QNetwork, QNetworkConfig, argmax_rows, col_sums, input_weight_grad,
+    mlp_tail, mlp_tail_backward, to_host,
 };
 
 /// Greedy actions from Q-values `[M, B, A]` (or `[B, A]`) flattened to rows of `A`.
@@ -455,7 +454,7 @@ impl HostBatched {
         let mut acts = Vec::with_capacity(if keep { n } else { 0 });
         for i in 0..self.n {
             let first = self.layer(i, 0);
-            let a = first.forward(&states[i * b * s..(i + 1) * b * s], b);
+            let a = first.forward_input(&states[i * b * s..(i + 1) * b * s], b);
             let rest: Vec<LinRef<'_>> = (1..self.layers.len()).map(|l| self.layer(i, l)).collect();
             let (out, kept) = mlp_tail(&rest, a, b, keep);
             q.extend_from_slice(&out);
@@ -487,16 +486,7 @@ impl HostBatched {
             let (g_rest, da) = mlp_tail_backward(&rest, &tape.acts[i], d, b);
             let first = self.layer(i, 0);
             let x = &tape.states[i * b * first.d_in..(i + 1) * b * first.d_in];
-            let mut dw = vec![0.0f32; first.d_in * first.d_out];
-            gemm(
-                &mut dw,
-                x,
-                true,
-                &da,
-                false,
-                [first.d_in, b, first.d_out],
-                false,
-            );
+            let dw = input_weight_grad(x, b, &da, first.d_in, first.d_out);
             grads[0].0.extend_from_slice(&dw);
             grads[0].1.extend_from_slice(&col_sums(&da, first.d_out));
             for (l, (dw, db)) in g_rest.into_iter().enumerate() {

@@ -294,6 +294,113 @@ impl LinRef<'_> {
     }
 }
 
+/// A mostly-zero input `[rows, cols]` (one-hot states) by its nonzero entries, row by row.
+pub(crate) struct SparseRows {
+    /// Row `r`'s entries are `cols[starts[r]..starts[r + 1]]` and the same range of `vals`.
+    starts: Vec<usize>,
+    cols: Vec<usize>,
+    vals: Vec<f32>,
+}
+
+impl SparseRows {
+    /// `x`'s nonzero entries when at most an eighth of its values are nonzero, else `None`
+    /// (then a dense product is faster).
+    pub(crate) fn of(x: &[f32], rows: usize, cols: usize) -> Option<Self> {
+        let limit = rows * cols / 8;
+        let mut sp = Self {
+            starts: Vec::with_capacity(rows + 1),
+            cols: Vec::with_capacity(rows),
+            vals: Vec::with_capacity(rows),
+        };
+        sp.starts.push(0);
+        for row in x.chunks_exact(cols.max(1)).take(rows) {
+            for (c, &v) in row.iter().enumerate() {
+                if v != 0.0 {
+                    if sp.cols.len() == limit {
+                        return None;
+                    }
+                    sp.cols.push(c);
+                    sp.vals.push(v);
+                }
+            }
+            sp.starts.push(sp.cols.len());
+        }
+        Some(sp)
+    }
+
+    fn row(&self, r: usize) -> impl Iterator<Item = (usize, f32)> + '_ {
+        let (a, b) = (self.starts[r], self.starts[r + 1]);
+        self.cols[a..b]
+            .iter()
+            .copied()
+            .zip(self.vals[a..b].iter().copied())
+    }
+}
+
+/// `y = x·W` `[rows, out]` for the layer's input `x` `[rows, in]`: by the rows of `W` at the
+/// nonzeros when `x` is mostly zeros (one-hot states; for a one-hot row these are the dense
+/// product's bits), else a dense product.
+fn input_product(x: &[f32], rows: usize, w: &[f32], d_in: usize, d_out: usize) -> Vec<f32> {
+    let mut y = vec![0.0f32; rows * d_out];
+    match SparseRows::of(x, rows, d_in) {
+        Some(sp) => {
+            for (r, out) in y.chunks_exact_mut(d_out).enumerate() {
+                for (c, v) in sp.row(r) {
+                    let wr = &w[c * d_out..(c + 1) * d_out];
+                    if v == 1.0 {
+                        for (o, &wv) in out.iter_mut().zip(wr) {
+                            *o += wv;
+                        }
+                    } else {
+                        for (o, &wv) in out.iter_mut().zip(wr) {
+                            *o += v * wv;
+                        }
+                    }
+                }
+            }
+        }
+        None => gemm(&mut y, x, false, w, false, [rows, d_in, d_out], false),
+    }
+    y
+}
+
+/// The weight gradient `xᵀ·d` `[in, out]` of a layer with input `x` `[rows, in]` and output
+/// gradient `d` `[rows, out]`: scattered by the nonzeros of `x` when it is mostly zeros (rows
+/// added in order), else a dense product.
+pub(crate) fn input_weight_grad(
+    x: &[f32],
+    rows: usize,
+    d: &[f32],
+    d_in: usize,
+    d_out: usize,
+) -> Vec<f32> {
+    let mut dw = vec![0.0f32; d_in * d_out];
+    match SparseRows::of(x, rows, d_in) {
+        Some(sp) => {
+            for (r, dr) in d.chunks_exact(d_out).enumerate().take(rows) {
+                for (c, v) in sp.row(r) {
+                    let out = &mut dw[c * d_out..(c + 1) * d_out];
+                    for (o, &g) in out.iter_mut().zip(dr) {
+                        *o += v * g;
+                    }
+                }
+            }
+        }
+        None => gemm(&mut dw, x, true, d, false, [d_in, rows, d_out], false),
+    }
+    dw
+}
+
+impl LinRef<'_> {
+    /// [`Self::forward`] of the network's input (states), using its sparsity when it is mostly
+    /// zeros (see [`input_product`]).
+    pub(crate) fn forward_input(&self, x: &[f32], rows: usize) -> Vec<f32> {
+        let mut y = input_product(x, rows, self.w, self.d_in, self.d_out);
+        add_bias(&mut y, self.b);
+        y
+    }
+}
+
 /// Adds `bias` to every row of `y` (nothing when `bias` is empty).
 pub(crate) fn add_bias(y: &mut [f32], bias: &[f32]) {
     if bias.is_empty() {
@@ -429,7 +536,7 @@ impl HostQNet {
         m: usize,
         keep: bool,
     ) -> (Vec<f32>, Option<QTape>) {
-        let xs = self.first_state.as_ref().forward(states, b); // [B, H]
+        let xs = self.first_state.as_ref().forward_input(states, b); // [B, H]
         let h = self.first_state.d_out;
         let (a, m) = match &self.first_cond {
             Some(fc) => {
@@ -504,8 +611,7 @@ impl HostQNet {
             }
             None => (da, None, None),
         };
-        let mut dw = vec![0.0f32; s * h];
-        gemm(&mut dw, &states, true, &d_xs, false, [s, b, h], false);
+        let dw = input_weight_grad(&states, b, &d_xs, s, h);
         QGrads {
             first_state: (dw, col_sums(&d_xs, h)),
             first_cond,
@@ -515,25 +621,12 @@ impl HostQNet {
     }
 }
 
-/// Registers [`QGrads`] for `q`'s parameters (as tensors on `device`).
-pub(crate) fn register_q_grads(
-    params: &mut burn::optim::GradientsParams,
-    q: &QNetwork,
-    g: QGrads,
-    device: &Device,
-) {
-    let t1 = |v: Vec<f32>| {
-        let n = v.len();
-        Tensor::<1>::from_data(TensorData::new(v, [n]), device)
-    };
+/// Adds [`QGrads`] to `grads` under `q`'s parameters.
+pub(crate) fn add_q_grads(grads: &mut crate::adam::HostGrads, q: &QNetwork, g: QGrads) {
     let mut linear = |l: &Linear, (w, b): (Vec<f32>, Vec<f32>)| {
-        let shape = l.weight.shape().dims::<2>();
-        params.register(
-            l.weight.id,
-            Tensor::<2>::from_data(TensorData::new(w, shape), device),
-        );
+        grads.insert(l.weight.id, w);
         if let Some(bias) = &l.bias {
-            params.register(bias.id, t1(b));
+            grads.insert(bias.id, b);
         }
     };
     linear(&q.first_state, g.first_state);
@@ -551,6 +644,55 @@ mod tests {
 
     fn dev() -> Device {
         Device::flex()
+    }
+
+    #[test]
+    fn sparse_inputs_give_the_dense_products() {
+        let (rows, d_in, d_out) = (9, 20, 7);
+        let mut init = ParamInit::new(5);
+        let w = init.uniform_vec(d_in * d_out, 1.0);
+        let d = init.uniform_vec(rows * d_out, 1.0);
+        let dense = |x: &[f32]| {
+            let mut y = vec![0.0f32; rows * d_out];
+            gemm(&mut y, x, false, &w, false, [rows, d_in, d_out], false);
+            let mut dw = vec![0.0f32; d_in * d_out];
+            gemm(&mut dw, x, true, &d, false, [d_in, rows, d_out], false);
+            (y, dw)
+        };
+        // One-hot rows (a row of zeros too): the forward product is the dense one bit for bit.
+        let mut one_hot = vec![0.0f32; rows * d_in];
+        for r in 0..rows - 1 {
+            one_hot[r * d_in + (r * 7) % d_in] = 1.0;
+        }
+        assert!(SparseRows::of(&one_hot, rows, d_in).is_some());
+        let (y, dw) = dense(&one_hot);
+        assert_eq!(input_product(&one_hot, rows, &w, d_in, d_out), y);
+        let sdw = input_weight_grad(&one_hot, rows, &d, d_in, d_out);
+        for (a, b) in sdw.iter().zip(&dw) {
+            assert!((a - b).abs() < 1e-5, "{a} vs {b}");
+        }
+        // Two nonzeros with other values per row: equal up to rounding.
+        let mut two = one_hot.clone();
+        for r in 0..rows {
+            two[r * d_in + (r * 3 + 1) % d_in] = 0.5;
+        }
+        assert!(SparseRows::of(&two, rows, d_in).is_some());
+        let (y, dw) = dense(&two);
+        for (a, b) in input_product(&two, rows, &w, d_in, d_out).iter().zip(&y) {
+            assert!((a - b).abs() < 1e-5, "{a} vs {b}");
+        }
+        for (a, b) in input_weight_grad(&two, rows, &d, d_in, d_out)
+            .iter()
+            .zip(&dw)
+        {
+            assert!((a - b).abs() < 1e-5, "{a} vs {b}");
+        }
+        // A dense input takes the dense product.
+        let full = init.uniform_vec(rows * d_in, 1.0);
+        assert!(SparseRows::of(&full, rows, d_in).is_none());
+        let (y, dw) = dense(&full);
+        assert_eq!(input_product(&full, rows, &w, d_in, d_out), y);
+        assert_eq!(input_weight_grad(&full, rows, &d, d_in, d_out), dw);
     }
 
     fn rand_tensor(init: &mut ParamInit, shape: [usize; 2], device: &Device) -> Tensor<2> {

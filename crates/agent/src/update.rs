@@ -1,7 +1,7 @@
 //! One DQN learning step (the hot path), for every conditioning: one generic [`Learner`].
 //!
 //! A learner holds the online model on `device.autodiff()`, a target copy without autodiff (the
-//! encoder included, for the logic agent) and an Adam optimiser. A step computes
+//! encoder included, for the logic agent) and an Adam optimiser on the host ([`HostAdam`]). A step computes
 //! `y = r + bootstrap · Q̂(s', a*)` with `a* = argmax_a Q(s', a)` (Double DQN) or
 //! `argmax_a Q̂(s', a)` (plain DQN), the Huber loss of `Q(s, a)` against `y` (mean over all rows),
 //! backpropagates, optionally clips each parameter's gradient norm, and applies Adam.
@@ -13,16 +13,16 @@
 
 use burn::config::Config;
 use burn::module::Module;
-use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::store::RecordError;
-use burn::tensor::{Bytes, Device, Tensor, TensorData};
+use burn::tensor::Device;
 
 use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
+use crate::adam::{HostAdam, HostGrads};
 use crate::encoder::EncoderTape;
 use crate::model::{BatchedQ, BatchedTape, HostBatched, LogicQ, PlainQ, WeightQ};
-use crate::qnet::{HostQNet, QNetwork, QTape, argmax_rows, register_q_grads};
+use crate::qnet::{HostQNet, QNetwork, QTape, add_q_grads, argmax_rows};
 
 /// Settings of a learning step.
 #[derive(Config, Debug)]
@@ -109,11 +109,8 @@ impl std::ops::AddAssign for UpdateTimings {
     }
 }
 
-fn adam(cfg: &UpdateConfig, device: &Device) -> ModuleOptimizer {
-    let clip = (cfg.grad_clip > 0.0).then_some(burn::grad_clipping::GradientClippingConfig::Norm(
-        cfg.grad_clip,
-    ));
-    crate::adam::fused_or_burn_adam(cfg.adam_epsilon, clip, device)
+fn adam(cfg: &UpdateConfig) -> HostAdam {
+    HostAdam::new(cfg.adam_epsilon, Some(cfg.grad_clip))
 }
 
 /// TD targets `[R]`: `r + bootstrap · Q̂(s', a*)`.
@@ -183,10 +180,6 @@ fn taken_mean(q: &[f32], n_actions: usize, actions: &[usize], rows: usize) -> f3
     (sum / rows.max(1) as f64) as f32
 }
 
-fn tensor_n<const D: usize>(values: Vec<f32>, shape: [usize; D], device: &Device) -> Tensor<D> {
-    Tensor::from_data(TensorData::new(values, shape), device)
-}
-
 // ---------------------------------------------------------------------------------------------
 // What a model contributes to the step
 
@@ -194,7 +187,8 @@ fn tensor_n<const D: usize>(values: Vec<f32>, shape: [usize; D], device: &Device
 /// Q-values for every (condition, state) pair, and how its parameter gradients follow from the
 /// gradient of those Q-values. The step runs on the host (see [`crate::qnet`]'s host path): the
 /// parameters are read with `into_data`, the passes use `faer`'s matrix multiply, and the
-/// gradients go back as tensors for the optimiser, so it is the same on every backend.
+/// gradients stay host vectors for the host optimiser ([`HostAdam`]), so it is the same on every
+/// backend.
 ///
 /// Rows are condition-major: row `m·B + b` is condition `m` on state `b`; host buffers are
 /// row-major.
@@ -245,16 +239,15 @@ pub trait QModel: Module + Clone {
         tm: &mut UpdateTimings,
     ) -> Vec<f32>;
 
-    /// The parameter gradients (tensors on `device`) given `dq`, the loss's gradient with respect
-    /// to the Q-values of [`QModel::online_q`] (`self` is the online model).
+    /// The parameter gradients given `dq`, the loss's gradient with respect to the Q-values of
+    /// [`QModel::online_q`] (`self` is the online model).
     fn gradients(
         &self,
         tape: Self::Tape,
         dq: Vec<f32>,
         parallel: bool,
-        device: &Device,
         tm: &mut UpdateTimings,
-    ) -> GradientsParams;
+    ) -> HostGrads;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -265,7 +258,7 @@ pub struct Learner<M: QModel> {
     online: M,
     target: M,
     cache: M::Cache,
-    optim: ModuleOptimizer,
+    optim: HostAdam,
     cfg: UpdateConfig,
     lr: f64,
     /// Whether a step may use a second thread (the encoder's two directions).
@@ -287,7 +280,7 @@ impl<M: QModel> Learner<M> {
             target: online.valid(),
             online,
             cache: M::Cache::default(),
-            optim: adam(update, &device),
+            optim: adam(update),
             cfg: update.clone(),
             lr: update.lr,
             parallel: false,
@@ -361,14 +354,18 @@ impl<M: QModel> Learner<M> {
 
     /// The optimiser state as bytes (burnpack), for checkpoints.
     pub fn optimizer_bytes(&self) -> Result<Vec<u8>, RecordError> {
-        Ok(self.optim.to_record().into_bytes()?.to_vec())
+        self.optim.to_bytes(&self.online)
     }
 
-    /// Restores the optimiser state from [`Self::optimizer_bytes`].
+    /// Restores the optimiser state from [`Self::optimizer_bytes`] (of a learner of the same
+    /// model: the state goes to the parameters by their ids).
     pub fn load_optimizer_bytes(&mut self, bytes: &[u8]) -> Result<(), RecordError> {
-        let record =
-            burn::optim::OptimizerRecord::from_bytes(Bytes::from_bytes_vec(bytes.to_vec()))?;
-        self.optim = adam(&self.cfg, &self.device).load_record(record);
+        self.optim = HostAdam::from_bytes(
+            self.cfg.adam_epsilon,
+            Some(self.cfg.grad_clip),
+            &self.online,
+            bytes,
+        )?;
         Ok(())
     }
 
@@ -427,9 +424,7 @@ impl<M: QModel> Learner<M> {
         let (value, dq) = huber(&q, n_actions, &batch.actions, &y, self.cfg.huber_delta);
         self.last_q = Some(taken_mean(&q, n_actions, &batch.actions, y.len()));
         tm.backward += t2.elapsed();
-        let params = self
-            .online
-            .gradients(tape, dq, self.parallel, &self.device, &mut tm);
+        let params = self.online.gradients(tape, dq, self.parallel, &mut tm);
         let t3 = Instant::now();
         let online = self.online.clone();
         self.online = self.optim.step(self.lr, online, params);
@@ -549,26 +544,23 @@ impl QModel for LogicQ {
         tape: LogicTape,
         dq: Vec<f32>,
         parallel: bool,
-        device: &Device,
         tm: &mut UpdateTimings,
-    ) -> GradientsParams {
+    ) -> HostGrads {
         let t0 = Instant::now();
         let LogicTape {
             encoder, q, q_tape, ..
         } = tape;
         let mut g = q.backward(q_tape, dq);
         let d_enc = g.d_cond.take().expect("the encoding's gradient");
-        let mut params = GradientsParams::new();
-        register_q_grads(&mut params, &self.q, g, device);
+        let mut params = HostGrads::new();
+        add_q_grads(&mut params, &self.q, g);
         let t1 = Instant::now();
-        let enc_grads = self
-            .encoder
-            .backward_host(encoder, &d_enc, parallel, device);
+        let enc_grads = self.encoder.backward_host(encoder, &d_enc, parallel);
         for (layer, g) in self.encoder.layers.iter().zip(enc_grads) {
-            params.register(layer.w_ih.id, g.w_ih);
-            params.register(layer.b_ih.id, g.b_ih);
-            params.register(layer.w_hh.id, g.w_hh);
-            params.register(layer.b_hh.id, g.b_hh);
+            params.insert(layer.w_ih.id, g.w_ih);
+            params.insert(layer.b_ih.id, g.b_ih);
+            params.insert(layer.w_hh.id, g.w_hh);
+            params.insert(layer.b_hh.id, g.b_hh);
         }
         tm.backward += t1 - t0;
         tm.encoder_backward += t1.elapsed();
@@ -671,13 +663,12 @@ fn qnet_gradients(
     net: &QNetwork,
     tape: QNetTape,
     dq: Vec<f32>,
-    device: &Device,
     tm: &mut UpdateTimings,
-) -> GradientsParams {
+) -> HostGrads {
     let t0 = Instant::now();
-    let mut params = GradientsParams::new();
+    let mut params = HostGrads::new();
     let g = tape.q.backward(tape.tape, dq);
-    register_q_grads(&mut params, net, g, device);
+    add_q_grads(&mut params, net, g);
     tm.backward += t0.elapsed();
     params
 }
@@ -739,10 +730,9 @@ impl QModel for WeightQ {
         tape: QNetTape,
         dq: Vec<f32>,
         _: bool,
-        device: &Device,
         tm: &mut UpdateTimings,
-    ) -> GradientsParams {
-        qnet_gradients(&self.q, tape, dq, device, tm)
+    ) -> HostGrads {
+        qnet_gradients(&self.q, tape, dq, tm)
     }
 }
 
@@ -790,10 +780,9 @@ impl QModel for PlainQ {
         tape: QNetTape,
         dq: Vec<f32>,
         _: bool,
-        device: &Device,
         tm: &mut UpdateTimings,
-    ) -> GradientsParams {
-        qnet_gradients(&self.q, tape, dq, device, tm)
+    ) -> HostGrads {
+        qnet_gradients(&self.q, tape, dq, tm)
     }
 }
 
@@ -863,15 +852,14 @@ impl QModel for BatchedQ {
         tape: BatchedPass,
         dq: Vec<f32>,
         _: bool,
-        device: &Device,
         tm: &mut UpdateTimings,
-    ) -> GradientsParams {
+    ) -> HostGrads {
         let t0 = Instant::now();
-        let mut params = GradientsParams::new();
+        let mut params = HostGrads::new();
         let grads = tape.q.backward(tape.tape, &dq);
         for ((w, b), (gw, gb)) in self.weights.iter().zip(&self.biases).zip(grads) {
-            params.register(w.id, tensor_n(gw, w.shape().dims::<3>(), device));
-            params.register(b.id, tensor_n(gb, b.shape().dims::<3>(), device));
+            params.insert(w.id, gw);
+            params.insert(b.id, gb);
         }
         tm.backward += t0.elapsed();
         params
@@ -884,6 +872,7 @@ mod tests {
     use crate::encoder::SpecEncoderConfig;
     use crate::model::{BatchedQConfig, LogicQConfig, PlainQConfig, WeightQConfig};
     use crate::qnet::{ParamInit, to_host};
+    use burn::tensor::{Bytes, Tensor, TensorData};
 
     fn dev() -> Device {
         Device::flex()
