@@ -1,6 +1,7 @@
 //! `bench`: throughput figures of the whole stack on this machine — environment steps (single and
-//! vectorised), oracle solves, batched spec evaluation, and full logic-agent training (environment
-//! steps and gradient updates per second). Criterion benches (`cargo bench`) hold the detailed
+//! vectorised), oracle solves, batched spec evaluation, full logic-agent training (environment
+//! steps and gradient updates per second), and a chunk of `zero-shot`'s single-spec baselines
+//! trained together (25 networks, batch 32 each, as `zero-shot` trains them). Criterion benches (`cargo bench`) hold the detailed
 //! per-crate measurements; this prints one table a person can compare across machines.
 //! `--config FILE` trains with any [`TrainConfig`] (TOML or JSON, any subset of its fields, as the
 //! `train` section of every experiment's configuration; unknown fields are refused).
@@ -10,7 +11,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use agent::config::TrainConfig;
-use agent::train::{Logic, Trainer};
+use agent::train::{Baselines, Logic, Trainer};
 use clap::Args;
 use morl_env::{GridMap, NavEnv, ObsKind, Oracle, VecNavEnv};
 use serde::{Deserialize, Serialize};
@@ -123,6 +124,9 @@ struct Figures {
     train_batch_size: usize,
     train_specs_per_batch: usize,
     train_parallel: bool,
+    baseline_networks: usize,
+    baseline_env_steps_per_s: f64,
+    baseline_updates_per_s: f64,
 }
 
 fn rate(n: usize, start: Instant) -> f64 {
@@ -204,6 +208,28 @@ pub fn run(a: BenchArgs) -> CmdResult {
     let start = Instant::now();
     t.run(steps, &mut |_| {})?;
     let secs = start.elapsed().as_secs_f64().max(1e-9);
+    let train_updates = t.updates() - updates0;
+
+    // A chunk of single-spec baselines, as `zero-shot` trains them: `baseline_chunk` networks of
+    // the same configuration with its baseline batch size, each on its own spec, in one learner.
+    let zs = crate::zero_shot::ZeroShotConfig::default();
+    let nets = zs.baseline_chunk;
+    let bcfg = TrainConfig {
+        batch_size: zs.baseline_batch_size,
+        ..cfg.clone()
+    };
+    let mut b = Trainer::new(
+        &env,
+        Baselines::new(&train[..nets.min(train.len())])?,
+        &bcfg,
+        &device,
+    )?;
+    b.run(bcfg.learning_starts, &mut |_| {})?;
+    let b_updates0 = b.updates();
+    let b_start = Instant::now();
+    b.run(steps, &mut |_| {})?;
+    let b_secs = b_start.elapsed().as_secs_f64().max(1e-9);
+
     let figures = Figures {
         backend: backend_name.to_string(),
         env_steps_per_s: env_rate,
@@ -211,11 +237,14 @@ pub fn run(a: BenchArgs) -> CmdResult {
         oracle_solves_per_s: oracle_rate,
         spec_evals_per_s: eval_rate,
         train_env_steps_per_s: steps as f64 / secs,
-        train_updates_per_s: (t.updates() - updates0) as f64 / secs,
+        train_updates_per_s: train_updates as f64 / secs,
         train_steps_timed: steps,
         train_batch_size: cfg.batch_size,
         train_specs_per_batch: cfg.specs_per_batch,
         train_parallel: a.parallel,
+        baseline_networks: nets,
+        baseline_env_steps_per_s: steps as f64 / b_secs,
+        baseline_updates_per_s: (b.updates() - b_updates0) as f64 / b_secs,
     };
     if a.json {
         println!(
@@ -248,6 +277,13 @@ pub fn run(a: BenchArgs) -> CmdResult {
             figures.train_specs_per_batch,
             figures.train_steps_timed,
             if a.parallel { ", 2 threads" } else { "" }
+        );
+        println!(
+            "baseline chunk training: {:.0} env steps/s per network, {:.1} updates/s ({} networks of batch {} each)",
+            figures.baseline_env_steps_per_s,
+            figures.baseline_updates_per_s,
+            figures.baseline_networks,
+            bcfg.batch_size
         );
     }
     Ok(())

@@ -423,6 +423,8 @@ fn every_experiment_runs_at_quick_scale() {
 
     let b = json(&["bench", "--quick", "--json"]);
     assert!(b["train_updates_per_s"].as_f64().unwrap() > 0.0);
+    assert!(b["baseline_updates_per_s"].as_f64().unwrap() > 0.0);
+    assert_eq!(b["baseline_networks"], 25, "zero-shot's baseline chunk");
 
     ok(&["specs", "verify"]);
 }
