@@ -285,7 +285,7 @@ impl ModuleMapper for Stepper<'_> {
             return param;
         };
         let (id, tensor, mapper) = param.consume();
-        let (autodiff, require_grad) = (tensor.is_autodiff(), tensor.is_require_grad());
+        let autodiff = tensor.is_autodiff();
         let dims = tensor.dims();
         let device = tensor.device().inner();
         let mut p = host(tensor.inner());
@@ -298,10 +298,10 @@ impl ModuleMapper for Stepper<'_> {
         self.adam.states.insert(id, mo);
         let mut t = Tensor::<D>::from_data(TensorData::new(p, dims), &device);
         if autodiff {
+            // Not `require_grad`: Burn's autodiff registers every such leaf in its graph and,
+            // as no backward pass ever runs on it (the gradients are the host's), never frees
+            // the entry, so memory grew with every update.
             t = Tensor::from_inner(t);
-            if require_grad {
-                t = t.require_grad();
-            }
         }
         Param::from_mapped_value(id, t, mapper)
     }
@@ -380,6 +380,18 @@ mod tests {
 
     /// The same gradients as host vectors.
     fn host_grads(m: &Linear, x: &Tensor<2>) -> HostGrads {
+        // By autodiff on a copy whose parameters require gradients (the host optimiser's don't).
+        let bias = m.bias.as_ref().unwrap();
+        let m = &Linear {
+            weight: Param::initialized(
+                m.weight.id,
+                m.weight.val().inner().autodiff().require_grad(),
+            ),
+            bias: Some(Param::initialized(
+                bias.id,
+                bias.val().inner().autodiff().require_grad(),
+            )),
+        };
         let mut g = loss_grads(m, x);
         let mut out = HostGrads::new();
         out.insert(m.weight.id, host(g.remove::<2>(m.weight.id).unwrap()));
@@ -473,10 +485,8 @@ mod tests {
                         assert!((p - q).abs() <= 1e-6 * p.abs().max(1.0), "step {step}");
                     }
                 }
-                assert!(
-                    b.weight.val().is_require_grad(),
-                    "still a trainable parameter"
-                );
+                // On the autodiff device, but not registered in its graph (see `Stepper`).
+                assert!(b.weight.val().is_autodiff() && !b.weight.val().is_require_grad());
                 if step == 2 {
                     // A round trip through the record changes nothing.
                     let bytes = adam.to_bytes(&b).unwrap();

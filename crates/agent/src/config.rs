@@ -25,21 +25,22 @@
 //! normalised mean is dragged down by a few near-degenerate specs whose optimum is within a point of
 //! the random policy (any imperfection there scores far below 0); the median is robust to them.
 //!
-//! On the larger worlds the levers rank differently (the curriculum agent of `experiments grid`'s
-//! 20×20 / 6-objective panel at its 50k steps, 50 test specs, mean normalised; seeds 0 / 1 / 2):
+//! On the larger worlds the levers rank differently. The curriculum agent of `experiments grid`'s
+//! panels at their 50k steps (50 test specs, mean normalised, seed 0 unless stated):
 //!
-//! | change from the default | 20×20 / 6 objectives |
-//! |---|---|
-//! | none (`updates_per_round` 1, γ .8) | .678 / .710 / .691 (mean .693) |
-//! | `updates_per_round` 2 (twice the updates per environment step) | .783 / .751 / .745 (mean .760) |
-//! | γ .9 | .650 (seed 0) |
-//! | γ .95 | .590 (seed 0) |
-//! | Q-network hidden width 256 | .735 (seed 0) |
-//! | three times the steps, 150k (measured on the code before the host-side learner) | .773 (seed 0; coordinates instead of one-hot: .761) |
+//! | change from the default | 12×12 / 4 | 12×12 / 6 | 20×20 / 2 | 20×20 / 4 | 20×20 / 6 (seeds 0 / 1 / 2) |
+//! |---|---|---|---|---|---|
+//! | none (`updates_per_round` 1, γ .8) | .816 | .784 | .841 | .726 | .678 / .710 / .691 (mean .693) |
+//! | `updates_per_round` 2 (twice the updates per environment step) | .870 | .822 | .887 | .791 | .783 / .751 / .745 (mean .760) |
+//! | γ .9 | – | – | – | – | .650 |
+//! | γ .95 | – | – | – | – | .590 |
+//! | Q-network hidden width 256 | – | – | – | – | .735 |
+//! | three times the steps, 150k (measured on the code before the host-side learner) | – | – | – | – | .773 (coordinates instead of one-hot: .761) |
 //!
-//! So twice the updates per environment step is the strongest lever measured there (every seed
-//! above every seed of the default, at twice the learning cost); a longer horizon (γ) is worse,
-//! although the specs it was meant for (reach the far column) do improve.
+//! Twice the updates per environment step is the strongest lever measured there: it helps every
+//! panel measured, and on 20×20 / 6 every seed scores above every seed of the default, at twice
+//! the learning cost. A longer horizon (γ) is worse on the whole, although the specs it was meant
+//! for (reach the far column) do improve.
 //!
 //! Constants off the tenths grid (the encoder reads them by value, see `spec_lang::vocab`): at the
 //! default, the agent trained on tenths scores .887 on the first 1000 tenths test specs and .871
