@@ -19,6 +19,8 @@
 //! | same, seed 1 | .46 / .52 | .82 / .93 | .87 / .95 |
 //! | same, seed 1, lr_end 2e-5 | .47 / .47 | – | .88 / .96 |
 //! | **default**: γ .8 and 16 specs per batch (seed 1; ≈ 1.9× the time per update) | .78 / .89 | – | **.90 / .98** |
+//! | the default on the host-side learner, seed 0 (`experiments zero-shot`) | .73 / .81 | .88 / .94 | .90 / .95 |
+//! | same with `updates_per_round` 2 (twice the updates, twice the learning time) | .84 / .91 | .90 / .96 | .94 / .98 |
 //!
 //! The γ ceiling (greedy policy of the exact discounted optimal Q, `tune --ceiling`) is .996 mean at
 //! γ .9, .987 at γ .8 and ≈ 1 at .95–.98, so γ is chosen for learnability, not for the ceiling. The
