@@ -205,8 +205,9 @@ impl HostAdam {
             .collect();
         // A Burn optimiser whose one step takes each parameter's state from `queue`, in the
         // order the step visits them, so that the record is Burn's own.
-        let inject = Recorder {
-            queue: Arc::new(Mutex::new(queue.into_iter().rev().map(Some).collect())),
+        let inject = Exchange {
+            give: Arc::new(Mutex::new(queue.into_iter().rev().map(Some).collect())),
+            ..Exchange::default()
         };
         let mut optim = ModuleOptimizer::from(inject);
         let grads = zero_grads(&module, |id| self.states.contains_key(&id));
@@ -229,8 +230,9 @@ impl HostAdam {
         let ids = param_ids(&module);
         // A Burn optimiser loads the record; its one step hands each parameter's state out, in
         // the order the step visits them.
-        let seen = Arc::new(Mutex::new(Vec::new()));
-        let mut optim = ModuleOptimizer::from(Reader { seen: seen.clone() }).load_record(record);
+        let reader = Exchange::default();
+        let seen = reader.seen.clone();
+        let mut optim = ModuleOptimizer::from(reader).load_record(record);
         let grads = zero_grads(&module, |_| true);
         let _ = optim.step(0.0, module, grads);
         let seen = std::mem::take(&mut *seen.lock().expect("record reader"));
@@ -307,43 +309,17 @@ impl ModuleMapper for Stepper<'_> {
     }
 }
 
-/// A Burn optimiser that, for [`HostAdam::to_bytes`], leaves each parameter as it is and takes
-/// its state from a queue (last element first).
-#[derive(Clone)]
-struct Recorder {
-    queue: Arc<Mutex<Vec<Option<Moments>>>>,
-}
-
-impl Optimizer for Recorder {
-    type State<const D: usize> = AdamState<D>;
-
-    fn step<const D: usize>(
-        &self,
-        _: LearningRate,
-        tensor: Tensor<D>,
-        _: Tensor<D>,
-        _: Option<Self::State<D>>,
-    ) -> (Tensor<D>, Option<Self::State<D>>) {
-        let mo = self.queue.lock().expect("record writer").pop().flatten();
-        let device = tensor.device();
-        let dims = tensor.dims();
-        (tensor, mo.map(|mo| state_of(mo, dims, &device)))
-    }
-
-    fn to_device<const D: usize>(mut state: Self::State<D>, device: &Device) -> Self::State<D> {
-        state.momentum = state.momentum.to_device(device);
-        state
-    }
-}
-
-/// A Burn optimiser that, for [`HostAdam::from_bytes`], leaves each parameter as it is and hands
-/// out the state it was given, in the order of the calls.
-#[derive(Clone)]
-struct Reader {
+/// A Burn optimiser that only exchanges states with Burn's records ([`HostAdam::to_bytes`],
+/// [`HostAdam::from_bytes`]): its step leaves each parameter as it is, keeps the state it was
+/// given (`seen`, in the order of the calls) and returns the next one of `give` (its last
+/// element first; none once it is empty).
+#[derive(Clone, Default)]
+struct Exchange {
+    give: Arc<Mutex<Vec<Option<Moments>>>>,
     seen: Arc<Mutex<Vec<Option<Moments>>>>,
 }
 
-impl Optimizer for Reader {
+impl Optimizer for Exchange {
     type State<const D: usize> = AdamState<D>;
 
     fn step<const D: usize>(
@@ -355,9 +331,12 @@ impl Optimizer for Reader {
     ) -> (Tensor<D>, Option<Self::State<D>>) {
         self.seen
             .lock()
-            .expect("record reader")
+            .expect("state exchange")
             .push(state.map(moments_of));
-        (tensor, None)
+        let mo = self.give.lock().expect("state exchange").pop().flatten();
+        let device = tensor.device();
+        let dims = tensor.dims();
+        (tensor, mo.map(|mo| state_of(mo, dims, &device)))
     }
 
     fn to_device<const D: usize>(mut state: Self::State<D>, device: &Device) -> Self::State<D> {
