@@ -1,8 +1,8 @@
 //! One DQN learning step (the hot path), for every conditioning: one generic [`Learner`].
 //!
 //! A learner holds the online model on `device.autodiff()`, a target copy without autodiff (the
-//! encoder included, for the logic agent) and an Adam optimiser on the host ([`HostAdam`]). A step computes
-//! `y = r + bootstrap · Q̂(s', a*)` with `a* = argmax_a Q(s', a)` (Double DQN) or
+//! encoder included, for the logic agent) and an Adam optimiser on the host ([`HostAdam`]). A
+//! step computes `y = r + bootstrap · Q̂(s', a*)` with `a* = argmax_a Q(s', a)` (Double DQN) or
 //! `argmax_a Q̂(s', a)` (plain DQN), the Huber loss of `Q(s, a)` against `y` (mean over all rows),
 //! backpropagates, optionally clips each parameter's gradient norm, and applies Adam.
 //!
