@@ -22,8 +22,8 @@
 //!   from Burn's by less than 1.2e-38, so the update it gives differs by less than
 //!   `lr · 1.2e-38 / ε` (≈ 1e-33 here).
 //!
-//! [`FusedAdam`] is the same arithmetic behind Burn's [`Optimizer`] trait; it is how records are
-//! read and written (and the reference [`HostAdam`] is tested against).
+//! [`FusedAdam`] holds the arithmetic of one parameter's step; records are exchanged with Burn
+//! through a Burn optimiser that only hands states in and out (`Exchange`).
 
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
@@ -107,30 +107,6 @@ fn moments_of<const D: usize>(state: AdamState<D>) -> Moments {
 fn state_of<const D: usize>(mo: Moments, dims: [usize; D], device: &Device) -> AdamState<D> {
     let back = |x: Vec<f32>| Tensor::<D>::from_data(TensorData::new(x, dims), device);
     AdamState::new(AdaptiveMomentumState::new(mo.time, back(mo.m), back(mo.v)))
-}
-
-impl Optimizer for FusedAdam {
-    type State<const D: usize> = AdamState<D>;
-
-    fn step<const D: usize>(
-        &self,
-        lr: LearningRate,
-        tensor: Tensor<D>,
-        grad: Tensor<D>,
-        state: Option<Self::State<D>>,
-    ) -> (Tensor<D>, Option<Self::State<D>>) {
-        let device = tensor.device();
-        let dims = tensor.dims();
-        let mut p = host(tensor);
-        let mo = self.step_host(lr as f32, &mut p, &host(grad), state.map(moments_of));
-        let p = Tensor::<D>::from_data(TensorData::new(p, dims), &device);
-        (p, Some(state_of(mo, dims, &device)))
-    }
-
-    fn to_device<const D: usize>(mut state: Self::State<D>, device: &Device) -> Self::State<D> {
-        state.momentum = state.momentum.to_device(device);
-        state
-    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -395,47 +371,23 @@ mod tests {
         assert_eq!(flush(-1.5), -1.5);
         // One gradient, then none: the first moment decays ×0.9 per step and would pass through
         // the subnormal range after ~830 steps; it must go straight to zero.
-        let dev = Device::flex();
         let opt = FusedAdam {
             beta_1: 0.9,
             beta_2: 0.999,
             epsilon: 1e-8,
         };
-        let t = |x: f32| Tensor::<1>::from_data(TensorData::new(vec![x, 1.0], [2]), &dev);
-        let (mut p, mut state) = opt.step(1e-3, t(0.5), t(1.0), None);
+        let mut p = vec![0.5f32, 1.0];
+        let mut state = opt.step_host(1e-3, &mut p, &[1.0, 1.0], None);
         for _ in 0..1000 {
-            (p, state) = opt.step(1e-3, p, t(0.0), state);
-            let m = host(state.clone().unwrap().momentum.moment_1);
+            state = opt.step_host(1e-3, &mut p, &[0.0, 1.0], Some(state));
+            let m = &state.m;
             assert!(
                 m.iter().all(|&x| x == 0.0 || x.abs() >= f32::MIN_POSITIVE),
                 "{m:?}"
             );
         }
-        let m = host(state.unwrap().momentum.moment_1);
-        assert_eq!(m[0], 0.0, "decayed to zero");
-        assert!(host(p).iter().all(|x| x.is_finite()));
-    }
-
-    #[test]
-    fn fused_steps_are_bit_for_bit_burns_adam() {
-        let dev = Device::flex().autodiff();
-        let m0 = LinearConfig::new(7, 5).init(&dev);
-        let x = Tensor::<2>::random([9, 7], burn::tensor::Distribution::Default, &dev);
-        let mut burn_adam = AdamConfig::new().with_epsilon(1e-8).init();
-        let mut fused = ModuleOptimizer::from(FusedAdam {
-            beta_1: 0.9,
-            beta_2: 0.999,
-            epsilon: 1e-8,
-        });
-        let (mut a, mut b) = (m0.clone(), m0);
-        for step in 0..6 {
-            let lr = 1e-2 / (1.0 + step as f64);
-            let ga = loss_grads(&a, &x);
-            let gb = loss_grads(&b, &x);
-            a = burn_adam.step(lr, a, ga);
-            b = fused.step(lr, b, gb);
-            assert_eq!(weights(&a), weights(&b), "step {step}");
-        }
+        assert_eq!(state.m[0], 0.0, "decayed to zero");
+        assert!(p.iter().all(|x| x.is_finite()));
     }
 
     #[test]
