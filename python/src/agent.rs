@@ -265,7 +265,7 @@ impl PyAgent {
         Ok(self.lock()?.eval.env().obs_size())
     }
 
-    /// The kind of its observations (`one-hot` or `coords`): make its world with
+    /// The kind of its observations (`one-hot`, `coords` or `one-hot+coords`): make its world with
     /// `gymnasium.make(f"morl_logic/{agent.world}-v0", objectives=agent.objectives, obs=agent.obs)`.
     #[getter]
     fn obs(&self) -> PyResult<String> {

@@ -11,7 +11,8 @@ use pyo3::prelude::*;
 /// One of the built-in worlds, by name (`World.names()`): `World("nav-12x12", objectives=3)`.
 ///
 /// Observations are `float32` vectors in [0, 1] (`obs="one-hot"`: the position one-hot, then
-/// any item flags; `obs="coords"`: the normalised position, then the flags), reward vectors
+/// any item flags; `obs="coords"`: the normalised position, then the flags; `obs="one-hot+coords"`:
+/// the one-hot position, the normalised position, then the flags), reward vectors
 /// `float32` in [0, 1]^k. Episodes end with `terminated` (a terminal state) or `truncated` (the
 /// time limit, `horizon` steps).
 #[pyclass(module = "morl_logic._core", name = "World")]

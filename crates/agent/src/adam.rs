@@ -2,9 +2,10 @@
 //!
 //! [`HostAdam`] is the learners' optimiser: the learning step's gradients are host vectors (the
 //! backward passes are hand-written, see [`crate::update`]), so it keeps Adam's moments on the host
-//! too and, per parameter, reads the value once, clips the gradient by its L2 norm, updates both
-//! moments and the value in one loop and writes the value back. Nothing else crosses between the
-//! host and the backend: Burn's `ModuleOptimizer` on these gradients copied each parameter, its
+//! too and, per parameter, clips the gradient by its L2 norm, updates both moments and the value
+//! in one loop and writes the value back. It keeps the values it wrote, so the next step (and
+//! the learner's online passes, through [`crate::qnet::HostValues`]) need not read them back
+//! from the backend. Nothing else crosses between the host and the backend: Burn's `ModuleOptimizer` on these gradients copied each parameter, its
 //! gradient and both moments out and back every step and ran the clipping as whole-tensor
 //! operations, which for the baselines' batched networks (25 × 52 k parameters) took about a
 //! third of training time (measured with `perf`).
@@ -122,6 +123,10 @@ pub struct HostAdam {
     /// Maximum L2 norm of each parameter's gradient (`None`: no clipping).
     clip: Option<f32>,
     states: HashMap<ParamId, Moments>,
+    /// The value each parameter was given by the last step, so that the next step need not read
+    /// it back from the backend (valid because a learner's online model changes only by
+    /// [`HostAdam::step`]; states loaded by [`HostAdam::from_bytes`] start without values).
+    values: HashMap<ParamId, Vec<f32>>,
 }
 
 /// `g` scaled so that its L2 norm is at most `max_norm` (Burn's `GradientClipping::Norm`; the
@@ -157,17 +162,24 @@ impl HostAdam {
             },
             clip: clip.filter(|&c| c > 0.0),
             states: HashMap::new(),
+            values: HashMap::new(),
         }
     }
 
     /// One step at learning rate `lr`: every parameter of `module` with a gradient in `grads`
-    /// moves; the others are left as they are.
+    /// moves; the others are left as they are. `module` is the one the previous step returned
+    /// (each parameter's value is taken from that step, not read back).
     pub fn step<M: Module>(&mut self, lr: f64, module: M, grads: HostGrads) -> M {
         module.map(&mut Stepper {
             adam: self,
             grads,
             lr: lr as f32,
         })
+    }
+
+    /// The value the last step gave the parameter `id` (`None` before its first step here).
+    pub(crate) fn value(&self, id: ParamId) -> Option<&[f32]> {
+        self.values.get(&id).map(Vec::as_slice)
     }
 
     /// The state as a Burn optimiser record (burnpack bytes: an `AdamState` per parameter that
@@ -266,7 +278,11 @@ impl ModuleMapper for Stepper<'_> {
         let autodiff = tensor.is_autodiff();
         let dims = tensor.dims();
         let device = tensor.device().inner();
-        let mut p = host(tensor.inner());
+        let n: usize = dims.iter().product();
+        let mut p = match self.adam.values.remove(&id) {
+            Some(v) if v.len() == n => v,
+            _ => host(tensor.inner()),
+        };
         assert_eq!(g.len(), p.len(), "a gradient of the wrong size");
         if let Some(c) = self.adam.clip {
             clip_norm(&mut g, c);
@@ -274,7 +290,8 @@ impl ModuleMapper for Stepper<'_> {
         let state = self.adam.states.remove(&id);
         let mo = self.adam.adam.step_host(self.lr, &mut p, &g, state);
         self.adam.states.insert(id, mo);
-        let mut t = Tensor::<D>::from_data(TensorData::new(p, dims), &device);
+        let mut t = Tensor::<D>::from_data(TensorData::new(p.clone(), dims), &device);
+        self.adam.values.insert(id, p);
         if autodiff {
             // Not `require_grad`: Burn's autodiff registers every such leaf in its graph and,
             // as no backward pass ever runs on it (the gradients are the host's), never frees

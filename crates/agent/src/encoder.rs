@@ -25,13 +25,15 @@
 //!   each direction's arithmetic is the same either way, so results do not depend on it.
 //! - `σ` and `tanh` are computed from `exp` on both paths (`tanh(x) = 2σ(2x) − 1`).
 
+use std::borrow::Cow;
+
 use burn::config::Config;
 use burn::module::{Module, Param};
 use burn::tensor::{Device, Int, Tensor, TensorData};
 use faer::linalg::matmul::matmul;
 use faer::{Accum, MatMut, MatRef, Par};
 
-use crate::qnet::{ParamInit, to_host};
+use crate::qnet::{HostValues, ParamInit, to_host};
 
 /// Configuration of a [`SpecEncoder`].
 #[derive(Config, Debug)]
@@ -308,9 +310,33 @@ impl SpecEncoder {
 
     /// [`Self::encode_specs`] as host values `[M, 2·hidden]`, row-major.
     pub fn encode_host(&self, specs: &[Vec<u32>]) -> Vec<f32> {
+        self.encode_host_with(&self.host_weights(HostValues::backend()), specs)
+    }
+
+    /// The parameters on the host (read from `values`), for [`Self::encode_host_with`].
+    pub fn host_weights(&self, values: HostValues<'_>) -> HostEncoder {
+        HostEncoder(
+            self.layers
+                .iter()
+                .map(|l| HostLayer::of(l, values))
+                .collect(),
+        )
+    }
+
+    /// [`Self::encode_host`] with parameters already on the host (`weights`, of this encoder).
+    pub fn encode_host_with(&self, weights: &HostEncoder, specs: &[Vec<u32>]) -> Vec<f32> {
         let (tokens, b, t) = host_tokens(specs);
         let lengths: Vec<usize> = specs.iter().map(Vec::len).collect();
-        self.run_host(&tokens, b, t, &lengths, false, false).0
+        self.run_host(
+            Cow::Borrowed(&weights.0),
+            &tokens,
+            b,
+            t,
+            &lengths,
+            false,
+            false,
+        )
+        .0
     }
 
     /// Encodes like [`Self::forward`] (on the parameters' plain values, without autodiff) on the
@@ -324,25 +350,35 @@ impl SpecEncoder {
         let device = tokens.device();
         let [b, t] = tokens.dims();
         let ids: Vec<i64> = tokens.inner().into_data().iter::<i64>().collect();
-        let (enc, tape) = self.run_host(&ids, b, t, lengths, true, false);
+        let weights = self.host_weights(HostValues::backend()).0;
+        let (enc, tape) = self.run_host(Cow::Owned(weights), &ids, b, t, lengths, true, false);
         let enc = Tensor::from_data(TensorData::new(enc, [b, 2 * self.hidden]), &device);
         (enc, tape.expect("tape recorded"))
     }
 
     /// [`Self::forward_tape`] of spec token sequences given on the host, returning host values
-    /// `[M, 2·hidden]`; with `parallel`, the two directions of each layer run on two threads
-    /// (same results).
-    pub fn forward_tape_host(&self, specs: &[Vec<u32>], parallel: bool) -> (Vec<f32>, EncoderTape) {
+    /// `[M, 2·hidden]`, on the parameters read from `values`; with `parallel`, the two
+    /// directions of each layer run on two threads (same results).
+    pub fn forward_tape_host(
+        &self,
+        specs: &[Vec<u32>],
+        parallel: bool,
+        values: HostValues<'_>,
+    ) -> (Vec<f32>, EncoderTape) {
         let (tokens, b, t) = host_tokens(specs);
         let lengths: Vec<usize> = specs.iter().map(Vec::len).collect();
-        let (enc, tape) = self.run_host(&tokens, b, t, &lengths, true, parallel);
+        let weights = self.host_weights(values).0;
+        let (enc, tape) =
+            self.run_host(Cow::Owned(weights), &tokens, b, t, &lengths, true, parallel);
         (enc, tape.expect("tape recorded"))
     }
 
     /// The host forward pass of `tokens` (`[B, T]` row-major): the encodings `[B, 2H]`
-    /// row-major, and with `record` the tape.
+    /// row-major, and with `record` the tape (which keeps `weights`).
+    #[allow(clippy::too_many_arguments)]
     fn run_host(
         &self,
+        weights: Cow<'_, [HostLayer]>,
         tokens: &[i64],
         b: usize,
         t: usize,
@@ -362,7 +398,6 @@ impl SpecEncoder {
                 tok.push(input_of(tokens[pk.order[i] * t + p], v));
             }
         }
-        let weights: Vec<HostLayer> = self.layers.iter().map(HostLayer::of).collect();
         let mut outs: Vec<Vec<f32>> = Vec::with_capacity(weights.len());
         let mut dirs = Vec::with_capacity(weights.len());
         for (l, w) in weights.iter().enumerate() {
@@ -427,10 +462,10 @@ impl SpecEncoder {
             enc[bi * 2 * h..bi * 2 * h + h].copy_from_slice(&last[fin..fin + h]);
             enc[bi * 2 * h + h..(bi + 1) * 2 * h].copy_from_slice(&last[first + h..first + 2 * h]);
         }
-        let tape = record.then_some(EncoderTape {
+        let tape = record.then(|| EncoderTape {
             pk,
             tok,
-            weights,
+            weights: weights.into_owned(),
             outs,
             dirs,
         });
@@ -700,6 +735,7 @@ impl Packing {
 }
 
 /// One layer's parameters on the host (row-major, both directions).
+#[derive(Clone)]
 struct HostLayer {
     /// `[2, F, 3H]`.
     w_ih: Vec<f32>,
@@ -712,16 +748,20 @@ struct HostLayer {
 }
 
 impl HostLayer {
-    fn of(layer: &BiGruLayer) -> Self {
-        let host = |p: &Param<Tensor<3>>| to_host(p.val().inner());
+    fn of(layer: &BiGruLayer, values: HostValues<'_>) -> Self {
         Self {
-            w_ih: host(&layer.w_ih),
-            b_ih: host(&layer.b_ih),
-            w_hh: host(&layer.w_hh),
-            b_hh: host(&layer.b_hh),
+            w_ih: values.read(&layer.w_ih),
+            b_ih: values.read(&layer.b_ih),
+            w_hh: values.read(&layer.w_hh),
+            b_hh: values.read(&layer.b_hh),
         }
     }
 }
+
+/// An encoder's parameters on the host ([`SpecEncoder::host_weights`]), e.g. the target
+/// encoder's, read once per target period.
+#[derive(Clone)]
+pub struct HostEncoder(Vec<HostLayer>);
 
 /// What one direction of one layer recorded, step-major `[R, H]` each.
 struct DirTape {
@@ -1150,7 +1190,7 @@ mod tests {
         let g_values = crate::qnet::ParamInit::new(14).uniform_vec(all.len() * 16, 1.0);
         let g: Tensor<2> = Tensor::from_data(TensorData::new(g_values, [all.len(), 16]), &d);
         let run = |parallel: bool| {
-            let (out, tape) = enc.forward_tape_host(&all, parallel);
+            let (out, tape) = enc.forward_tape_host(&all, parallel, HostValues::backend());
             let grads = enc.backward(tape, g.clone(), parallel);
             let mut v = out;
             for l in grads {

@@ -154,7 +154,12 @@ pub fn score_policies(
 
 /// The environment whose observation size matches a network's state input.
 fn env_for_state_dim(env: &NavEnv, state_dim: usize) -> Result<NavEnv> {
-    for kind in [env.obs_kind(), ObsKind::OneHot, ObsKind::Coords] {
+    for kind in [
+        env.obs_kind(),
+        ObsKind::OneHot,
+        ObsKind::Coords,
+        ObsKind::OneHotCoords,
+    ] {
         let e = env_with_obs(env, kind)?;
         if e.obs_size() == state_dim {
             return Ok(e);

@@ -12,8 +12,8 @@ use burn::tensor::{Device, Int, Tensor};
 
 use crate::encoder::{SpecEncoder, SpecEncoderConfig};
 use crate::qnet::{
-    LinRef, ParamInit, QNetwork, QNetworkConfig, argmax_rows, col_sums, input_weight_grad,
-    mlp_tail, mlp_tail_backward, to_host,
+    DistinctRows, HostValues, LinRef, ParamInit, QNetwork, QNetworkConfig, argmax_rows, col_sums,
+    input_weight_grad, mlp_tail, mlp_tail_backward, to_host,
 };
 
 /// Greedy actions from Q-values `[M, B, A]` (or `[B, A]`) flattened to rows of `A`.
@@ -401,25 +401,24 @@ pub struct HostBatched {
 /// What [`HostBatched::forward`] keeps for [`HostBatched::backward`].
 pub struct BatchedTape {
     rows: usize,
-    states: Vec<f32>,
+    /// Per network, its distinct states (the pass ran on those only, see [`DistinctRows`]).
+    distinct: Vec<DistinctRows>,
+    /// Per network, its distinct states `[n_i, S]`.
+    states: Vec<Vec<f32>>,
     /// Per network, the kept activations of its further layers.
     acts: Vec<Vec<Vec<f32>>>,
 }
 
 impl HostBatched {
-    pub(crate) fn of(q: &BatchedQ) -> Self {
+    /// `q`'s parameters, read from `values`.
+    pub(crate) fn of(q: &BatchedQ, values: HostValues<'_>) -> Self {
         let layers = q
             .weights
             .iter()
             .zip(&q.biases)
             .map(|(w, b)| {
                 let [_, d_in, d_out] = w.shape().dims::<3>();
-                (
-                    to_host(w.val().inner()),
-                    to_host(b.val().inner()),
-                    d_in,
-                    d_out,
-                )
+                (values.read(w), values.read(b), d_in, d_out)
             })
             .collect();
         Self {
@@ -450,21 +449,32 @@ impl HostBatched {
         let n = self.n.max(1);
         let b = rows / n;
         let s = self.layers.first().map_or(0, |l| l.2);
+        let a_out = self.layers.last().map_or(0, |l| l.3);
         let mut q = Vec::new();
-        let mut acts = Vec::with_capacity(if keep { n } else { 0 });
+        let kept_n = if keep { n } else { 0 };
+        let (mut acts, mut distincts, mut kept_states) = (
+            Vec::with_capacity(kept_n),
+            Vec::with_capacity(kept_n),
+            Vec::with_capacity(kept_n),
+        );
         for i in 0..self.n {
+            let own = &states[i * b * s..(i + 1) * b * s];
+            let distinct = DistinctRows::of(own, b, s);
             let first = self.layer(i, 0);
-            let a = first.forward_input(&states[i * b * s..(i + 1) * b * s], b);
+            let a = first.forward_input(distinct.rows(own), distinct.len());
             let rest: Vec<LinRef<'_>> = (1..self.layers.len()).map(|l| self.layer(i, l)).collect();
-            let (out, kept) = mlp_tail(&rest, a, b, keep);
-            q.extend_from_slice(&out);
+            let (out, kept) = mlp_tail(&rest, a, distinct.len(), keep);
+            q.extend_from_slice(&distinct.expand(out, 1, a_out));
             if keep {
                 acts.push(kept);
+                kept_states.push(distinct.rows(own).to_vec());
+                distincts.push(distinct);
             }
         }
-        let tape = keep.then(|| BatchedTape {
+        let tape = keep.then_some(BatchedTape {
             rows,
-            states: states.to_vec(),
+            distinct: distincts,
+            states: kept_states,
             acts,
         });
         (q, tape)
@@ -482,11 +492,12 @@ impl HostBatched {
         let a_out = self.layers.last().map_or(0, |l| l.3);
         for i in 0..self.n {
             let rest: Vec<LinRef<'_>> = (1..self.layers.len()).map(|l| self.layer(i, l)).collect();
-            let d = dq[i * b * a_out..(i + 1) * b * a_out].to_vec();
-            let (g_rest, da) = mlp_tail_backward(&rest, &tape.acts[i], d, b);
+            let distinct = &tape.distinct[i];
+            let d = distinct.reduce(dq[i * b * a_out..(i + 1) * b * a_out].to_vec(), 1, a_out);
+            let rows = distinct.len();
+            let (g_rest, da) = mlp_tail_backward(&rest, &tape.acts[i], d, rows);
             let first = self.layer(i, 0);
-            let x = &tape.states[i * b * first.d_in..(i + 1) * b * first.d_in];
-            let dw = input_weight_grad(x, b, &da, first.d_in, first.d_out);
+            let dw = input_weight_grad(&tape.states[i], rows, &da, first.d_in, first.d_out);
             grads[0].0.extend_from_slice(&dw);
             grads[0].1.extend_from_slice(&col_sums(&da, first.d_out));
             for (l, (dw, db)) in g_rest.into_iter().enumerate() {
@@ -565,12 +576,15 @@ mod tests {
         let bq = BatchedQConfig::new(3, 6, 4)
             .with_hidden(8)
             .init_seeded(&ad, 9);
-        let s = rand3(10, [3, 5, 6], &ad);
+        // Network 1's rows 3 and 4 repeat its rows 0 and 1 (the pass runs on its distinct rows).
+        let mut sv = to_host(rand3(10, [3, 5, 6], &ad).inner());
+        sv.copy_within(30..42, 48);
+        let s = Tensor::<3>::from_data(TensorData::new(sv, [3, 5, 6]), &ad);
         let g_out = ParamInit::new(11).uniform_vec(3 * 5 * 4, 1.0);
         let out = bq.forward(s.clone());
         let g_t = Tensor::<3>::from_data(TensorData::new(g_out.clone(), [3, 5, 4]), &ad);
         let grads = (out.clone() * g_t).sum().backward();
-        let host = HostBatched::of(&bq);
+        let host = HostBatched::of(&bq, HostValues::backend());
         let (values, tape) = host.forward(&to_host(s.inner()), 15, true);
         for (x, y) in values.iter().zip(to_host(out.inner())) {
             assert!((x - y).abs() < 1e-5, "{x} vs {y}");

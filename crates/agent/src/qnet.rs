@@ -2,19 +2,24 @@
 //!
 //! The first layer is split as `W_s·s + W_c·c + b`, so that [`QNetwork::forward_pairs`] (every
 //! condition paired with every state) costs `B + M` rows in the first layer instead of `B·M`.
+//! The host passes ([`HostQNet`]) run on the batch's distinct states only ([`DistinctRows`]).
 //!
 //! Parameters are initialised like PyTorch's `nn.Linear` (uniform in `±1/sqrt(fan_in)`), from a
 //! seeded ChaCha8 stream, so that a seed fixes the initial weights on every backend.
+
+use std::collections::HashMap;
 
 use burn::config::Config;
 use burn::module::{Module, Param};
 use burn::nn::Linear;
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor, TensorData};
+
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 
+use crate::adam::HostAdam;
 use crate::encoder::gemm;
 
 /// A seeded parameter initialiser (uniform `±bound`), shared by the agent's modules.
@@ -235,6 +240,35 @@ pub fn to_host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
 // ---------------------------------------------------------------------------------------------
 // The host path of training
 
+/// Where the host passes read a parameter's values: from the learner's optimiser, which keeps
+/// the values its last step wrote ([`HostAdam`]), or else from the backend (`into_data`, three
+/// copies on Flex). Only the online model's parameters may be read from the optimiser: the
+/// target is a copy with the same parameter ids and other values.
+#[derive(Clone, Copy, Default)]
+pub struct HostValues<'a> {
+    adam: Option<&'a HostAdam>,
+}
+
+impl<'a> HostValues<'a> {
+    /// Every value read from the backend.
+    pub fn backend() -> Self {
+        Self::default()
+    }
+
+    /// The values `adam`'s last step wrote, the others from the backend.
+    pub fn of(adam: &'a HostAdam) -> Self {
+        Self { adam: Some(adam) }
+    }
+
+    /// The values of `p` (row-major).
+    pub(crate) fn read<const D: usize>(&self, p: &Param<Tensor<D>>) -> Vec<f32> {
+        match self.adam.and_then(|a| a.value(p.id)) {
+            Some(v) => v.to_vec(),
+            None => to_host(p.val().inner()),
+        }
+    }
+}
+
 /// A linear layer's parameters on the host: weight `[in, out]` row-major, bias `[out]` (empty
 /// when the layer has none).
 pub(crate) struct HostLinear {
@@ -254,13 +288,11 @@ pub(crate) struct LinRef<'a> {
 }
 
 impl HostLinear {
-    fn of(l: &Linear) -> Self {
+    fn of(l: &Linear, values: HostValues<'_>) -> Self {
         let [d_in, d_out] = l.weight.shape().dims::<2>();
         Self {
-            w: to_host(l.weight.val().inner()),
-            b: l.bias
-                .as_ref()
-                .map_or_else(Vec::new, |b| to_host(b.val().inner())),
+            w: values.read(&l.weight),
+            b: l.bias.as_ref().map_or_else(Vec::new, |b| values.read(b)),
             d_in,
             d_out,
         }
@@ -291,6 +323,98 @@ impl LinRef<'_> {
         );
         add_bias(&mut y, self.b);
         y
+    }
+}
+
+/// The distinct rows of an input `[rows, cols]`, in order of first appearance, and the distinct
+/// row of each input row. A batch's states repeat on small worlds (128 draws from 144 cells give
+/// about 84 distinct ones), and a network's output for a repeated row is that of its first
+/// appearance, so the passes run on the distinct rows only. Rows are equal when their bits are.
+pub(crate) struct DistinctRows {
+    /// The distinct rows `[n, cols]`; `None` when every row is distinct (the input as it is).
+    rows: Option<Vec<f32>>,
+    /// `n`.
+    n: usize,
+    /// The distinct row of each input row.
+    index: Vec<usize>,
+}
+
+impl DistinctRows {
+    pub(crate) fn of(x: &[f32], rows: usize, cols: usize) -> Self {
+        let row = |r: usize| &x[r * cols..(r + 1) * cols];
+        // Rows by a hash of their nonzero entries; equal hashes are compared in full.
+        let mut by_hash: HashMap<u64, Vec<usize>> = HashMap::with_capacity(rows);
+        let mut firsts: Vec<usize> = Vec::with_capacity(rows);
+        let mut index = Vec::with_capacity(rows);
+        for r in 0..rows {
+            let mut h = 0xcbf2_9ce4_8422_2325u64;
+            for (c, v) in row(r).iter().enumerate() {
+                let bits = v.to_bits();
+                if bits != 0 {
+                    h = (h ^ ((c as u64) << 32 | u64::from(bits))).wrapping_mul(0x0100_0000_01b3);
+                }
+            }
+            let same = by_hash.entry(h).or_default();
+            let found = same.iter().copied().find(|&d| {
+                row(firsts[d])
+                    .iter()
+                    .map(|v| v.to_bits())
+                    .eq(row(r).iter().map(|v| v.to_bits()))
+            });
+            index.push(found.unwrap_or_else(|| {
+                same.push(firsts.len());
+                firsts.push(r);
+                firsts.len() - 1
+            }));
+        }
+        let n = firsts.len();
+        let rows = (n < rows).then(|| firsts.iter().flat_map(|&r| row(r)).copied().collect());
+        Self { rows, n, index }
+    }
+
+    /// The number of distinct rows.
+    pub(crate) fn len(&self) -> usize {
+        self.n
+    }
+
+    /// The distinct rows `[n, cols]` of `x` (the input this was made of).
+    pub(crate) fn rows<'a>(&'a self, x: &'a [f32]) -> &'a [f32] {
+        self.rows.as_deref().unwrap_or(x)
+    }
+
+    /// Values `[M·n, A]` of the distinct rows (row `m·n + d`) as values `[M·B, A]` of the input's
+    /// rows (row `m·B + b`).
+    pub(crate) fn expand(&self, v: Vec<f32>, m: usize, a: usize) -> Vec<f32> {
+        if self.rows.is_none() {
+            return v;
+        }
+        let mut out = Vec::with_capacity(m * self.index.len() * a);
+        for block in v.chunks_exact(self.n * a).take(m) {
+            for &d in &self.index {
+                out.extend_from_slice(&block[d * a..(d + 1) * a]);
+            }
+        }
+        out
+    }
+
+    /// The gradient `[M·n, A]` of the distinct rows from that of the input's rows `[M·B, A]` (the
+    /// rows of each distinct row added in order): the transpose of [`Self::expand`].
+    pub(crate) fn reduce(&self, g: Vec<f32>, m: usize, a: usize) -> Vec<f32> {
+        if self.rows.is_none() {
+            return g;
+        }
+        let mut out = vec![0.0f32; m * self.n * a];
+        for (block, dst) in g
+            .chunks_exact(self.index.len() * a)
+            .zip(out.chunks_exact_mut(self.n * a))
+        {
+            for (gr, &d) in block.chunks_exact(a).zip(&self.index) {
+                for (o, &x) in dst[d * a..(d + 1) * a].iter_mut().zip(gr) {
+                    *o += x;
+                }
+            }
+        }
+        out
     }
 }
 
@@ -497,8 +621,11 @@ pub struct HostQNet {
 
 /// What [`HostQNet::forward_pairs`] keeps for [`HostQNet::backward`].
 pub struct QTape {
+    /// The distinct states of the pass (see [`DistinctRows`]), which ran on those only.
+    distinct: DistinctRows,
     b: usize,
     m: usize,
+    /// The distinct states `[b, S]` (`b` is their number).
     states: Vec<f32>,
     cond: Vec<f32>,
     acts: Vec<Vec<f32>>,
@@ -517,11 +644,12 @@ pub(crate) struct QGrads {
 }
 
 impl HostQNet {
-    pub(crate) fn of(q: &QNetwork) -> Self {
+    /// `q`'s parameters, read from `values`.
+    pub(crate) fn of(q: &QNetwork, values: HostValues<'_>) -> Self {
         Self {
-            first_state: HostLinear::of(&q.first_state),
-            first_cond: q.first_cond.as_ref().map(HostLinear::of),
-            rest: q.rest.iter().map(HostLinear::of).collect(),
+            first_state: HostLinear::of(&q.first_state, values),
+            first_cond: q.first_cond.as_ref().map(|l| HostLinear::of(l, values)),
+            rest: q.rest.iter().map(|l| HostLinear::of(l, values)).collect(),
         }
     }
 
@@ -536,7 +664,13 @@ impl HostQNet {
         m: usize,
         keep: bool,
     ) -> (Vec<f32>, Option<QTape>) {
-        let xs = self.first_state.as_ref().forward_input(states, b); // [B, H]
+        // The pass runs on the distinct states (`b` of them from here on) and expands its output.
+        let distinct = DistinctRows::of(states, b, self.first_state.d_in);
+        let b = distinct.len();
+        let xs = self
+            .first_state
+            .as_ref()
+            .forward_input(distinct.rows(states), b); // [B, H]
         let h = self.first_state.d_out;
         let (a, m) = match &self.first_cond {
             Some(fc) => {
@@ -557,10 +691,12 @@ impl HostQNet {
         };
         let rest: Vec<LinRef<'_>> = self.rest.iter().map(HostLinear::as_ref).collect();
         let (q, acts) = mlp_tail(&rest, a, m * b, keep);
+        let q = distinct.expand(q, m, self.n_actions());
         let tape = keep.then(|| QTape {
+            states: distinct.rows(states)[..b * self.first_state.d_in].to_vec(),
+            distinct,
             b,
             m,
-            states: states.to_vec(),
             cond: if self.first_cond.is_some() {
                 cond[..m * self.cond_dim()].to_vec()
             } else {
@@ -575,15 +711,21 @@ impl HostQNet {
         self.first_cond.as_ref().map_or(0, |l| l.d_in)
     }
 
+    fn n_actions(&self) -> usize {
+        self.rest.last().map_or(self.first_state.d_out, |l| l.d_out)
+    }
+
     /// The backward pass of [`Self::forward_pairs`] from `dq` `[M·B, A]`.
     pub(crate) fn backward(&self, tape: QTape, dq: Vec<f32>) -> QGrads {
         let QTape {
+            distinct,
             b,
             m,
             states,
             cond,
             acts,
         } = tape;
+        let dq = distinct.reduce(dq, m, self.n_actions());
         let layers: Vec<LinRef<'_>> = self.rest.iter().map(HostLinear::as_ref).collect();
         let (rest, da) = mlp_tail_backward(&layers, &acts, dq, m * b);
         let h = self.first_state.d_out;
@@ -739,19 +881,66 @@ mod tests {
 
     #[test]
     fn host_pass_and_hand_written_backward_match_autodiff() {
+        let (b, m) = (6, 3);
+        let mut r = ParamInit::new(4);
+        let distinct = r.uniform_vec(b * 7, 1.0);
+        match_autodiff(&distinct, b, m);
+        // Repeated states (rows 3, 4 and 5 are rows 1, 0 and 1): the passes run on the three
+        // distinct ones, and the gradients of the repeats add up.
+        let mut repeated = distinct.clone();
+        for (to, from) in [(3, 1), (4, 0), (5, 1)] {
+            repeated.copy_within(from * 7..(from + 1) * 7, to * 7);
+        }
+        let d = DistinctRows::of(&repeated, b, 7);
+        assert_eq!((d.len(), d.index.as_slice()), (3, &[0, 1, 2, 1, 0, 1][..]));
+        match_autodiff(&repeated, b, m);
+        // One-hot states with repeats (the sparse input layer on the distinct rows).
+        let mut one_hot = vec![0.0f32; b * 7];
+        for (row, cell) in [2, 5, 2, 6, 5, 2].into_iter().enumerate() {
+            one_hot[row * 7 + cell] = 1.0;
+        }
+        assert_eq!(DistinctRows::of(&one_hot, b, 7).len(), 3);
+        match_autodiff(&one_hot, b, m);
+    }
+
+    #[test]
+    fn distinct_rows_expand_and_reduce_are_transposes() {
+        let x = [1.0, 0.0, 2.0, 0.0, 1.0, 0.0, 0.0, 0.0, -0.0, 0.0];
+        let d = DistinctRows::of(&x, 5, 2);
+        // -0.0 and 0.0 differ in their bits, so rows 3 and 4 are distinct.
+        assert_eq!((d.len(), d.index.as_slice()), (4, &[0, 1, 0, 2, 3][..]));
+        assert_eq!(d.rows(&x), &[1.0, 0.0, 2.0, 0.0, 0.0, 0.0, -0.0, 0.0]);
+        let (m, a) = (2, 1);
+        let v: Vec<f32> = (0..m * 4).map(|i| i as f32).collect();
+        assert_eq!(
+            d.expand(v, m, a),
+            [0.0, 1.0, 0.0, 2.0, 3.0, 4.0, 5.0, 4.0, 6.0, 7.0]
+        );
+        let g: Vec<f32> = (0..m * 5).map(|i| (i + 1) as f32).collect();
+        assert_eq!(
+            d.reduce(g, m, a),
+            [4.0, 2.0, 4.0, 5.0, 14.0, 7.0, 9.0, 10.0]
+        );
+        // Every row distinct: the input is used as it is.
+        let all = DistinctRows::of(&x[..4], 2, 2);
+        assert!(all.rows.is_none());
+        assert_eq!(all.expand(vec![5.0, 6.0], 1, 1), [5.0, 6.0]);
+    }
+
+    /// The host pass and its backward pass against Burn's autodiff, on the states `s` `[b, 7]`.
+    fn match_autodiff(s: &[f32], b: usize, m: usize) {
         let ad = dev().autodiff();
         let q = QNetworkConfig::new(7, 5, 4)
             .with_hidden(16)
             .init_seeded(&ad, 3);
         let mut r = ParamInit::new(4);
-        let (b, m) = (6, 3);
-        let s = rand_tensor(&mut r, [b, 7], &ad);
+        let s: Tensor<2> = Tensor::from_data(TensorData::new(s.to_vec(), [b, 7]), &ad);
         let c = rand_tensor(&mut r, [m, 5], &ad).require_grad();
         let g_out = r.uniform_vec(m * b * 4, 1.0);
         let out = q.forward_pairs(s.clone(), c.clone());
         let g_t: Tensor<3> = Tensor::from_data(TensorData::new(g_out.clone(), [m, b, 4]), &ad);
         let grads = (out.clone() * g_t).sum().backward();
-        let host = HostQNet::of(&q);
+        let host = HostQNet::of(&q, HostValues::backend());
         let (values, tape) =
             host.forward_pairs(&to_host(s.inner()), b, &to_host(c.clone().inner()), m, true);
         for (x, y) in values.iter().zip(to_host(out.inner())) {

@@ -36,7 +36,7 @@ use crate::model::{
 use crate::qnet::to_host;
 use crate::replay::{NStepBatch, Replay};
 use crate::update::{
-    Learner, PairBatch, QModel, TargetEncodings, UpdateConfig, target_cache_entries,
+    Learner, PairBatch, QModel, TargetCache, UpdateConfig, target_cache_entries,
     target_cache_from_entries,
 };
 use crate::{Error, Result};
@@ -301,7 +301,7 @@ impl Conditioning for Logic {
     fn curriculum_len(&self, step: usize) -> usize {
         self.curriculum.max_len(step)
     }
-    fn save_caches(&self, learner: &TargetEncodings) -> CachedEncodings {
+    fn save_caches(&self, learner: &TargetCache) -> CachedEncodings {
         CachedEncodings {
             target: target_cache_entries(learner),
             episode: self.encoding.clone().map(to_host),
@@ -312,7 +312,7 @@ impl Conditioning for Logic {
         saved: &CachedEncodings,
         model: &LogicQ,
         device: &Device,
-    ) -> Result<TargetEncodings> {
+    ) -> Result<TargetCache> {
         let width = model.encoder.output_dim();
         self.encoding = match &saved.episode {
             Some(e) if e.len() == width => Some(Tensor::from_data(

@@ -20,9 +20,9 @@ use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
 use crate::adam::{HostAdam, HostGrads};
-use crate::encoder::EncoderTape;
+use crate::encoder::{EncoderTape, HostEncoder};
 use crate::model::{BatchedQ, BatchedTape, HostBatched, LogicQ, PlainQ, WeightQ};
-use crate::qnet::{HostQNet, QNetwork, QTape, add_q_grads, argmax_rows};
+use crate::qnet::{HostQNet, HostValues, QNetwork, QTape, add_q_grads, argmax_rows};
 
 /// Settings of a learning step.
 #[derive(Config, Debug)]
@@ -209,14 +209,16 @@ pub trait QModel: Module + Clone {
         m * b
     }
 
-    /// Online `Q(s, ·)` `[M·B, A]` of the `b` states `[B, S]`, and the tape of the pass;
-    /// `parallel` allows a second thread. Adds its time to `tm`.
+    /// Online `Q(s, ·)` `[M·B, A]` of the `b` states `[B, S]`, and the tape of the pass, on the
+    /// parameters read from `values` (`self` is the online model); `parallel` allows a second
+    /// thread. Adds its time to `tm`.
     fn online_q(
         &self,
         states: &[f32],
         b: usize,
         conds: &Self::Conds,
         parallel: bool,
+        values: HostValues<'_>,
         tm: &mut UpdateTimings,
     ) -> (Vec<f32>, Self::Tape);
 
@@ -401,9 +403,14 @@ impl<M: QModel> Learner<M> {
 
         // 2. The online side: Q(s, ·) of every pair, and for Double DQN the online network's
         //    choice of a* on the next states.
-        let (q, tape) = self
-            .online
-            .online_q(&batch.states, b, conds, self.parallel, &mut tm);
+        let (q, tape) = self.online.online_q(
+            &batch.states,
+            b,
+            conds,
+            self.parallel,
+            HostValues::of(&self.optim),
+            &mut tm,
+        );
         let t1 = Instant::now();
         let n_actions = q.len() / self.online.rows(b, m).max(1);
         let q_next_o = self.cfg.double_dqn.then(|| {
@@ -440,6 +447,15 @@ impl<M: QModel> Learner<M> {
 /// changes: a spec seen again within a target period costs no target-encoder work. This is exact.
 pub type TargetEncodings = HashMap<Vec<u32>, Vec<f32>>;
 
+/// The logic agent's target side between two target syncs: its encodings by token sequence and
+/// the target network's parameters on the host (read at the first step after a sync).
+#[derive(Default)]
+pub struct TargetCache {
+    /// The cached target encodings.
+    pub encodings: TargetEncodings,
+    host: Option<(HostQNet, HostEncoder)>,
+}
+
 /// At most this many cached target encodings (then the cache starts over).
 const TARGET_CACHE_MAX: usize = 1 << 16;
 
@@ -458,7 +474,7 @@ pub struct LogicTape {
 impl QModel for LogicQ {
     type Conds = Vec<Vec<u32>>;
     type Tape = LogicTape;
-    type Cache = TargetEncodings;
+    type Cache = TargetCache;
 
     fn n_conds(&self, conds: &Self::Conds) -> usize {
         conds.len()
@@ -470,12 +486,13 @@ impl QModel for LogicQ {
         b: usize,
         conds: &Self::Conds,
         parallel: bool,
+        values: HostValues<'_>,
         tm: &mut UpdateTimings,
     ) -> (Vec<f32>, LogicTape) {
         let t0 = Instant::now();
-        let (enc, encoder) = self.encoder.forward_tape_host(conds, parallel);
+        let (enc, encoder) = self.encoder.forward_tape_host(conds, parallel, values);
         let t1 = Instant::now();
-        let q = HostQNet::of(&self.q);
+        let q = HostQNet::of(&self.q, values);
         let (values, q_tape) = q.forward_pairs(states, b, &enc, conds.len(), true);
         tm.encoder += t1 - t0;
         tm.q_forward += t1.elapsed();
@@ -502,7 +519,7 @@ impl QModel for LogicQ {
 
     fn target_q(
         &self,
-        cache: &mut TargetEncodings,
+        cache: &mut TargetCache,
         next: &[f32],
         b: usize,
         conds: &Self::Conds,
@@ -510,30 +527,35 @@ impl QModel for LogicQ {
     ) -> Vec<f32> {
         // Encode only the specs whose target encoding is not cached.
         let t0 = Instant::now();
+        let TargetCache { encodings, host } = cache;
+        let (q_host, enc_host) = host.get_or_insert_with(|| {
+            (
+                HostQNet::of(&self.q, HostValues::backend()),
+                self.encoder.host_weights(HostValues::backend()),
+            )
+        });
         let mut missing: Vec<Vec<u32>> = Vec::new();
         for sp in conds {
-            if !cache.contains_key(sp) && !missing.contains(sp) {
+            if !encodings.contains_key(sp) && !missing.contains(sp) {
                 missing.push(sp.clone());
             }
         }
         let c = self.encoder.output_dim();
         if !missing.is_empty() {
-            if cache.len() + missing.len() > TARGET_CACHE_MAX {
-                cache.clear();
+            if encodings.len() + missing.len() > TARGET_CACHE_MAX {
+                encodings.clear();
             }
-            let enc = self.encoder.encode_host(&missing);
+            let enc = self.encoder.encode_host_with(enc_host, &missing);
             for (sp, row) in missing.into_iter().zip(enc.chunks_exact(c)) {
-                cache.insert(sp, row.to_vec());
+                encodings.insert(sp, row.to_vec());
             }
         }
         let mut enc_t = Vec::with_capacity(conds.len() * c);
         for sp in conds {
-            enc_t.extend_from_slice(&cache[sp]);
+            enc_t.extend_from_slice(&encodings[sp]);
         }
         let t1 = Instant::now();
-        let q = HostQNet::of(&self.q)
-            .forward_pairs(next, b, &enc_t, conds.len(), false)
-            .0;
+        let q = q_host.forward_pairs(next, b, &enc_t, conds.len(), false).0;
         tm.target_encoder += t1 - t0;
         tm.target_q += t1.elapsed();
         q
@@ -569,8 +591,9 @@ impl QModel for LogicQ {
 }
 
 /// The cached target encodings, sorted by token sequence (for a checkpoint).
-pub fn target_cache_entries(cache: &TargetEncodings) -> Vec<(Vec<u32>, Vec<f32>)> {
+pub fn target_cache_entries(cache: &TargetCache) -> Vec<(Vec<u32>, Vec<f32>)> {
     let mut entries: Vec<(Vec<u32>, Vec<f32>)> = cache
+        .encodings
         .iter()
         .map(|(tokens, row)| (tokens.clone(), row.clone()))
         .collect();
@@ -583,8 +606,8 @@ pub fn target_cache_from_entries(
     entries: &[(Vec<u32>, Vec<f32>)],
     width: usize,
     _device: &Device,
-) -> Result<TargetEncodings, String> {
-    entries
+) -> Result<TargetCache, String> {
+    let encodings = entries
         .iter()
         .map(|(tokens, row)| {
             if row.len() == width {
@@ -596,7 +619,11 @@ pub fn target_cache_from_entries(
                 ))
             }
         })
-        .collect()
+        .collect::<Result<_, _>>()?;
+    Ok(TargetCache {
+        encodings,
+        host: None,
+    })
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -630,10 +657,11 @@ fn qnet_online(
     b: usize,
     cond: &[f32],
     m: usize,
+    values: HostValues<'_>,
     tm: &mut UpdateTimings,
 ) -> (Vec<f32>, QNetTape) {
     let t0 = Instant::now();
-    let q = HostQNet::of(net);
+    let q = HostQNet::of(net, values);
     let (values, tape) = q.forward_pairs(states, b, cond, m, true);
     tm.q_forward += t0.elapsed();
     let tape = tape.expect("tape kept");
@@ -652,7 +680,7 @@ fn qnet_target(
 ) -> Vec<f32> {
     let t0 = Instant::now();
     let q = cache
-        .get_or_insert_with(|| HostQNet::of(net))
+        .get_or_insert_with(|| HostQNet::of(net, HostValues::backend()))
         .forward_pairs(next, b, cond, m, false)
         .0;
     tm.target_q += t0.elapsed();
@@ -689,9 +717,11 @@ impl QModel for WeightQ {
         b: usize,
         conds: &Self::Conds,
         _: bool,
+        values: HostValues<'_>,
         tm: &mut UpdateTimings,
     ) -> (Vec<f32>, QNetTape) {
-        qnet_online(&self.q, states, b, &weight_rows(conds), conds.len(), tm)
+        let w = weight_rows(conds);
+        qnet_online(&self.q, states, b, &w, conds.len(), values, tm)
     }
 
     fn online_next_q(
@@ -755,9 +785,10 @@ impl QModel for PlainQ {
         b: usize,
         _: &(),
         _: bool,
+        values: HostValues<'_>,
         tm: &mut UpdateTimings,
     ) -> (Vec<f32>, QNetTape) {
-        qnet_online(&self.q, states, b, &[], 1, tm)
+        qnet_online(&self.q, states, b, &[], 1, values, tm)
     }
 
     fn online_next_q(&self, tape: &QNetTape, next: &[f32], b: usize, _: &()) -> Vec<f32> {
@@ -816,14 +847,15 @@ impl QModel for BatchedQ {
         rows: usize,
         _: &(),
         _: bool,
+        values: HostValues<'_>,
         tm: &mut UpdateTimings,
     ) -> (Vec<f32>, BatchedPass) {
         let t0 = Instant::now();
-        let q = HostBatched::of(self);
-        let (values, tape) = q.forward(states, rows, true);
+        let q = HostBatched::of(self, values);
+        let (q_values, tape) = q.forward(states, rows, true);
         tm.q_forward += t0.elapsed();
         let tape = tape.expect("tape kept");
-        (values, BatchedPass { q, tape })
+        (q_values, BatchedPass { q, tape })
     }
 
     fn online_next_q(&self, tape: &BatchedPass, next: &[f32], rows: usize, _: &()) -> Vec<f32> {
@@ -840,7 +872,7 @@ impl QModel for BatchedQ {
     ) -> Vec<f32> {
         let t0 = Instant::now();
         let q = cache
-            .get_or_insert_with(|| HostBatched::of(self))
+            .get_or_insert_with(|| HostBatched::of(self, HostValues::backend()))
             .forward(next, rows, false)
             .0;
         tm.target_q += t0.elapsed();

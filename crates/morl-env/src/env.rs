@@ -55,6 +55,9 @@ pub enum ObsKind {
     OneHot,
     /// Normalised coordinates: `[row / (N − 1), col / (N − 1)]`, 2 values in `[0, 1]`.
     Coords,
+    /// Both: the one-hot cell followed by the normalised coordinates (`N² + 2` values), so that
+    /// the network can share what it learns between neighbouring cells.
+    OneHotCoords,
 }
 
 impl ObsKind {
@@ -63,29 +66,33 @@ impl ObsKind {
         match self {
             ObsKind::OneHot => size * size,
             ObsKind::Coords => 2,
+            ObsKind::OneHotCoords => size * size + 2,
         }
     }
 }
 
 impl fmt::Display for ObsKind {
-    /// `one-hot` or `coords`.
+    /// `one-hot`, `coords` or `one-hot+coords`.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(match self {
             ObsKind::OneHot => "one-hot",
             ObsKind::Coords => "coords",
+            ObsKind::OneHotCoords => "one-hot+coords",
         })
     }
 }
 
 impl FromStr for ObsKind {
     type Err = String;
-    /// Accepts `one-hot`, `onehot`, `one_hot` and `coords` (case-insensitive).
+    /// Accepts `one-hot`, `onehot`, `one_hot`, `coords` and `one-hot+coords`
+    /// (case-insensitive).
     fn from_str(s: &str) -> std::result::Result<ObsKind, String> {
         match s.to_ascii_lowercase().as_str() {
             "one-hot" | "onehot" | "one_hot" => Ok(ObsKind::OneHot),
             "coords" => Ok(ObsKind::Coords),
+            "one-hot+coords" | "onehotcoords" => Ok(ObsKind::OneHotCoords),
             _ => Err(format!(
-                "unknown observation kind {s:?} (expected one-hot or coords)"
+                "unknown observation kind {s:?} (expected one-hot, coords or one-hot+coords)"
             )),
         }
     }
@@ -339,11 +346,18 @@ impl NavEnv {
                 out.fill(0.0);
                 out[cell] = 1.0;
             }
-            ObsKind::Coords => {
+            ObsKind::Coords | ObsKind::OneHotCoords => {
+                let at = if self.obs == ObsKind::OneHotCoords {
+                    out.fill(0.0);
+                    out[cell] = 1.0;
+                    self.n_cells()
+                } else {
+                    0
+                };
                 let (row, col) = self.map.coords(cell);
                 let last = (self.size() - 1) as f32;
-                out[0] = row as f32 / last;
-                out[1] = col as f32 / last;
+                out[at] = row as f32 / last;
+                out[at + 1] = col as f32 / last;
             }
         }
     }
@@ -606,6 +620,14 @@ mod tests {
         let mut many = [0.0; 4];
         c.observe_cells(&[0, 143], &mut many);
         assert_eq!(many, [0.0, 0.0, 1.0, 1.0]);
+        // Both: the one-hot cell, then the coordinates.
+        let b = NavEnv::new(GridMap::builtin(12).unwrap(), 3, ObsKind::OneHotCoords).unwrap();
+        assert_eq!(b.obs_size(), 146);
+        let mut o = vec![9.0; 146];
+        b.observe_cell(b.map().index(11, 0), &mut o);
+        assert_eq!(o[132], 1.0);
+        assert_eq!(o[..144].iter().sum::<f32>(), 1.0);
+        assert_eq!(o[144..], [1.0, 0.0]);
     }
 
     #[test]
@@ -616,6 +638,9 @@ mod tests {
         assert!("pixels".parse::<ObsKind>().is_err());
         assert_eq!(ObsKind::OneHot.to_string(), "one-hot");
         assert_eq!(ObsKind::Coords.to_string(), "coords");
+        for k in [ObsKind::OneHot, ObsKind::Coords, ObsKind::OneHotCoords] {
+            assert_eq!(k.to_string().parse::<ObsKind>(), Ok(k));
+        }
     }
 
     #[test]

@@ -345,6 +345,7 @@ impl MoEnv for FourRoom {
         match self.obs {
             ObsKind::OneHot => N_POS + N_SHAPES,
             ObsKind::Coords => 2 + N_SHAPES,
+            ObsKind::OneHotCoords => N_POS + 2 + N_SHAPES,
         }
     }
     fn n_actions(&self) -> usize {
@@ -411,10 +412,17 @@ impl TabularModel for FourRoom {
                 obs[pos] = 1.0;
                 N_POS
             }
-            ObsKind::Coords => {
-                obs[0] = (pos / COLS) as f32 / (ROWS - 1) as f32;
-                obs[1] = (pos % COLS) as f32 / (COLS - 1) as f32;
-                2
+            ObsKind::Coords | ObsKind::OneHotCoords => {
+                let at = if self.obs == ObsKind::OneHotCoords {
+                    obs[..N_POS].fill(0.0);
+                    obs[pos] = 1.0;
+                    N_POS
+                } else {
+                    0
+                };
+                obs[at] = (pos / COLS) as f32 / (ROWS - 1) as f32;
+                obs[at + 1] = (pos % COLS) as f32 / (COLS - 1) as f32;
+                at + 2
             }
         };
         for (i, o) in obs[flags_at..flags_at + N_SHAPES].iter_mut().enumerate() {
@@ -512,10 +520,14 @@ mod tests {
 
     #[test]
     fn step_observations_and_truncation() {
-        for kind in [ObsKind::OneHot, ObsKind::Coords] {
+        for (kind, dim) in [
+            (ObsKind::OneHot, 181),
+            (ObsKind::Coords, 14),
+            (ObsKind::OneHotCoords, 183),
+        ] {
             let mut e = FourRoom::new(kind);
             let d = e.obs_dim();
-            assert_eq!(d, if kind == ObsKind::OneHot { 181 } else { 14 });
+            assert_eq!(d, dim);
             let (mut obs, mut want, mut r) = (vec![0.0; d], vec![0.0; d], [0.0; 3]);
             MoEnv::reset(&mut e, Some(3), &mut obs);
             e.observe_state(e.state(), &mut want);

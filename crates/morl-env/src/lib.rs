@@ -37,7 +37,8 @@
 //! episode under a specification ψ is the undiscounted sum over its steps of `f(r_t, ψ)`.
 //!
 //! # Observations
-//! [`ObsKind::OneHot`] (`N²` values) or [`ObsKind::Coords`] (`[row, col] / (N − 1)`).
+//! [`ObsKind::OneHot`] (`N²` values), [`ObsKind::Coords`] (`[row, col] / (N − 1)`), or
+//! [`ObsKind::OneHotCoords`] (both, one-hot first).
 //!
 //! # Environments
 //! [`MoEnv`] is the Gymnasium-like trait; [`NavEnv`] the environment (seeded [`rand_chacha`]

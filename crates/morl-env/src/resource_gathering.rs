@@ -294,6 +294,7 @@ impl MoEnv for ResourceGathering {
         match self.obs {
             ObsKind::OneHot => N_POS + 2,
             ObsKind::Coords => 4,
+            ObsKind::OneHotCoords => N_POS + 4,
         }
     }
     fn n_actions(&self) -> usize {
@@ -370,10 +371,17 @@ impl TabularModel for ResourceGathering {
                 obs[pos] = 1.0;
                 N_POS
             }
-            ObsKind::Coords => {
-                obs[0] = (pos / SIZE) as f32 / (SIZE - 1) as f32;
-                obs[1] = (pos % SIZE) as f32 / (SIZE - 1) as f32;
-                2
+            ObsKind::Coords | ObsKind::OneHotCoords => {
+                let at = if self.obs == ObsKind::OneHotCoords {
+                    obs[..N_POS].fill(0.0);
+                    obs[pos] = 1.0;
+                    N_POS
+                } else {
+                    0
+                };
+                obs[at] = (pos / SIZE) as f32 / (SIZE - 1) as f32;
+                obs[at + 1] = (pos % SIZE) as f32 / (SIZE - 1) as f32;
+                at + 2
             }
         };
         obs[at] = gold as u8 as f32;
@@ -472,10 +480,14 @@ mod tests {
 
     #[test]
     fn step_observations_and_truncation() {
-        for kind in [ObsKind::OneHot, ObsKind::Coords] {
+        for (kind, dim) in [
+            (ObsKind::OneHot, 27),
+            (ObsKind::Coords, 4),
+            (ObsKind::OneHotCoords, 29),
+        ] {
             let mut e = ResourceGathering::new(kind);
             let d = e.obs_dim();
-            assert_eq!(d, if kind == ObsKind::OneHot { 27 } else { 4 });
+            assert_eq!(d, dim);
             let (mut obs, mut want, mut r) = (vec![0.0; d], vec![0.0; d], [0.0; 3]);
             MoEnv::reset(&mut e, Some(3), &mut obs);
             e.observe_state(e.state(), &mut want);
