@@ -23,7 +23,8 @@
 //!   hand-written backward pass through time, checked against Burn's autodiff of
 //!   [`SpecEncoder::forward`] in the tests. The two directions of a layer may run on two threads;
 //!   each direction's arithmetic is the same either way, so results do not depend on it.
-//! - `σ` and `tanh` are computed from `exp` on both paths (`tanh(x) = 2σ(2x) − 1`).
+//! - `σ` and `tanh` are computed from `exp` on both paths (`tanh(x) = 2σ(2x) − 1`); the host
+//!   path's `exp` is a branch-free polynomial within 2 ulp of libm's, so its gate loops vectorise.
 
 use std::borrow::Cow;
 
@@ -672,10 +673,32 @@ pub(crate) fn gemm(
     }
 }
 
-/// `σ(x)` from `exp`.
+/// `σ(x)` from [`exp`].
 #[inline(always)]
 fn sig(x: f32) -> f32 {
-    1.0 / (1.0 + (-x).exp())
+    1.0 / (1.0 + exp(-x))
+}
+
+/// `eˣ` within 2 ulp of `f32::exp` for `x` in [−87, 88] (clamped outside), as Cephes' `expf`:
+/// `x = n·ln 2 + r`, a degree-7 polynomial in `r`, then `2ⁿ` by the exponent bits. Unlike the
+/// libm call it has no branch or call, so the gate loops around it vectorise; and it is the same
+/// `f32` arithmetic on every machine.
+#[inline(always)]
+fn exp(x: f32) -> f32 {
+    // Rounds to the nearest integer by the float format (no `floor`, which is a call on SSE2).
+    const ROUND: f32 = 12_582_912.0; // 1.5 · 2²³
+    let x = x.clamp(-87.0, 88.0);
+    let t = x * std::f32::consts::LOG2_E + ROUND;
+    let n = t - ROUND;
+    // ln 2 in two parts, so that `n·ln 2` is exact enough.
+    let r = x - n * 0.693_359_4 - n * -2.121_944_4e-4;
+    let p = ((((1.987_569_1e-4 * r + 1.398_2e-3) * r + 8.333_452e-3) * r + 4.166_579_6e-2) * r
+        + 0.166_666_65)
+        * r
+        + 0.5;
+    let y = p * (r * r) + r + 1.0;
+    let k = (t.to_bits() as i32).wrapping_sub(ROUND.to_bits() as i32);
+    y * f32::from_bits(((k + 127) << 23) as u32)
 }
 
 /// The packed layout of one batch: sequences sorted by length (longest first, stable), and for
@@ -815,6 +838,11 @@ fn forward_direction(
     let (mut tr, mut tz, mut tn, mut tg, mut tp) = (buf(), buf(), buf(), buf(), buf());
     let mut state = vec![0.0f32; pk.b * h];
     let mut gh = vec![0.0f32; pk.b * g];
+    // One row's gates, each computed in its own loop over the units (so that it vectorises).
+    let (mut r, mut z, mut n, mut ghn) =
+        (vec![0.0f32; h], vec![0.0; h], vec![0.0; h], vec![0.0; h]);
+    let (b_r, b_rest) = b_hh.split_at(h);
+    let (b_z, b_n) = b_rest.split_at(h);
     for s in 0..pk.t {
         let k = pk.active[s];
         if k == 0 {
@@ -824,28 +852,35 @@ fn forward_direction(
         for i in 0..k {
             let prow = pk.pos_row(d, s, i);
             let srow = pk.off[s] + i;
-            let gir = &gi[prow * g..(prow + 1) * g];
-            let ghr = &gh[i * g..(i + 1) * g];
-            let st = &mut state[i * h..(i + 1) * h];
-            let o = &mut out[prow * h..(prow + 1) * h];
-            for j in 0..h {
-                let r = sig(gir[j] + (ghr[j] + b_hh[j]));
-                let z = sig(gir[h + j] + (ghr[h + j] + b_hh[h + j]));
-                let ghn = ghr[2 * h + j] + b_hh[2 * h + j];
-                let n = 2.0 * sig(2.0 * (gir[2 * h + j] + r * ghn)) - 1.0;
-                let hp = st[j];
-                let hn = n + z * (hp - n);
-                if record {
-                    let e = srow * h + j;
-                    tr[e] = r;
-                    tz[e] = z;
-                    tn[e] = n;
-                    tg[e] = ghn;
-                    tp[e] = hp;
-                }
-                st[j] = hn;
-                o[j] = hn;
+            let (gi_r, gi_rest) = gi[prow * g..(prow + 1) * g].split_at(h);
+            let (gi_z, gi_n) = gi_rest.split_at(h);
+            let (gh_r, gh_rest) = gh[i * g..(i + 1) * g].split_at(h);
+            let (gh_z, gh_n) = gh_rest.split_at(h);
+            for (((o, &a), &c), &bv) in r.iter_mut().zip(gi_r).zip(gh_r).zip(b_r) {
+                *o = sig(a + (c + bv));
             }
+            for (((o, &a), &c), &bv) in z.iter_mut().zip(gi_z).zip(gh_z).zip(b_z) {
+                *o = sig(a + (c + bv));
+            }
+            for ((o, &c), &bv) in ghn.iter_mut().zip(gh_n).zip(b_n) {
+                *o = c + bv;
+            }
+            for (((o, &a), &rv), &gv) in n.iter_mut().zip(gi_n).zip(&r).zip(&ghn) {
+                *o = 2.0 * sig(2.0 * (a + rv * gv)) - 1.0;
+            }
+            let st = &mut state[i * h..(i + 1) * h];
+            if record {
+                let e = srow * h..(srow + 1) * h;
+                tr[e.clone()].copy_from_slice(&r);
+                tz[e.clone()].copy_from_slice(&z);
+                tn[e.clone()].copy_from_slice(&n);
+                tg[e.clone()].copy_from_slice(&ghn);
+                tp[e].copy_from_slice(st);
+            }
+            for ((sv, &nv), &zv) in st.iter_mut().zip(&n).zip(&z) {
+                *sv = nv + zv * (*sv - nv);
+            }
+            out[prow * h..(prow + 1) * h].copy_from_slice(st);
         }
     }
     let tape = record.then_some(DirTape {
@@ -1034,6 +1069,23 @@ mod tests {
         for (a, b) in junk.iter().zip(&clean) {
             assert!((a - b).abs() < 1e-5);
         }
+    }
+
+    #[test]
+    fn exp_is_within_two_ulp_of_libm() {
+        let mut worst = 0.0f64;
+        for i in 0..350_000 {
+            let x = -87.0 + i as f32 * 0.0005;
+            let (got, want) = (f64::from(exp(x)), f64::from(x.exp()));
+            worst = worst.max((got - want).abs() / want);
+        }
+        // 2 ulp of f32 are 2.4e-7 relative at worst.
+        assert!(worst < 2.4e-7, "relative error {worst}");
+        assert_eq!(exp(0.0), 1.0);
+        // Clamped outside [−87, 88]: finite, positive, and σ saturates.
+        assert!(exp(1000.0).is_finite() && exp(-1000.0) > 0.0);
+        assert_eq!(sig(200.0), 1.0);
+        assert!(sig(-200.0) < 1e-37);
     }
 
     /// A plain reference GRU (PyTorch's equations, one step at a time) on host vectors.
