@@ -459,7 +459,7 @@ impl HostBatched {
         );
         for i in 0..self.n {
             let own = &states[i * b * s..(i + 1) * b * s];
-            let distinct = DistinctRows::of(own, b, s);
+            let mut distinct = DistinctRows::of(own, b, s);
             let first = self.layer(i, 0);
             let a = first.forward_input(distinct.rows(own), distinct.len());
             let rest: Vec<LinRef<'_>> = (1..self.layers.len()).map(|l| self.layer(i, l)).collect();
@@ -467,7 +467,7 @@ impl HostBatched {
             q.extend_from_slice(&distinct.expand(out, 1, a_out));
             if keep {
                 acts.push(kept);
-                kept_states.push(distinct.rows(own).to_vec());
+                kept_states.push(distinct.take_rows(own, s));
                 distincts.push(distinct);
             }
         }

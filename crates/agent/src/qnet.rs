@@ -377,15 +377,27 @@ impl DistinctRows {
         self.n
     }
 
+    fn all_distinct(&self) -> bool {
+        self.n == self.index.len()
+    }
+
     /// The distinct rows `[n, cols]` of `x` (the input this was made of).
     pub(crate) fn rows<'a>(&'a self, x: &'a [f32]) -> &'a [f32] {
         self.rows.as_deref().unwrap_or(x)
     }
 
+    /// The distinct rows `[n, cols]` of `x` (the input this was made of) as an owned buffer,
+    /// moved out of `self` (which still expands and reduces).
+    pub(crate) fn take_rows(&mut self, x: &[f32], cols: usize) -> Vec<f32> {
+        self.rows
+            .take()
+            .unwrap_or_else(|| x[..self.n * cols].to_vec())
+    }
+
     /// Values `[M·n, A]` of the distinct rows (row `m·n + d`) as values `[M·B, A]` of the input's
     /// rows (row `m·B + b`).
     pub(crate) fn expand(&self, v: Vec<f32>, m: usize, a: usize) -> Vec<f32> {
-        if self.rows.is_none() {
+        if self.all_distinct() {
             return v;
         }
         let mut out = Vec::with_capacity(m * self.index.len() * a);
@@ -400,7 +412,7 @@ impl DistinctRows {
     /// The gradient `[M·n, A]` of the distinct rows from that of the input's rows `[M·B, A]` (the
     /// rows of each distinct row added in order): the transpose of [`Self::expand`].
     pub(crate) fn reduce(&self, g: Vec<f32>, m: usize, a: usize) -> Vec<f32> {
-        if self.rows.is_none() {
+        if self.all_distinct() {
             return g;
         }
         let mut out = vec![0.0f32; m * self.n * a];
@@ -692,17 +704,20 @@ impl HostQNet {
         let rest: Vec<LinRef<'_>> = self.rest.iter().map(HostLinear::as_ref).collect();
         let (q, acts) = mlp_tail(&rest, a, m * b, keep);
         let q = distinct.expand(q, m, self.n_actions());
-        let tape = keep.then(|| QTape {
-            states: distinct.rows(states)[..b * self.first_state.d_in].to_vec(),
-            distinct,
-            b,
-            m,
-            cond: if self.first_cond.is_some() {
-                cond[..m * self.cond_dim()].to_vec()
-            } else {
-                Vec::new()
-            },
-            acts,
+        let tape = keep.then(|| {
+            let mut distinct = distinct;
+            QTape {
+                states: distinct.take_rows(states, self.first_state.d_in),
+                distinct,
+                b,
+                m,
+                cond: if self.first_cond.is_some() {
+                    cond[..m * self.cond_dim()].to_vec()
+                } else {
+                    Vec::new()
+                },
+                acts,
+            }
         });
         (q, tape)
     }

@@ -525,15 +525,16 @@ impl QModel for LogicQ {
         conds: &Self::Conds,
         tm: &mut UpdateTimings,
     ) -> Vec<f32> {
-        // Encode only the specs whose target encoding is not cached.
         let t0 = Instant::now();
         let TargetCache { encodings, host } = cache;
+        // The target network's parameters, read once per target period.
         let (q_host, enc_host) = host.get_or_insert_with(|| {
             (
                 HostQNet::of(&self.q, HostValues::backend()),
                 self.encoder.host_weights(HostValues::backend()),
             )
         });
+        // Encode only the specs whose target encoding is not cached.
         let mut missing: Vec<Vec<u32>> = Vec::new();
         for sp in conds {
             if !encodings.contains_key(sp) && !missing.contains(sp) {
