@@ -69,6 +69,30 @@ impl ObsKind {
             ObsKind::OneHotCoords => size * size + 2,
         }
     }
+
+    /// Writes the position part of an observation of this kind for cell `pos` (`row·cols + col`)
+    /// of a `rows × cols` grid into `obs`: the one-hot cell, the normalised `[row, col]`, or both
+    /// (one-hot first). Returns its length (where the world's further values start).
+    pub(crate) fn observe_position(
+        self,
+        pos: usize,
+        rows: usize,
+        cols: usize,
+        obs: &mut [f32],
+    ) -> usize {
+        let mut at = 0;
+        if self != ObsKind::Coords {
+            obs[..rows * cols].fill(0.0);
+            obs[pos] = 1.0;
+            at = rows * cols;
+        }
+        if self != ObsKind::OneHot {
+            obs[at] = (pos / cols) as f32 / (rows - 1) as f32;
+            obs[at + 1] = (pos % cols) as f32 / (cols - 1) as f32;
+            at += 2;
+        }
+        at
+    }
 }
 
 impl fmt::Display for ObsKind {
@@ -340,26 +364,9 @@ impl NavEnv {
     /// If `out` is shorter than `obs_size()` or `cell >= n_cells()`.
     pub fn observe_cell(&self, cell: usize, out: &mut [f32]) {
         assert!(cell < self.n_cells(), "cell {cell} outside the map");
-        let out = &mut out[..self.obs_size()];
-        match self.obs {
-            ObsKind::OneHot => {
-                out.fill(0.0);
-                out[cell] = 1.0;
-            }
-            ObsKind::Coords | ObsKind::OneHotCoords => {
-                let at = if self.obs == ObsKind::OneHotCoords {
-                    out.fill(0.0);
-                    out[cell] = 1.0;
-                    self.n_cells()
-                } else {
-                    0
-                };
-                let (row, col) = self.map.coords(cell);
-                let last = (self.size() - 1) as f32;
-                out[at] = row as f32 / last;
-                out[at + 1] = col as f32 / last;
-            }
-        }
+        let n = self.size();
+        self.obs
+            .observe_position(cell, n, n, &mut out[..self.obs_size()]);
     }
 
     /// Writes the observations of several cells into `out`, row-major `[cells.len() × obs_size()]`.

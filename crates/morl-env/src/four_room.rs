@@ -406,25 +406,7 @@ impl TabularModel for FourRoom {
     fn observe_state(&self, state: usize, obs: &mut [f32]) {
         let pos = state / N_MASKS;
         let mask = state & MASK;
-        let flags_at = match self.obs {
-            ObsKind::OneHot => {
-                obs[..N_POS].fill(0.0);
-                obs[pos] = 1.0;
-                N_POS
-            }
-            ObsKind::Coords | ObsKind::OneHotCoords => {
-                let at = if self.obs == ObsKind::OneHotCoords {
-                    obs[..N_POS].fill(0.0);
-                    obs[pos] = 1.0;
-                    N_POS
-                } else {
-                    0
-                };
-                obs[at] = (pos / COLS) as f32 / (ROWS - 1) as f32;
-                obs[at + 1] = (pos % COLS) as f32 / (COLS - 1) as f32;
-                at + 2
-            }
-        };
+        let flags_at = self.obs.observe_position(pos, ROWS, COLS, obs);
         for (i, o) in obs[flags_at..flags_at + N_SHAPES].iter_mut().enumerate() {
             *o = ((mask >> i) & 1) as f32;
         }

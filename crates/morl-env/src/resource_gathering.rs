@@ -365,25 +365,7 @@ impl TabularModel for ResourceGathering {
     fn observe_state(&self, state: usize, obs: &mut [f32]) {
         let pos = state / 4;
         let (gold, gem) = self.flags(state);
-        let at = match self.obs {
-            ObsKind::OneHot => {
-                obs[..N_POS].fill(0.0);
-                obs[pos] = 1.0;
-                N_POS
-            }
-            ObsKind::Coords | ObsKind::OneHotCoords => {
-                let at = if self.obs == ObsKind::OneHotCoords {
-                    obs[..N_POS].fill(0.0);
-                    obs[pos] = 1.0;
-                    N_POS
-                } else {
-                    0
-                };
-                obs[at] = (pos / SIZE) as f32 / (SIZE - 1) as f32;
-                obs[at + 1] = (pos % SIZE) as f32 / (SIZE - 1) as f32;
-                at + 2
-            }
-        };
+        let at = self.obs.observe_position(pos, SIZE, SIZE, obs);
         obs[at] = gold as u8 as f32;
         obs[at + 1] = gem as u8 as f32;
     }
