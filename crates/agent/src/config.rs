@@ -34,7 +34,7 @@
 //! |---|---|---|---|---|---|
 //! | none (`updates_per_round` 1, γ .8) | .816 | .784 | .841 | .726 | .678 / .710 / .691 (mean .693) |
 //! | `updates_per_round` 2 (twice the updates per environment step) | .870 | .822 | .887 | .791 | .783 / .751 / .745 (mean .760) |
-//! | `updates_per_round` 4 | – | – | – | – | .809 (.803 at 40k) |
+//! | `updates_per_round` 4 | – | – | – | – | .809 / .812 / .804 (mean .808) |
 //! | state input one-hot cell and coordinates (`obs = "OneHotCoords"`) | – | – | – | – | .700 (slower early: .13 at 15k) |
 //! | γ .9 | – | – | – | – | .650 |
 //! | γ .95 | – | – | – | – | .590 |
@@ -43,7 +43,7 @@
 //!
 //! Twice the updates per environment step is the strongest lever measured there: it helps every
 //! panel measured, and on 20×20 / 6 every seed scores above every seed of the default, at twice
-//! the learning cost; four times gains less again (.678 → .783 → .809 on seed 0). Coordinates
+//! the learning cost; four times gains less again (means over 3 seeds .693 → .760 → .808). Coordinates
 //! beside the one-hot cell change nothing measurable (one seed, within the seeds' spread). A longer horizon (γ) is worse on the whole, although the specs it was meant
 //! for (reach the far column) do improve.
 //!
