@@ -48,6 +48,7 @@ pub struct FusedAdam {
 }
 
 use crate::qnet::to_host as host;
+use crate::simd::{Simd, WithSimd, wide};
 
 /// `x`, or 0 where `x` is subnormal (see the module docs); branch-free, so the loops stay vectorised.
 #[inline(always)]
@@ -68,6 +69,31 @@ impl FusedAdam {
     /// first step); returns the new moments. The expressions of Burn's
     /// `AdaptiveMomentum::transform` and `Adam::step`, element by element.
     fn step_host(&self, lr: f32, p: &mut [f32], g: &[f32], state: Option<Moments>) -> Moments {
+        struct Op<'a>(
+            &'a FusedAdam,
+            f32,
+            &'a mut [f32],
+            &'a [f32],
+            Option<Moments>,
+        );
+        impl WithSimd for Op<'_> {
+            type Output = Moments;
+            #[inline(always)]
+            fn with_simd<S: Simd>(self, _: S) -> Moments {
+                self.0.step_host_inline(self.1, self.2, self.3, self.4)
+            }
+        }
+        wide(Op(self, lr, p, g, state))
+    }
+
+    #[inline(always)]
+    fn step_host_inline(
+        &self,
+        lr: f32,
+        p: &mut [f32],
+        g: &[f32],
+        state: Option<Moments>,
+    ) -> Moments {
         let (b1, b2) = (self.beta_1, self.beta_2);
         let (f1, f2) = (1.0 - b1, 1.0 - b2);
         let (time, m, v) = match state {
@@ -126,12 +152,25 @@ pub struct HostAdam {
     /// The value each parameter was given by the last step, so that the next step need not read
     /// it back from the backend (valid because a learner's online model changes only by
     /// [`HostAdam::step`]; states loaded by [`HostAdam::from_bytes`] start without values).
-    values: HashMap<ParamId, Vec<f32>>,
+    values: HashMap<ParamId, Arc<Vec<f32>>>,
 }
 
 /// `g` scaled so that its L2 norm is at most `max_norm` (Burn's `GradientClipping::Norm`; the
 /// squares are summed in eight `f32` lanes, then in `f64`).
 fn clip_norm(g: &mut [f32], max_norm: f32) {
+    struct Op<'a>(&'a mut [f32], f32);
+    impl WithSimd for Op<'_> {
+        type Output = ();
+        #[inline(always)]
+        fn with_simd<S: Simd>(self, _: S) {
+            clip_norm_inline(self.0, self.1)
+        }
+    }
+    wide(Op(g, max_norm))
+}
+
+#[inline(always)]
+fn clip_norm_inline(g: &mut [f32], max_norm: f32) {
     let mut lanes = [0.0f32; 8];
     let chunks = g.chunks_exact(8);
     let tail: f64 = chunks.remainder().iter().map(|&x| f64::from(x * x)).sum();
@@ -178,8 +217,8 @@ impl HostAdam {
     }
 
     /// The value the last step gave the parameter `id` (`None` before its first step here).
-    pub(crate) fn value(&self, id: ParamId) -> Option<&[f32]> {
-        self.values.get(&id).map(Vec::as_slice)
+    pub(crate) fn value(&self, id: ParamId) -> Option<&Arc<Vec<f32>>> {
+        self.values.get(&id)
     }
 
     /// The state as a Burn optimiser record (burnpack bytes: an `AdamState` per parameter that
@@ -279,8 +318,9 @@ impl ModuleMapper for Stepper<'_> {
         let dims = tensor.dims();
         let device = tensor.device().inner();
         let n: usize = dims.iter().product();
+        // The last step's values, without a copy unless a host pass still holds them.
         let mut p = match self.adam.values.remove(&id) {
-            Some(v) if v.len() == n => v,
+            Some(v) if v.len() == n => Arc::unwrap_or_clone(v),
             _ => host(tensor.inner()),
         };
         assert_eq!(g.len(), p.len(), "a gradient of the wrong size");
@@ -291,7 +331,7 @@ impl ModuleMapper for Stepper<'_> {
         let mo = self.adam.adam.step_host(self.lr, &mut p, &g, state);
         self.adam.states.insert(id, mo);
         let mut t = Tensor::<D>::from_data(TensorData::new(p.clone(), dims), &device);
-        self.adam.values.insert(id, p);
+        self.adam.values.insert(id, Arc::new(p));
         if autodiff {
             // Not `require_grad`: Burn's autodiff registers every such leaf in its graph and,
             // as no backward pass ever runs on it (the gradients are the host's), never frees

@@ -34,7 +34,8 @@ use burn::tensor::{Device, Int, Tensor, TensorData};
 use faer::linalg::matmul::matmul;
 use faer::{Accum, MatMut, MatRef, Par};
 
-use crate::qnet::{HostValues, ParamInit, to_host};
+use crate::qnet::{HostParam, HostValues, ParamInit, to_host};
+use crate::simd::widened;
 
 /// Configuration of a [`SpecEncoder`].
 #[derive(Config, Debug)]
@@ -761,13 +762,13 @@ impl Packing {
 #[derive(Clone)]
 struct HostLayer {
     /// `[2, F, 3H]`.
-    w_ih: Vec<f32>,
+    w_ih: HostParam,
     /// `[2, 3H]`.
-    b_ih: Vec<f32>,
+    b_ih: HostParam,
     /// `[2, H, 3H]`.
-    w_hh: Vec<f32>,
+    w_hh: HostParam,
     /// `[2, 3H]`.
-    b_hh: Vec<f32>,
+    b_hh: HostParam,
 }
 
 impl HostLayer {
@@ -813,10 +814,16 @@ pub struct EncoderTape {
     dirs: Vec<[DirTape; 2]>,
 }
 
-/// The recurrence of direction `d` of one layer over its input gates `gi` (`[R, 3H]`,
-/// position-major, biases included): its outputs `[R, H]` (position-major) and, with `record`,
-/// its tape.
-fn forward_direction(
+widened! {
+    /// The recurrence of direction `d` of one layer over its input gates `gi` (`[R, 3H]`,
+    /// position-major, biases included): its outputs `[R, H]` (position-major) and, with `record`,
+    /// its tape.
+    fn forward_direction<'a>(pk: &'a Packing, d: usize, h: usize, gi: &'a [f32], w_hh: &'a [f32], b_hh: &'a [f32], record: bool) -> (Vec<f32>, Option<DirTape>) = forward_direction_body;
+}
+
+/// The body of [`forward_direction`] (inlined into its SIMD-dispatched copies).
+#[inline(always)]
+fn forward_direction_body(
     pk: &Packing,
     d: usize,
     h: usize,
@@ -907,12 +914,18 @@ struct DirGrads {
     dx: Option<Vec<f32>>,
 }
 
-/// Backward through time of direction `d` (reset-after GRU, see the module docs): with
-/// `h' = n + z ⊙ (h − n)`, `n = tanh(a_n)`, `a_n = gi_n + r ⊙ ghn`, `r, z = σ(a_{r,z})`:
-/// `∂a_n = ∂h'(1 − z)(1 − n²)`, `∂a_z = ∂h'(h − n) z(1 − z)`, `∂a_r = ∂a_n · ghn · r(1 − r)`,
-/// `∂ghn = ∂a_n ⊙ r`, `∂h = ∂h' ⊙ z + [∂a_r, ∂a_z, ∂ghn]·W_hhᵀ`. `d_y`: the gradient of the
-/// layer output `[R, 2H]` (this direction's half is read).
-fn backward_direction(
+widened! {
+    /// Backward through time of direction `d` (reset-after GRU, see the module docs): with
+    /// `h' = n + z ⊙ (h − n)`, `n = tanh(a_n)`, `a_n = gi_n + r ⊙ ghn`, `r, z = σ(a_{r,z})`:
+    /// `∂a_n = ∂h'(1 − z)(1 − n²)`, `∂a_z = ∂h'(h − n) z(1 − z)`, `∂a_r = ∂a_n · ghn · r(1 − r)`,
+    /// `∂ghn = ∂a_n ⊙ r`, `∂h = ∂h' ⊙ z + [∂a_r, ∂a_z, ∂ghn]·W_hhᵀ`. `d_y`: the gradient of the
+    /// layer output `[R, 2H]` (this direction's half is read).
+    fn backward_direction<'a>(pk: &'a Packing, d: usize, h: usize, tp: &'a DirTape, d_y: &'a [f32], w_hh: &'a [f32]) -> DirGrads = backward_direction_body;
+}
+
+/// The body of [`backward_direction`] (inlined into its SIMD-dispatched copies).
+#[inline(always)]
+fn backward_direction_body(
     pk: &Packing,
     d: usize,
     h: usize,

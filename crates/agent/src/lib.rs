@@ -5,7 +5,7 @@
 //! Training: [`config`], [`replay`] (over [`obs_table`]), [`schedule`], [`curriculum`], [`train`]
 //! (the one loop, over any `morl_env::MoEnv` and any conditioning), [`eval`] (navigation worlds),
 //! [`scoring`] (exact scores in any tabular world), [`checkpoint`], [`agentfile`] (trained-agent files),
-//! [`adam`] (a fused Adam for CPU backends).
+//! [`adam`] (a fused Adam for CPU backends); `simd` (run-time SIMD dispatch of the host loops).
 
 pub mod encoder;
 pub mod model;
@@ -23,6 +23,7 @@ pub mod obs_table;
 pub mod replay;
 pub mod schedule;
 pub mod scoring;
+mod simd;
 pub mod train;
 
 pub use error::{Error, Result};

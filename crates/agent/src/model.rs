@@ -12,8 +12,8 @@ use burn::tensor::{Device, Int, Tensor};
 
 use crate::encoder::{SpecEncoder, SpecEncoderConfig};
 use crate::qnet::{
-    DistinctRows, HostValues, LinRef, ParamInit, QNetwork, QNetworkConfig, argmax_rows, col_sums,
-    input_weight_grad, mlp_tail, mlp_tail_backward, to_host,
+    DistinctRows, HostParam, HostValues, LinRef, ParamInit, QNetwork, QNetworkConfig, argmax_rows,
+    col_sums, input_weight_grad, mlp_tail, mlp_tail_backward, to_host,
 };
 
 /// Greedy actions from Q-values `[M, B, A]` (or `[B, A]`) flattened to rows of `A`.
@@ -395,7 +395,7 @@ impl BatchedQ {
 pub struct HostBatched {
     n: usize,
     /// Per layer: weights `[N, in, out]`, biases `[N, out]`, `in`, `out`.
-    layers: Vec<(Vec<f32>, Vec<f32>, usize, usize)>,
+    layers: Vec<(HostParam, HostParam, usize, usize)>,
 }
 
 /// What [`HostBatched::forward`] keeps for [`HostBatched::backward`].

@@ -8,6 +8,7 @@
 //! seeded ChaCha8 stream, so that a seed fixes the initial weights on every backend.
 
 use std::collections::HashMap;
+use std::sync::Arc;
 
 use burn::config::Config;
 use burn::module::{Module, Param};
@@ -21,6 +22,7 @@ use rand_chacha::rand_core::SeedableRng;
 
 use crate::adam::HostAdam;
 use crate::encoder::gemm;
+use crate::simd::widened;
 
 /// A seeded parameter initialiser (uniform `±bound`), shared by the agent's modules.
 pub(crate) struct ParamInit {
@@ -260,20 +262,24 @@ impl<'a> HostValues<'a> {
         Self { adam: Some(adam) }
     }
 
-    /// The values of `p` (row-major).
-    pub(crate) fn read<const D: usize>(&self, p: &Param<Tensor<D>>) -> Vec<f32> {
+    /// The values of `p` (row-major), shared with the optimiser where it holds them.
+    pub(crate) fn read<const D: usize>(&self, p: &Param<Tensor<D>>) -> HostParam {
         match self.adam.and_then(|a| a.value(p.id)) {
-            Some(v) => v.to_vec(),
-            None => to_host(p.val().inner()),
+            Some(v) => Arc::clone(v),
+            None => Arc::new(to_host(p.val().inner())),
         }
     }
 }
 
+/// A parameter's values on the host (row-major), shared between the optimiser, which wrote them,
+/// and the host passes that read them (see [`HostValues`]).
+pub(crate) type HostParam = Arc<Vec<f32>>;
+
 /// A linear layer's parameters on the host: weight `[in, out]` row-major, bias `[out]` (empty
 /// when the layer has none).
 pub(crate) struct HostLinear {
-    pub(crate) w: Vec<f32>,
-    pub(crate) b: Vec<f32>,
+    pub(crate) w: HostParam,
+    pub(crate) b: HostParam,
     pub(crate) d_in: usize,
     pub(crate) d_out: usize,
 }
@@ -292,7 +298,9 @@ impl HostLinear {
         let [d_in, d_out] = l.weight.shape().dims::<2>();
         Self {
             w: values.read(&l.weight),
-            b: l.bias.as_ref().map_or_else(Vec::new, |b| values.read(b)),
+            b: l.bias
+                .as_ref()
+                .map_or_else(Default::default, |b| values.read(b)),
             d_in,
             d_out,
         }
@@ -339,6 +347,17 @@ pub(crate) struct DistinctRows {
     index: Vec<usize>,
 }
 
+/// The run of entries the scans for nonzeros test at once (see [`all_zero_bits`]).
+const ZERO_RUN: usize = 16;
+
+/// Whether every entry of `x` is `+0.0` (a branch-free test that vectorises, so that the scans
+/// of mostly-zero one-hot rows skip their zero runs; entries with other bits, `-0.0` among them,
+/// are then looked at one by one).
+#[inline]
+fn all_zero_bits(x: &[f32]) -> bool {
+    x.iter().fold(0u32, |acc, v| acc | v.to_bits()) == 0
+}
+
 impl DistinctRows {
     pub(crate) fn of(x: &[f32], rows: usize, cols: usize) -> Self {
         let row = |r: usize| &x[r * cols..(r + 1) * cols];
@@ -348,10 +367,16 @@ impl DistinctRows {
         let mut index = Vec::with_capacity(rows);
         for r in 0..rows {
             let mut h = 0xcbf2_9ce4_8422_2325u64;
-            for (c, v) in row(r).iter().enumerate() {
-                let bits = v.to_bits();
-                if bits != 0 {
-                    h = (h ^ ((c as u64) << 32 | u64::from(bits))).wrapping_mul(0x0100_0000_01b3);
+            for (k, chunk) in row(r).chunks(ZERO_RUN).enumerate() {
+                if all_zero_bits(chunk) {
+                    continue;
+                }
+                for (i, v) in chunk.iter().enumerate() {
+                    let (c, bits) = (k * ZERO_RUN + i, v.to_bits());
+                    if bits != 0 {
+                        h = (h ^ ((c as u64) << 32 | u64::from(bits)))
+                            .wrapping_mul(0x0100_0000_01b3);
+                    }
                 }
             }
             let same = by_hash.entry(h).or_default();
@@ -450,13 +475,18 @@ impl SparseRows {
         };
         sp.starts.push(0);
         for row in x.chunks_exact(cols.max(1)).take(rows) {
-            for (c, &v) in row.iter().enumerate() {
-                if v != 0.0 {
-                    if sp.cols.len() == limit {
-                        return None;
+            for (k, chunk) in row.chunks(ZERO_RUN).enumerate() {
+                if all_zero_bits(chunk) {
+                    continue;
+                }
+                for (i, &v) in chunk.iter().enumerate() {
+                    if v != 0.0 {
+                        if sp.cols.len() == limit {
+                            return None;
+                        }
+                        sp.cols.push(k * ZERO_RUN + i);
+                        sp.vals.push(v);
                     }
-                    sp.cols.push(c);
-                    sp.vals.push(v);
                 }
             }
             sp.starts.push(sp.cols.len());
@@ -560,10 +590,16 @@ pub(crate) fn col_sums(m: &[f32], cols: usize) -> Vec<f32> {
     acc
 }
 
-/// The further layers' forward pass from the first layer's pre-activations `a` (`rows` rows)
-/// through `rest` (ReLU before each), keeping each layer's input (the post-ReLU activations)
-/// when `keep`: the output and the kept activations.
-pub(crate) fn mlp_tail(
+widened! {
+    /// The further layers' forward pass from the first layer's pre-activations `a` (`rows` rows)
+    /// through `rest` (ReLU before each), keeping each layer's input (the post-ReLU activations)
+    /// when `keep`: the output and the kept activations.
+    pub(crate) fn mlp_tail<'a>(rest: &'a [LinRef<'a>], a: Vec<f32>, rows: usize, keep: bool) -> (Vec<f32>, Vec<Vec<f32>>) = mlp_tail_body;
+}
+
+/// The body of [`mlp_tail`] (inlined into its SIMD-dispatched copies).
+#[inline(always)]
+fn mlp_tail_body(
     rest: &[LinRef<'_>],
     mut a: Vec<f32>,
     rows: usize,
@@ -584,10 +620,16 @@ pub(crate) fn mlp_tail(
     (a, acts)
 }
 
-/// The backward pass of [`mlp_tail`]: given `d` (the output's gradient, `rows` rows), the
-/// gradients `(W, b)` of each `rest` layer (in order) and the gradient of the first layer's
-/// pre-activations.
-pub(crate) fn mlp_tail_backward(
+widened! {
+    /// The backward pass of [`mlp_tail`]: given `d` (the output's gradient, `rows` rows), the
+    /// gradients `(W, b)` of each `rest` layer (in order) and the gradient of the first layer's
+    /// pre-activations.
+    pub(crate) fn mlp_tail_backward<'a>(rest: &'a [LinRef<'a>], acts: &'a [Vec<f32>], d: Vec<f32>, rows: usize) -> (Vec<LinearGrads>, Vec<f32>) = mlp_tail_backward_body;
+}
+
+/// The body of [`mlp_tail_backward`] (inlined into its SIMD-dispatched copies).
+#[inline(always)]
+fn mlp_tail_backward_body(
     rest: &[LinRef<'_>],
     acts: &[Vec<f32>],
     mut d: Vec<f32>,
