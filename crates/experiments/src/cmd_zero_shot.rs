@@ -12,11 +12,13 @@ use serde::Serialize;
 use crate::figures::{self, zero_shot_title};
 use crate::metrics;
 use crate::plan::{self, EngineArgs, PlannedJob, Stage};
+use crate::pool;
 use crate::progress::Bars;
 use crate::runfs::RunDir;
 use crate::settings::{self, CommonArgs, ExperimentConfig};
 use crate::stats::{AgentSummary, print_summary};
-use crate::zero_shot::{self, GridConfig, ZeroShotConfig, run_config_only};
+use crate::world::World;
+use crate::zero_shot::{self, GridConfig, Setup, ZeroShotConfig, run_config_only};
 use crate::{CmdResult, Failure};
 
 /// `zero-shot`.
@@ -258,25 +260,56 @@ fn grid_run(
 ) -> CmdResult {
     let start = Instant::now();
     let bars = Bars::new();
+    let panels = panels(c);
+    if let Some(only) = only {
+        // One job of a planned run: only its panel's world is loaded.
+        let mut first = 0;
+        for p in &panels {
+            let n_jobs = zero_shot::job_labels(&p.config, &p.prefix()).len();
+            if (first..first + n_jobs).contains(&only) {
+                let sub = dir.root().join(p.folder());
+                let local = Some(only - first);
+                run_config_only(&p.config, &sub, device, threads, &bars, &p.prefix(), local)?;
+                return Ok(());
+            }
+            first += n_jobs;
+        }
+        return Err(Failure::other(
+            "the job number is past the grid's last panel",
+        ));
+    }
+    // Every panel's jobs in one pool, in panel order, so that no core idles while a panel's
+    // last job runs (the results do not depend on how the jobs are scheduled).
+    let worlds = panels
+        .iter()
+        .map(|p| World::load(&p.config))
+        .collect::<Result<Vec<_>, _>>()?;
+    let plans: Vec<_> = panels
+        .iter()
+        .zip(&worlds)
+        .map(|(p, w)| zero_shot::eval_plan(&p.config, w))
+        .collect();
+    let setups: Vec<_> = panels
+        .iter()
+        .map(|p| Setup::new(&p.config, &dir.root().join(p.folder()), &bars, &p.prefix()))
+        .collect();
+    let mut jobs = Vec::new();
+    let mut labels = Vec::new();
+    let mut counts = Vec::new();
+    for (((p, w), plan), setup) in panels.iter().zip(&worlds).zip(&plans).zip(&setups) {
+        let panel_jobs = setup.jobs(w, plan, device);
+        counts.push(panel_jobs.len());
+        jobs.extend(panel_jobs);
+        labels.extend(zero_shot::job_labels(&p.config, &p.prefix()));
+    }
+    let Some(done) = pool::run_named(threads, jobs, &labels, None, "the grid")? else {
+        return Ok(());
+    };
+    let mut done = done.into_iter();
     let mut all_rows = Vec::new();
     let mut summaries = Vec::new();
-    let mut first = 0;
-    for p in panels(c) {
-        let n_jobs = zero_shot::job_labels(&p.config, &p.prefix()).len();
-        let local = match only {
-            None => None,
-            Some(i) if (first..first + n_jobs).contains(&i) => Some(i - first),
-            Some(_) => {
-                first += n_jobs;
-                continue;
-            }
-        };
-        first += n_jobs;
-        let sub = dir.root().join(p.folder());
-        let res = run_config_only(&p.config, &sub, device, threads, &bars, &p.prefix(), local)?;
-        let Some(res) = res else {
-            return Ok(());
-        };
+    for (p, n_jobs) in panels.iter().zip(counts) {
+        let res = zero_shot::result(done.by_ref().take(n_jobs).collect());
         let (n, k) = (p.size, p.objectives);
         let title = format!("{n}x{n}, {k} objectives");
         print_summary(&title, &res.summary);
@@ -289,13 +322,8 @@ fn grid_run(
             r.agent = format!("{n}x{n}/{k}obj/{}", r.agent);
             r
         }));
-        metrics::write_metrics(&dir.path("metrics.csv"), &all_rows)?;
     }
-    if only.is_some() {
-        return Err(Failure::other(
-            "the job number is past the grid's last panel",
-        ));
-    }
+    metrics::write_metrics(&dir.path("metrics.csv"), &all_rows)?;
     let files = figures::grid_figures(dir.root(), &all_rows, c)?;
     let wall = start.elapsed().as_secs_f64();
     dir.write_json(

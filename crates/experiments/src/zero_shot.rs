@@ -327,94 +327,147 @@ pub fn run_config_only(
     only: Option<usize>,
 ) -> Result<Option<ZeroShotResult>, Failure> {
     let world = World::load(c)?;
-    let bars = &bars.in_folder(dir);
-    let plan = EvalPlan {
+    let plan = eval_plan(c, &world);
+    let setup = Setup::new(c, dir, bars, label_prefix);
+    let jobs = setup.jobs(&world, &plan, device);
+    let labels = job_labels(c, label_prefix);
+    let Some(done) = pool::run_named(threads, jobs, &labels, only, "the zero-shot run")? else {
+        return Ok(None);
+    };
+    Ok(Some(result(done)))
+}
+
+/// How a configuration's runs are evaluated in `world` (loaded from it).
+pub fn eval_plan<'a>(c: &ZeroShotConfig, world: &'a World) -> EvalPlan<'a> {
+    EvalPlan {
         scorer: &world.scorer,
         test: &world.test,
         every: c.eval_every,
         episodes: c.episodes,
         seed: seeds::EVAL_EPISODES.seed(c.seed, 0),
-    };
-    let baseline_specs = &world.test[..c.baselines.min(world.test.len())];
-    let mut agent_cfgs: Vec<(String, u64, TrainConfig)> = Vec::new();
-    let mut baseline_cfgs: Vec<(u64, TrainConfig)> = Vec::new();
-    for (label, seed, enabled) in agent_labels(c) {
-        let mut t = c.train.clone();
-        t.seed = seed;
-        t.total_steps = c.steps;
-        t.curriculum.enabled = enabled;
-        agent_cfgs.push((label.to_string(), seed, t));
     }
-    for s in 0..c.seeds {
-        let seed = c.seed + s as u64;
-        if !baseline_specs.is_empty() {
+}
+
+/// The result of a configuration's jobs, given their outputs in job order.
+pub fn result(done: Vec<Vec<Row>>) -> ZeroShotResult {
+    let rows: Vec<Row> = done.into_iter().flatten().collect();
+    let summary = stats::summarise(&rows);
+    ZeroShotResult { rows, summary }
+}
+
+/// What a configuration's jobs share besides its world: their training settings, progress bars
+/// and output folders. [`Setup::jobs`] borrows it, so that several configurations' jobs (the
+/// panels of `grid`) can run in one pool.
+pub struct Setup<'c> {
+    c: &'c ZeroShotConfig,
+    bars: Bars,
+    label_prefix: String,
+    ck_dir: PathBuf,
+    /// Each logic agent: label, seed, training settings.
+    agents: Vec<(String, u64, TrainConfig)>,
+    /// Each seed's baseline settings.
+    baselines: Vec<(u64, TrainConfig)>,
+}
+
+impl<'c> Setup<'c> {
+    /// The setup of `c`'s run into `dir`; its jobs are named `label_prefix` + [`job_labels`].
+    pub fn new(c: &'c ZeroShotConfig, dir: &Path, bars: &Bars, label_prefix: &str) -> Self {
+        let mut agents = Vec::new();
+        for (label, seed, enabled) in agent_labels(c) {
             let mut t = c.train.clone();
             t.seed = seed;
             t.total_steps = c.steps;
-            t.batch_size = c.baseline_batch_size;
-            baseline_cfgs.push((seed, t));
+            t.curriculum.enabled = enabled;
+            agents.push((label.to_string(), seed, t));
+        }
+        let mut baselines = Vec::new();
+        if c.baselines.min(c.test_specs) > 0 {
+            for s in 0..c.seeds {
+                let seed = c.seed + s as u64;
+                let mut t = c.train.clone();
+                t.seed = seed;
+                t.total_steps = c.steps;
+                t.batch_size = c.baseline_batch_size;
+                baselines.push((seed, t));
+            }
+        }
+        Setup {
+            c,
+            bars: bars.in_folder(dir),
+            label_prefix: label_prefix.to_string(),
+            ck_dir: dir.join("checkpoints"),
+            agents,
+            baselines,
         }
     }
-    let ck_dir = dir.join("checkpoints");
-    let meta = |label: &str| AgentMeta::logic(label, &world.env, &world.vocab);
-    let world_ref = &world;
-    let plan_ref = &plan;
-    let mut jobs: Vec<Job<'_, Vec<Row>>> = Vec::new();
-    for (label, seed, t) in &agent_cfgs {
-        let file = if *seed == c.seed {
-            ck_dir.join(format!("{label}.ckpt"))
-        } else {
-            ck_dir.join(format!("{label}-seed{seed}.ckpt"))
-        };
-        let m = meta(label);
-        let save_at: Vec<usize> = if label == "curriculum" {
-            c.save_at.clone()
-        } else {
-            vec![]
-        };
-        jobs.push(Box::new(move || {
-            let name = format!("{label_prefix}{label} s{seed}");
-            let pb = bars.bar(c.steps as u64, &name);
-            let out = bars.outputs(&name, t.checkpoint_every);
-            let logic = Logic::new(&world_ref.train, &world_ref.vocab)?;
-            let t = training::evaluated(t, c.eval_every);
-            let mut trainer = Trainer::new(&world_ref.env, logic, &t, device)?;
-            let recs = training::logic_run(
-                &mut trainer,
-                plan_ref,
-                &world_ref.vocab,
-                device,
-                c.steps,
-                &pb,
-                out,
-                Some((&file, m)),
-                &save_at,
-            )?;
-            Ok(metrics::rows_of(label, *seed, recs))
-        }));
-    }
-    for (seed, t) in &baseline_cfgs {
-        for job in training::baseline_jobs(
-            &world.env,
-            plan_ref,
-            baseline_specs,
-            t,
-            c.baseline_chunk,
-            c.steps,
-            device,
-            bars,
-        ) {
-            let seed = *seed;
+
+    /// The jobs of the run in [`job_labels`] order, in `world` (loaded from the configuration)
+    /// evaluated by `plan` ([`eval_plan`]).
+    pub fn jobs<'a>(
+        &'a self,
+        world: &'a World,
+        plan: &'a EvalPlan<'a>,
+        device: &'a Device,
+    ) -> Vec<Job<'a, Vec<Row>>> {
+        let c = self.c;
+        let bars = &self.bars;
+        let label_prefix = self.label_prefix.as_str();
+        let baseline_specs = &world.test[..c.baselines.min(world.test.len())];
+        let meta = |label: &str| AgentMeta::logic(label, &world.env, &world.vocab);
+        let mut jobs: Vec<Job<'a, Vec<Row>>> = Vec::new();
+        for (label, seed, t) in &self.agents {
+            let file = if *seed == c.seed {
+                self.ck_dir.join(format!("{label}.ckpt"))
+            } else {
+                self.ck_dir.join(format!("{label}-seed{seed}.ckpt"))
+            };
+            let m = meta(label);
+            let save_at: Vec<usize> = if label == "curriculum" {
+                c.save_at.clone()
+            } else {
+                vec![]
+            };
             jobs.push(Box::new(move || {
-                Ok(metrics::rows_of("baseline", seed, job()?))
+                let name = format!("{label_prefix}{label} s{seed}");
+                let pb = bars.bar(c.steps as u64, &name);
+                let out = bars.outputs(&name, t.checkpoint_every);
+                let logic = Logic::new(&world.train, &world.vocab)?;
+                let t = training::evaluated(t, c.eval_every);
+                let mut trainer = Trainer::new(&world.env, logic, &t, device)?;
+                let recs = training::logic_run(
+                    &mut trainer,
+                    plan,
+                    &world.vocab,
+                    device,
+                    c.steps,
+                    &pb,
+                    out,
+                    Some((&file, m)),
+                    &save_at,
+                )?;
+                Ok(metrics::rows_of(label, *seed, recs))
             }));
         }
+        if baseline_specs.is_empty() {
+            return jobs;
+        }
+        for (seed, t) in &self.baselines {
+            for job in training::baseline_jobs(
+                &world.env,
+                plan,
+                baseline_specs,
+                t,
+                c.baseline_chunk,
+                c.steps,
+                device,
+                bars,
+            ) {
+                let seed = *seed;
+                jobs.push(Box::new(move || {
+                    Ok(metrics::rows_of("baseline", seed, job()?))
+                }));
+            }
+        }
+        jobs
     }
-    let labels = job_labels(c, label_prefix);
-    let Some(done) = pool::run_named(threads, jobs, &labels, only, "the zero-shot run")? else {
-        return Ok(None);
-    };
-    let rows: Vec<Row> = done.into_iter().flatten().collect();
-    let summary = stats::summarise(&rows);
-    Ok(Some(ZeroShotResult { rows, summary }))
 }
