@@ -2,8 +2,9 @@
 //!
 //! The crate is compiled for the baseline x86-64 (SSE2), so its own loops (the GRU gates, Adam's
 //! update, ReLU masks) would otherwise use 4-wide vectors on a CPU with AVX2 or AVX-512. `pulp`'s
-//! dispatch compiles the closure once per instruction set and picks one at run time; no float
-//! operation is reordered or fused, so every level gives the same bits.
+//! dispatch compiles an operation (a `WithSimd`, see `widened!`) once per instruction set and
+//! picks one at run time; no float operation is reordered or fused, so every level gives the
+//! same bits.
 
 use std::sync::OnceLock;
 
