@@ -48,7 +48,7 @@ pub struct FusedAdam {
 }
 
 use crate::qnet::to_host as host;
-use crate::simd::{Simd, WithSimd, wide};
+use crate::simd::widened;
 
 /// `x`, or 0 where `x` is subnormal (see the module docs); branch-free, so the loops stay vectorised.
 #[inline(always)]
@@ -69,21 +69,7 @@ impl FusedAdam {
     /// first step); returns the new moments. The expressions of Burn's
     /// `AdaptiveMomentum::transform` and `Adam::step`, element by element.
     fn step_host(&self, lr: f32, p: &mut [f32], g: &[f32], state: Option<Moments>) -> Moments {
-        struct Op<'a>(
-            &'a FusedAdam,
-            f32,
-            &'a mut [f32],
-            &'a [f32],
-            Option<Moments>,
-        );
-        impl WithSimd for Op<'_> {
-            type Output = Moments;
-            #[inline(always)]
-            fn with_simd<S: Simd>(self, _: S) -> Moments {
-                self.0.step_host_inline(self.1, self.2, self.3, self.4)
-            }
-        }
-        wide(Op(self, lr, p, g, state))
+        fused_step(self, lr, p, g, state)
     }
 
     #[inline(always)]
@@ -155,20 +141,18 @@ pub struct HostAdam {
     values: HashMap<ParamId, Arc<Vec<f32>>>,
 }
 
-/// `g` scaled so that its L2 norm is at most `max_norm` (Burn's `GradientClipping::Norm`; the
-/// squares are summed in eight `f32` lanes, then in `f64`).
-fn clip_norm(g: &mut [f32], max_norm: f32) {
-    struct Op<'a>(&'a mut [f32], f32);
-    impl WithSimd for Op<'_> {
-        type Output = ();
-        #[inline(always)]
-        fn with_simd<S: Simd>(self, _: S) {
-            clip_norm_inline(self.0, self.1)
-        }
-    }
-    wide(Op(g, max_norm))
+widened! {
+    /// `g` scaled so that its L2 norm is at most `max_norm` (Burn's `GradientClipping::Norm`; the
+    /// squares are summed in eight `f32` lanes, then in `f64`).
+    fn clip_norm<'a>(g: &'a mut [f32], max_norm: f32) -> () = clip_norm_inline;
 }
 
+widened! {
+    /// [`FusedAdam::step_host`], dispatched to the CPU's widest SIMD.
+    fn fused_step<'a>(adam: &'a FusedAdam, lr: f32, p: &'a mut [f32], g: &'a [f32], state: Option<Moments>) -> Moments = FusedAdam::step_host_inline;
+}
+
+/// The body of [`clip_norm`] (inlined into its SIMD-dispatched copies).
 #[inline(always)]
 fn clip_norm_inline(g: &mut [f32], max_norm: f32) {
     let mut lanes = [0.0f32; 8];
