@@ -82,28 +82,22 @@ impl FusedAdam {
     ) -> Moments {
         let (b1, b2) = (self.beta_1, self.beta_2);
         let (f1, f2) = (1.0 - b1, 1.0 - b2);
-        let (time, m, v) = match state {
-            Some(Moments { time, mut m, mut v }) => {
-                for ((mi, vi), &gi) in m.iter_mut().zip(v.iter_mut()).zip(g) {
-                    *mi = flush(*mi * b1 + gi * f1);
-                    *vi = flush(*vi * b2 + (gi * gi) * f2);
-                }
-                (time + 1, m, v)
-            }
-            None => (
-                1,
-                g.iter().map(|&gi| flush(gi * f1)).collect::<Vec<f32>>(),
-                g.iter()
-                    .map(|&gi| flush((gi * gi) * f2))
-                    .collect::<Vec<f32>>(),
-            ),
+        let (time, mut m, mut v) = match state {
+            Some(Moments { time, m, v }) => (time + 1, m, v),
+            None => (1, vec![0.0; g.len()], vec![0.0; g.len()]),
         };
         let t = time as i32;
         let bc2 = (1.0 - b2.powi(t)).sqrt();
         let factor = bc2 / (1.0 - b1.powi(t));
         let eps = self.epsilon * bc2;
-        for ((pi, &mi), &vi) in p.iter_mut().zip(&m).zip(&v) {
-            *pi -= ((mi * factor) / (vi.sqrt() + eps)) * lr;
+        // One pass over values, moments and gradient. At the first step Burn's moments are
+        // `g·(1 − β)`, which is what `0·β + g·(1 − β)` gives, bit for bit.
+        for (((pi, mi), vi), &gi) in p.iter_mut().zip(m.iter_mut()).zip(v.iter_mut()).zip(g) {
+            let mn = flush(*mi * b1 + gi * f1);
+            let vn = flush(*vi * b2 + (gi * gi) * f2);
+            *mi = mn;
+            *vi = vn;
+            *pi -= ((mn * factor) / (vn.sqrt() + eps)) * lr;
         }
         Moments { time, m, v }
     }
@@ -193,10 +187,42 @@ impl HostAdam {
     /// moves; the others are left as they are. `module` is the one the previous step returned
     /// (each parameter's value is taken from that step, not read back).
     pub fn step<M: Module>(&mut self, lr: f64, module: M, grads: HostGrads) -> M {
-        module.map(&mut Stepper {
+        self.step_values(lr, &module, grads);
+        self.write_values(module)
+    }
+
+    /// [`Self::step`] on the host only: the new values stay here ([`Self::value`], read by the
+    /// host passes through [`crate::qnet::HostValues`]) and reach a module's tensors only at
+    /// [`Self::write_values`], so a learner whose model is not read between steps copies no
+    /// parameter into the backend. `module` gives the parameters' ids and, at their first step
+    /// here, their values.
+    pub fn step_values<M: Module>(&mut self, lr: f64, module: &M, grads: HostGrads) {
+        module.visit(&mut Stepper {
             adam: self,
             grads,
             lr: lr as f32,
+        });
+    }
+
+    /// Takes the current values of `module`'s parameters that it holds no value of yet, so that
+    /// host passes read every parameter from here (a learner's acting before its first step).
+    pub fn read_values<M: Module>(&mut self, module: &M) {
+        struct Reader<'a>(&'a mut HashMap<ParamId, Arc<Vec<f32>>>);
+        impl ModuleVisitor for Reader<'_> {
+            fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+                self.0
+                    .entry(param.id)
+                    .or_insert_with(|| Arc::new(host(param.val().inner())));
+            }
+        }
+        module.visit(&mut Reader(&mut self.values));
+    }
+
+    /// `module` with every parameter this optimiser has stepped set to the value of its last
+    /// step (autodiff tensors stay autodiff tensors).
+    pub fn write_values<M: Module>(&self, module: M) -> M {
+        module.map(&mut Writer {
+            values: &self.values,
         })
     }
 
@@ -285,27 +311,23 @@ fn zero_grads<M: Module>(module: &M, keep: impl Fn(ParamId) -> bool) -> Gradient
     z.0
 }
 
-/// The mapper of [`HostAdam::step`].
+/// The visitor of [`HostAdam::step_values`].
 struct Stepper<'a> {
     adam: &'a mut HostAdam,
     grads: HostGrads,
     lr: f32,
 }
 
-impl ModuleMapper for Stepper<'_> {
-    fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+impl ModuleVisitor for Stepper<'_> {
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
         let Some(mut g) = self.grads.remove(&param.id) else {
-            return param;
+            return;
         };
-        let (id, tensor, mapper) = param.consume();
-        let autodiff = tensor.is_autodiff();
-        let dims = tensor.dims();
-        let device = tensor.device().inner();
-        let n: usize = dims.iter().product();
+        let id = param.id;
         // The last step's values, without a copy unless a host pass still holds them.
         let mut p = match self.adam.values.remove(&id) {
-            Some(v) if v.len() == n => Arc::unwrap_or_clone(v),
-            _ => host(tensor.inner()),
+            Some(v) if v.len() == g.len() => Arc::unwrap_or_clone(v),
+            _ => host(param.val().inner()),
         };
         assert_eq!(g.len(), p.len(), "a gradient of the wrong size");
         if let Some(c) = self.adam.clip {
@@ -314,8 +336,25 @@ impl ModuleMapper for Stepper<'_> {
         let state = self.adam.states.remove(&id);
         let mo = self.adam.adam.step_host(self.lr, &mut p, &g, state);
         self.adam.states.insert(id, mo);
-        let mut t = Tensor::<D>::from_data(TensorData::new(p.clone(), dims), &device);
         self.adam.values.insert(id, Arc::new(p));
+    }
+}
+
+/// The mapper of [`HostAdam::write_values`].
+struct Writer<'a> {
+    values: &'a HashMap<ParamId, Arc<Vec<f32>>>,
+}
+
+impl ModuleMapper for Writer<'_> {
+    fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+        let Some(v) = self.values.get(&param.id) else {
+            return param;
+        };
+        let (id, tensor, mapper) = param.consume();
+        let autodiff = tensor.is_autodiff();
+        let dims = tensor.dims();
+        let device = tensor.device().inner();
+        let mut t = Tensor::<D>::from_data(TensorData::new(v.to_vec(), dims), &device);
         if autodiff {
             // Not `require_grad`: Burn's autodiff registers every such leaf in its graph and,
             // as no backward pass ever runs on it (the gradients are the host's), never frees

@@ -320,6 +320,12 @@ impl LinRef<'_> {
     /// `x·W + b` of `rows` rows.
     pub(crate) fn forward(&self, x: &[f32], rows: usize) -> Vec<f32> {
         let mut y = vec![0.0f32; rows * self.d_out];
+        if rows == 1 {
+            // One row (acting): `W` read once, where a matrix product would first pack it.
+            row_times(&mut y, &x[..self.d_in], self.w);
+            add_bias(&mut y, self.b);
+            return y;
+        }
         gemm(
             &mut y,
             x,
@@ -331,6 +337,25 @@ impl LinRef<'_> {
         );
         add_bias(&mut y, self.b);
         y
+    }
+}
+
+widened! {
+    /// `y += x·W` for one row `x` `[in]` and `W` `[in, out]` (`y` `[out]`): the rows of `W` at
+    /// the nonzeros of `x`, scaled and added in order.
+    fn row_times<'a>(y: &'a mut [f32], x: &'a [f32], w: &'a [f32]) -> () = row_times_body;
+}
+
+/// The body of [`row_times`] (inlined into its SIMD-dispatched copies).
+#[inline(always)]
+fn row_times_body(y: &mut [f32], x: &[f32], w: &[f32]) {
+    let d_out = y.len();
+    for (&xi, wr) in x.iter().zip(w.chunks_exact(d_out)) {
+        if xi != 0.0 {
+            for (o, &wv) in y.iter_mut().zip(wr) {
+                *o += xi * wv;
+            }
+        }
     }
 }
 
@@ -360,6 +385,13 @@ fn all_zero_bits(x: &[f32]) -> bool {
 
 impl DistinctRows {
     pub(crate) fn of(x: &[f32], rows: usize, cols: usize) -> Self {
+        if rows <= 1 {
+            return Self {
+                rows: None,
+                n: rows,
+                index: (0..rows).collect(),
+            };
+        }
         let row = |r: usize| &x[r * cols..(r + 1) * cols];
         // Rows by a hash of their nonzero entries; equal hashes are compared in full.
         let mut by_hash: HashMap<u64, Vec<usize>> = HashMap::with_capacity(rows);

@@ -30,10 +30,11 @@ use crate::checkpoint::{
 };
 use crate::config::TrainConfig;
 use crate::curriculum::Curriculum;
+use crate::model::HostBatched;
 use crate::model::{
     BatchedQ, BatchedQConfig, LogicQ, PlainQ, PlainQConfig, WeightQ, WeightQConfig,
 };
-use crate::qnet::to_host;
+use crate::qnet::{HostValues, argmax_rows, to_host};
 use crate::replay::{NStepBatch, Replay};
 use crate::update::{
     Learner, PairBatch, QModel, TargetCache, UpdateConfig, target_cache_entries,
@@ -145,10 +146,11 @@ pub trait Conditioning {
     fn valid(&self, cond: &Condition) -> bool;
     /// The scalar reward of a reward vector under an episode's condition.
     fn reward(&self, cond: &Condition, r: &[f32]) -> f32;
-    /// Greedy actions of the actors (observations `[K × S]`) under their episodes' conditions.
+    /// Greedy actions of the actors (observations `[K × S]`) under their episodes' conditions,
+    /// by the learner's current online model (`acting`).
     fn greedy(
         &mut self,
-        model: &Self::Model,
+        acting: Acting<'_, Self::Model>,
         states: &[f32],
         conds: &[&Condition],
         device: &Device,
@@ -273,11 +275,12 @@ impl Conditioning for Logic {
     }
     fn greedy(
         &mut self,
-        model: &LogicQ,
+        mut acting: Acting<'_, LogicQ>,
         states: &[f32],
         conds: &[&Condition],
         device: &Device,
     ) -> Vec<usize> {
+        let model = acting.model();
         let tokens = &self.tokens[conds[0].spec];
         let enc = self
             .encoding
@@ -403,11 +406,12 @@ impl Conditioning for Linear {
     }
     fn greedy(
         &mut self,
-        model: &WeightQ,
+        mut acting: Acting<'_, WeightQ>,
         states: &[f32],
         conds: &[&Condition],
         device: &Device,
     ) -> Vec<usize> {
+        let model = acting.model();
         let w = Tensor::<2>::from_data(
             TensorData::new(conds[0].weights.clone(), [1, self.k]),
             device,
@@ -480,12 +484,14 @@ impl Conditioning for SingleSpec {
     }
     fn greedy(
         &mut self,
-        model: &PlainQ,
+        mut acting: Acting<'_, PlainQ>,
         states: &[f32],
         conds: &[&Condition],
         device: &Device,
     ) -> Vec<usize> {
-        model.greedy(state_tensor(states, conds.len(), device))
+        acting
+            .model()
+            .greedy(state_tensor(states, conds.len(), device))
     }
     fn relabel(&mut self, batches: &[NStepBatch], _: usize, _: &mut ChaCha8Rng) -> (Vec<f32>, ()) {
         (
@@ -558,17 +564,18 @@ impl Conditioning for Baselines {
     fn reward(&self, cond: &Condition, r: &[f32]) -> f32 {
         self.compiled[cond.spec].eval(r)
     }
+    /// On the host, from the optimiser's values: no copy of the `N` networks into the backend
+    /// per update (each network on its own actor's observation).
     fn greedy(
         &mut self,
-        model: &BatchedQ,
+        acting: Acting<'_, BatchedQ>,
         states: &[f32],
         conds: &[&Condition],
-        device: &Device,
+        _: &Device,
     ) -> Vec<usize> {
-        let n = conds.len();
-        let s = states.len() / n.max(1);
-        let st = Tensor::<3>::from_data(TensorData::new(states.to_vec(), [n, 1, s]), device);
-        model.greedy(st)
+        let (model, values) = acting.host();
+        let (q, _) = HostBatched::of(model, values).forward(states, conds.len(), false);
+        argmax_rows(&q, q.len() / conds.len().max(1))
     }
     fn relabel(&mut self, batches: &[NStepBatch], _: usize, _: &mut ChaCha8Rng) -> (Vec<f32>, ()) {
         let rewards = batches
@@ -664,6 +671,26 @@ pub struct Trainer<E: MoEnv, C: Conditioning> {
     last_loss: Option<f32>,
     /// Acting copy of the online model (refreshed lazily after updates).
     acting: Option<C::Model>,
+}
+
+/// The learner's current online model, for the acting pass of one step: a backend copy made
+/// at most once between two updates ([`Acting::model`]), or the host values the optimiser
+/// keeps ([`Acting::host`]), which cost no copy.
+pub struct Acting<'a, M: QModel> {
+    learner: &'a Learner<M>,
+    copy: &'a mut Option<M>,
+}
+
+impl<M: QModel> Acting<'_, M> {
+    /// The online model with its current values on the backend.
+    pub fn model(&mut self) -> &M {
+        self.copy.get_or_insert_with(|| self.learner.model())
+    }
+
+    /// The online model's structure and its current values on the host.
+    pub fn host(&self) -> (&M, HostValues<'_>) {
+        (self.learner.online_structure(), self.learner.host_values())
+    }
 }
 
 /// The paper's agent: the logic-conditioned DQN.
@@ -764,14 +791,22 @@ impl<E: MoEnv + Clone, C: Conditioning> Trainer<E, C> {
 
             // 2. The greedy actions: one forward pass for all actors under their conditions.
             if actions.iter().any(Option::is_none) {
-                let model = self.acting.get_or_insert_with(|| self.learner.model());
-                let states: Vec<f32> = self.actors.iter().flat_map(|a| a.obs.clone()).collect();
+                let acting = Acting {
+                    learner: &self.learner,
+                    copy: &mut self.acting,
+                };
+                let states = self
+                    .actors
+                    .iter()
+                    .map(|a| &a.obs[..])
+                    .collect::<Vec<_>>()
+                    .concat();
                 let conds: Vec<&Condition> = self
                     .actors
                     .iter()
                     .map(|a| a.episode.as_ref().expect("running"))
                     .collect();
-                let greedy = self.cond.greedy(model, &states, &conds, &self.device);
+                let greedy = self.cond.greedy(acting, &states, &conds, &self.device);
                 for (a, g) in actions.iter_mut().zip(greedy) {
                     a.get_or_insert(g);
                 }
@@ -810,12 +845,25 @@ impl<E: MoEnv + Clone, C: Conditioning> Trainer<E, C> {
             })
             .collect();
         let (rewards, conds) = self.cond.relabel(&batches, self.step, &mut self.rng);
-        let pairs = PairBatch {
-            states: batches.iter().flat_map(|b| b.states.clone()).collect(),
-            next_states: batches.iter().flat_map(|b| b.next_states.clone()).collect(),
-            actions: batches.iter().flat_map(|b| b.actions.clone()).collect(),
-            bootstrap: batches.iter().flat_map(|b| b.bootstrap.clone()).collect(),
-            rewards,
+        // One actor's batch moves as it is; `N` actors' are concatenated, actor-major.
+        fn joined<T: Clone>(batches: &[NStepBatch], part: impl Fn(&NStepBatch) -> &[T]) -> Vec<T> {
+            batches.iter().map(part).collect::<Vec<_>>().concat()
+        }
+        let pairs = match <[NStepBatch; 1]>::try_from(batches) {
+            Ok([b]) => PairBatch {
+                states: b.states,
+                next_states: b.next_states,
+                actions: b.actions,
+                bootstrap: b.bootstrap,
+                rewards,
+            },
+            Err(batches) => PairBatch {
+                states: joined(&batches, |b| &b.states),
+                next_states: joined(&batches, |b| &b.next_states),
+                actions: joined(&batches, |b| &b.actions),
+                bootstrap: joined(&batches, |b| &b.bootstrap),
+                rewards,
+            },
         };
         self.learner.set_lr(cfg.learning_rate(self.step));
         self.last_loss = Some(self.learner.update(&pairs, &conds));

@@ -278,11 +278,13 @@ impl<M: QModel> Learner<M> {
         let device = device.clone().inner();
         let ad = device.clone().autodiff();
         let online = init(&ad);
+        let mut optim = adam(update);
+        optim.read_values(&online);
         Self {
             target: online.valid(),
             online,
             cache: M::Cache::default(),
-            optim: adam(update),
+            optim,
             cfg: update.clone(),
             lr: update.lr,
             parallel: false,
@@ -302,9 +304,22 @@ impl<M: QModel> Learner<M> {
         })
     }
 
-    /// A copy of the online model without autodiff (for acting, evaluation and saving).
+    /// A copy of the online model without autodiff (for acting, evaluation and saving), its
+    /// parameters written from the optimiser's values (the steps keep them on the host).
     pub fn model(&self) -> M {
-        self.online.valid()
+        self.optim.write_values(self.online.valid())
+    }
+
+    /// The online model's structure and parameter ids, for host passes. Its tensors are not
+    /// kept current (the steps keep the values on the host): read values through
+    /// [`Self::host_values`], or take [`Self::model`].
+    pub fn online_structure(&self) -> &M {
+        &self.online
+    }
+
+    /// Where host passes read the online model's current values.
+    pub fn host_values(&self) -> HostValues<'_> {
+        HostValues::of(&self.optim)
     }
 
     /// A copy of the target model.
@@ -314,7 +329,7 @@ impl<M: QModel> Learner<M> {
 
     /// Copies the online weights into the target network (and forgets the target cache).
     pub fn sync_target(&mut self) {
-        self.target = self.online.valid();
+        self.target = self.model();
         self.cache = M::Cache::default();
     }
 
@@ -362,12 +377,15 @@ impl<M: QModel> Learner<M> {
     /// Restores the optimiser state from [`Self::optimizer_bytes`] (of a learner of the same
     /// model: the state goes to the parameters by their ids).
     pub fn load_optimizer_bytes(&mut self, bytes: &[u8]) -> Result<(), RecordError> {
+        // The loaded state holds no values: the online tensors take the current ones first.
+        self.online = self.optim.write_values(self.online.clone());
         self.optim = HostAdam::from_bytes(
             self.cfg.adam_epsilon,
             Some(self.cfg.grad_clip),
             &self.online,
             bytes,
         )?;
+        self.optim.read_values(&self.online);
         Ok(())
     }
 
@@ -433,8 +451,7 @@ impl<M: QModel> Learner<M> {
         tm.backward += t2.elapsed();
         let params = self.online.gradients(tape, dq, self.parallel, &mut tm);
         let t3 = Instant::now();
-        let online = self.online.clone();
-        self.online = self.optim.step(self.lr, online, params);
+        self.optim.step_values(self.lr, &self.online, params);
         tm.optimizer += t3.elapsed();
         (value, tm)
     }

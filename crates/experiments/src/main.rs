@@ -5,6 +5,11 @@
 //! Exit codes: 0 success, 2 bad input (a spec, a map, a config file, an agent file, a flag), 1
 //! any other failure (see [`failure`]).
 
+/// The training loops allocate and free megabyte buffers every update (gradients, activations):
+/// glibc's allocator maps and unmaps them, page-faulting on every first touch.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 mod agentfile;
 mod backend;
 mod cmd_agent;
