@@ -2,10 +2,11 @@
 //!
 //! [`HostAdam`] is the learners' optimiser: the learning step's gradients are host vectors (the
 //! backward passes are hand-written, see [`crate::update`]), so it keeps Adam's moments on the host
-//! too and, per parameter, clips the gradient by its L2 norm, updates both moments and the value
-//! in one loop and writes the value back. It keeps the values it wrote, so the next step (and
-//! the learner's online passes, through [`crate::qnet::HostValues`]) need not read them back
-//! from the backend. Nothing else crosses between the host and the backend: Burn's `ModuleOptimizer` on these gradients copied each parameter, its
+//! too and, per parameter, clips the gradient by its L2 norm and updates both moments and the
+//! value in one pass. It keeps the values, so the next step (and the learner's online passes,
+//! through [`crate::qnet::HostValues`]) need not read them back from the backend, and writes them
+//! into a module only when asked ([`HostAdam::write_values`]: when the model is read). Nothing
+//! else crosses between the host and the backend: Burn's `ModuleOptimizer` on these gradients copied each parameter, its
 //! gradient and both moments out and back every step and ran the clipping as whole-tensor
 //! operations, which for the baselines' batched networks (25 × 52 k parameters) took about a
 //! third of training time (measured with `perf`).
@@ -129,9 +130,10 @@ pub struct HostAdam {
     /// Maximum L2 norm of each parameter's gradient (`None`: no clipping).
     clip: Option<f32>,
     states: HashMap<ParamId, Moments>,
-    /// The value each parameter was given by the last step, so that the next step need not read
-    /// it back from the backend (valid because a learner's online model changes only by
-    /// [`HostAdam::step`]; states loaded by [`HostAdam::from_bytes`] start without values).
+    /// Each parameter's current value: given by the last step, or read by
+    /// [`HostAdam::read_values`] before the first, so that neither the steps nor the host passes
+    /// read it from the backend (valid because a learner's online model changes only by this
+    /// optimiser's steps; states loaded by [`HostAdam::from_bytes`] start without values).
     values: HashMap<ParamId, Arc<Vec<f32>>>,
 }
 
@@ -218,15 +220,15 @@ impl HostAdam {
         module.visit(&mut Reader(&mut self.values));
     }
 
-    /// `module` with every parameter this optimiser has stepped set to the value of its last
-    /// step (autodiff tensors stay autodiff tensors).
+    /// `module` with every parameter this optimiser holds a value of set to that value
+    /// (autodiff tensors stay autodiff tensors).
     pub fn write_values<M: Module>(&self, module: M) -> M {
         module.map(&mut Writer {
             values: &self.values,
         })
     }
 
-    /// The value the last step gave the parameter `id` (`None` before its first step here).
+    /// The current value of the parameter `id` (`None` if it was neither stepped nor read here).
     pub(crate) fn value(&self, id: ParamId) -> Option<&Arc<Vec<f32>>> {
         self.values.get(&id)
     }
