@@ -193,8 +193,8 @@ impl HostAdam {
         self.write_values(module)
     }
 
-    /// [`Self::step`] on the host only: the new values stay here ([`Self::value`], read by the
-    /// host passes through [`crate::qnet::HostValues`]) and reach a module's tensors only at
+    /// [`Self::step`] on the host only: the new values stay here (read by the host passes
+    /// through [`crate::qnet::HostValues`]) and reach a module's tensors only at
     /// [`Self::write_values`], so a learner whose model is not read between steps copies no
     /// parameter into the backend. `module` gives the parameters' ids and, at their first step
     /// here, their values.

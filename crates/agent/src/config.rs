@@ -40,6 +40,18 @@
 //! | γ .95 | – | – | – | – | .590 |
 //! | Q-network hidden width 256 | – | – | – | – | .735 |
 //! | three times the steps, 150k (measured on the code before the host-side learner) | – | – | – | – | .773 (coordinates instead of one-hot: .761) |
+//! | none, on the build with host-side optimiser values (same numerics as above, later session) | – | – | – | – | .715 / .715 / .735 (mean .722) |
+//! | same build: `updates_per_round` 2 with `specs_per_batch` 8 (about the same arithmetic per environment step, ≈ 10% more time) | – | – | – | – | .725 / .741 / .749 (mean .738) |
+//! | same build: `updates_per_round` 4 with `specs_per_batch` 4 | – | – | – | – | .710 |
+//! | same build: constant learning rate (`lr_end` 2e-3) | – | – | – | – | .708 |
+//! | same build: `target_sync` 250 | – | – | – | – | .683 |
+//! | same build: ε decayed over 25k steps | – | – | – | – | .718 |
+//! | same build: `n_step` 5 | – | – | – | – | .686 |
+//!
+//! Trading specs per batch for updates at the same cost per environment step (2 × 8 specs instead
+//! of 1 × 16) gains a little on every seed of 20×20 / 6 (+.016 on the mean); the schedule levers
+//! (constant learning rate, slower target, longer exploration, longer n-step windows) gain
+//! nothing there.
 //!
 //! Twice the updates per environment step is the strongest lever measured there: it helps every
 //! panel measured, and on 20×20 / 6 every seed scores above every seed of the default, at twice
