@@ -21,6 +21,8 @@
 //! | **default**: γ .8 and 16 specs per batch (seed 1; ≈ 1.9× the time per update) | .78 / .89 | – | **.90 / .98** |
 //! | the default on the host-side learner, seed 0 (`experiments zero-shot`) | .73 / .81 | .88 / .94 | .90 / .95 |
 //! | same with `updates_per_round` 2 (twice the updates, twice the learning time) | .84 / .91 | .90 / .96 | .94 / .98 |
+//! | the default, a later build (same numerics), seeds 0 / 1 / 2 | .74 / .87, .74 / .86, .75 / .84 | .88 / .93, .85 / .93, .85 / .91 | .91 / .95, .91 / .96, .89 / .96 |
+//! | same build, `updates_per_round` 2 with `specs_per_batch` 8 (about the same arithmetic per step), seeds 0 / 1 | .79 / .85, .74 / .82 | .87 / .95, .87 / .94 | .93 / .97, .93 / .97 |
 //!
 //! The γ ceiling (greedy policy of the exact discounted optimal Q, `tune --ceiling`) is .996 mean at
 //! γ .9, .987 at γ .8 and ≈ 1 at .95–.98, so γ is chosen for learnability, not for the ceiling. The
@@ -48,8 +50,9 @@
 //! | same build: ε decayed over 25k steps | – | – | – | – | .718 |
 //! | same build: `n_step` 5 | – | – | – | – | .686 |
 //!
-//! Trading specs per batch for updates at the same cost per environment step (2 × 8 specs instead
-//! of 1 × 16) gains a little on every seed of 20×20 / 6 (+.016 on the mean); the schedule levers
+//! Trading specs per batch for updates at about the same cost per environment step (2 × 8 specs
+//! instead of 1 × 16) gains a little on every seed measured: +.016 on the mean of 20×20 / 6's three
+//! seeds, +.018 on 12×12 / 3's first two (the table above); the schedule levers
 //! (constant learning rate, slower target, longer exploration, longer n-step windows) gain
 //! nothing there.
 //!
