@@ -878,6 +878,32 @@ mod tests {
     }
 
     #[test]
+    fn one_row_gives_the_rows_of_the_product() {
+        let (rows, d_in, d_out) = (4, 19, 37);
+        let mut init = ParamInit::new(8);
+        let w = init.uniform_vec(d_in * d_out, 1.0);
+        let b = init.uniform_vec(d_out, 1.0);
+        let mut x = init.uniform_vec(rows * d_in, 1.0);
+        // Zeros (ReLU outputs) are skipped by the one-row loop.
+        for v in x.iter_mut().step_by(3) {
+            *v = 0.0;
+        }
+        let layer = LinRef {
+            w: &w,
+            b: &b,
+            d_in,
+            d_out,
+        };
+        let all = layer.forward(&x, rows);
+        for r in 0..rows {
+            let one = layer.forward(&x[r * d_in..(r + 1) * d_in], 1);
+            for (a, e) in one.iter().zip(&all[r * d_out..(r + 1) * d_out]) {
+                assert!((a - e).abs() < 1e-5, "row {r}: {a} vs {e}");
+            }
+        }
+    }
+
+    #[test]
     fn sparse_inputs_give_the_dense_products() {
         let (rows, d_in, d_out) = (9, 20, 7);
         let mut init = ParamInit::new(5);
