@@ -23,6 +23,7 @@
 //! | same with `updates_per_round` 2 (twice the updates, twice the learning time) | .84 / .91 | .90 / .96 | .94 / .98 |
 //! | the default, a later build (same numerics), seeds 0 / 1 / 2 | .74 / .87, .74 / .86, .75 / .84 | .88 / .93, .85 / .93, .85 / .91 | .91 / .95, .91 / .96, .89 / .96 |
 //! | same build, `updates_per_round` 2 with `specs_per_batch` 8 (about the same arithmetic per step), seeds 0 / 1 | .79 / .85, .74 / .82 | .87 / .95, .87 / .94 | .93 / .97, .93 / .97 |
+//! | same build, batch 64 × 16 specs, `updates_per_round` 2 (≈ 1.8× the time of the row above), seeds 0 / 1 | – | – | .925 / .965, .926 / .966 |
 //!
 //! The γ ceiling (greedy policy of the exact discounted optimal Q, `tune --ceiling`) is .996 mean at
 //! γ .9, .987 at γ .8 and ≈ 1 at .95–.98, so γ is chosen for learnability, not for the ceiling. The
@@ -30,7 +31,8 @@
 //! the random policy (any imperfection there scores far below 0); the median is robust to them.
 //!
 //! On the larger worlds the levers rank differently. The curriculum agent of `experiments grid`'s
-//! panels at their 50k steps (50 test specs, mean normalised, seed 0 unless stated):
+//! panels at their 50k steps (50 test specs, mean normalised, seed 0 unless stated); on 20×20 / 6
+//! the γ ceiling is .972 mean at γ .8 (.989 at .9, .997 at .95), so the panel's gap is learning:
 //!
 //! | change from the default | 12×12 / 4 | 12×12 / 6 | 20×20 / 2 | 20×20 / 4 | 20×20 / 6 (seeds 0 / 1 / 2) |
 //! |---|---|---|---|---|---|
@@ -49,12 +51,33 @@
 //! | same build: `target_sync` 250 | – | – | – | – | .683 |
 //! | same build: ε decayed over 25k steps | – | – | – | – | .718 |
 //! | same build: `n_step` 5 | – | – | – | – | .686 |
+//! | same build: `target_sync` 50 | – | – | – | – | .753 |
+//! | same build: `target_sync` 25 | – | – | – | – | .727 |
+//! | same build: `target_sync` 50 with 2 updates of 8 specs | – | – | – | – | .729 |
+//! | same build: learning rate 4e-3 → 4e-4 | – | – | – | – | .739 |
+//! | same build: `huber_delta` 10 | – | – | – | – | .702 |
+//! | same build: `grad_clip` 0 (no clipping), or `buffer_size` 50k | – | – | – | – | .715 (the same run: the clip never acts, and 50k steps never fill either buffer) |
+//! | same build: batch 64 (≈ 0.7× the time) | – | – | – | – | .692 / .729 (seeds 0 / 1) |
+//! | same build: batch 64, `updates_per_round` 2 (≈ 1.4× the time) | – | – | – | – | .790 / .744 / .751 (mean .762) |
+//! | same build: batch 64, 2 updates every 7 steps (`update_every` 7) | – | – | – | – | .745 / .720 (seeds 0 / 1) |
+//! | same build: batch 64, 2 updates, `target_sync` 200 / 50 / learning rate 4e-3 | – | – | – | – | .740 / .741 / .733 |
+//! | same build: batch 32, `updates_per_round` 4 (≈ 2.4× the time) | – | – | – | – | .745 |
+//! | same build: batch 64 × 8 specs, `updates_per_round` 2 (512 rows per update) | – | – | – | – | .662 / .720 (seeds 0 / 1) |
 //!
 //! Trading specs per batch for updates at about the same cost per environment step (2 × 8 specs
 //! instead of 1 × 16) gains a little on every seed measured: +.016 on the mean of 20×20 / 6's three
-//! seeds, +.018 on 12×12 / 3's first two (the table above); the schedule levers
-//! (constant learning rate, slower target, longer exploration, longer n-step windows) gain
-//! nothing there.
+//! seeds, +.018 on 12×12 / 3's first two (the tables above), +.019 on a whole `zero-shot` run
+//! (seed 0, the README), at 4–9% fewer environment steps per second; the schedule levers (constant or higher learning rate, slower
+//! or faster target, longer exploration, longer n-step windows, a wider Huber loss) gain nothing
+//! beyond the seeds' spread there. At 16 specs per batch, what the learning follows is the number of
+//! gradient updates more than the rows in each: batch 64 learns about as well as 128 per update at
+//! 0.7× its cost, and two updates of batch 64 as well as two of 128; with both halved (64 × 8, 512
+//! rows) it learns less. An update's cost is a part per spec (the encoder's forward and backward
+//! passes: about 0.36 ms a spec on 20×20 / 6 at the default, fitted to these runs' wall times) and a
+//! part per row (about 3.7 µs), and a spec costs more the longer it is: on `zero-shot`, whose 100k
+//! steps take the curriculum to the longest specs (a panel's 50k steps stop half way) and whose 144
+//! cells make a row cheaper, two updates of 64 × 16 take 1.8× the time of two of 128 × 8 and score no
+//! better.
 //!
 //! Twice the updates per environment step is the strongest lever measured there: it helps every
 //! panel measured, and on 20×20 / 6 every seed scores above every seed of the default, at twice

@@ -216,6 +216,7 @@ pub fn run(a: BenchArgs) -> CmdResult {
     let nets = zs.baseline_chunk;
     let bcfg = TrainConfig {
         batch_size: zs.baseline_batch_size,
+        updates_per_round: zs.baseline_updates_per_round,
         ..cfg.clone()
     };
     let mut b = Trainer::new(

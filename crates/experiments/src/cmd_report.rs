@@ -192,6 +192,28 @@ pub fn render(dir: &std::path::Path) -> Result<String, Failure> {
                 }
                 md.push('\n');
             }
+            let diffs = stats::differences(&rows);
+            if !diffs.is_empty() {
+                md.push_str(
+                    "Differences of mean normalised scores at the last step (curriculum against no \
+                     curriculum on every test spec; baselines against the curriculum agent on the \
+                     specs the baselines were trained on), with 95% stratified-bootstrap intervals \
+                     (each agent's seeds resampled within each spec, independently):\n\n\
+                     | difference | specs | mean | 95% CI |\n|---|---:|---:|---|\n",
+                );
+                for d in &diffs {
+                    md.push_str(&format!(
+                        "| {} − {} | {} | {:+.3} | {} |\n",
+                        d.a,
+                        d.b,
+                        d.specs,
+                        d.diff,
+                        d.ci95
+                            .map_or("-".to_string(), |[lo, hi]| format!("[{lo:+.3}, {hi:+.3}]"))
+                    ));
+                }
+                md.push('\n');
+            }
         }
     }
     let mut figures: Vec<String> = std::fs::read_dir(dir)

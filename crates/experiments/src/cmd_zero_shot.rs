@@ -16,7 +16,7 @@ use crate::pool;
 use crate::progress::Bars;
 use crate::runfs::RunDir;
 use crate::settings::{self, CommonArgs, ExperimentConfig};
-use crate::stats::{AgentSummary, print_summary};
+use crate::stats::{self, AgentSummary, Difference, print_summary};
 use crate::world::World;
 use crate::zero_shot::{self, GridConfig, Setup, ZeroShotConfig, run_config_only};
 use crate::{CmdResult, Failure};
@@ -51,6 +51,8 @@ struct ZeroShotSummary<'a> {
     experiment: &'a str,
     wall_seconds: f64,
     agents: &'a [AgentSummary],
+    /// Curriculum − no curriculum and baseline − curriculum, with their intervals.
+    differences: &'a [Difference],
 }
 
 /// The configuration of `zero-shot` from its flags, every input checked (nothing written).
@@ -122,15 +124,18 @@ fn zero_shot_run(
     let title = zero_shot_title(c);
     let files = figures::zero_shot_figures(dir.root(), c, &res.rows)?;
     let wall = start.elapsed().as_secs_f64();
+    let differences = stats::differences(&res.rows);
     dir.write_json(
         "summary.json",
         &ZeroShotSummary {
             experiment: "zero-shot",
             wall_seconds: wall,
             agents: &res.summary,
+            differences: &differences,
         },
     )?;
     print_summary(&format!("{title} (wall time {wall:.0} s)"), &res.summary);
+    stats::print_differences(&differences);
     for f in files {
         println!("wrote {}", f.display());
     }
@@ -156,6 +161,8 @@ struct GridPanelSummary {
     size: usize,
     objectives: usize,
     agents: Vec<AgentSummary>,
+    /// Curriculum − no curriculum and baseline − curriculum in this panel, with their intervals.
+    differences: Vec<Difference>,
 }
 
 /// The configuration of `grid` from its flags, every input checked (nothing written).
@@ -313,10 +320,13 @@ fn grid_run(
         let (n, k) = (p.size, p.objectives);
         let title = format!("{n}x{n}, {k} objectives");
         print_summary(&title, &res.summary);
+        let differences = stats::differences(&res.rows);
+        stats::print_differences(&differences);
         summaries.push(GridPanelSummary {
             size: n,
             objectives: k,
             agents: res.summary,
+            differences,
         });
         all_rows.extend(res.rows.into_iter().map(|mut r| {
             r.agent = format!("{n}x{n}/{k}obj/{}", r.agent);

@@ -1,6 +1,8 @@
 //! Statistics of evaluations: mean, quantile, interquartile mean, stratified-bootstrap
 //! confidence intervals over seeds, and each agent's final-step summary.
 
+use std::collections::BTreeMap;
+
 use agent::eval::EvalRecord;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -61,6 +63,121 @@ pub fn bootstrap_ci95(table: &[Vec<f64>], seed: u64) -> Option<([f64; 2], [f64; 
     iqms.sort_by(f64::total_cmp);
     let ci = |v: &[f64]| [quantile(v, 0.025), quantile(v, 0.975)];
     Some((ci(&means), ci(&iqms)))
+}
+
+/// 95% percentile confidence interval `[lo, hi]` of `mean(a) − mean(b)` for two tables of scores
+/// `[task][run]` over the same tasks from independent runs (two agents): each resample draws every
+/// task's runs with replacement from `a` and, independently, from `b`, as [`bootstrap_ci95`] does
+/// for one table. `None` when no task has two runs in either table.
+pub fn bootstrap_diff_ci95(a: &[Vec<f64>], b: &[Vec<f64>], seed: u64) -> Option<[f64; 2]> {
+    if !a.iter().chain(b).any(|runs| runs.len() > 1) {
+        return None;
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let resample_mean = |table: &[Vec<f64>], rng: &mut ChaCha8Rng| {
+        let (mut sum, mut n) = (0.0, 0usize);
+        for runs in table.iter().filter(|r| !r.is_empty()) {
+            for _ in 0..runs.len() {
+                sum += runs[rng.random_range(0..runs.len())];
+                n += 1;
+            }
+        }
+        sum / n as f64
+    };
+    let mut diffs: Vec<f64> = (0..BOOTSTRAP_REPS)
+        .map(|_| resample_mean(a, &mut rng) - resample_mean(b, &mut rng))
+        .collect();
+    diffs.sort_by(f64::total_cmp);
+    Some([quantile(&diffs, 0.025), quantile(&diffs, 0.975)])
+}
+
+/// The difference of two agents' final mean normalised scores on the specs both were evaluated
+/// on (every seed of each), with its 95% stratified-bootstrap interval.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Difference {
+    /// The agent whose mean comes first.
+    pub a: String,
+    /// The agent subtracted.
+    pub b: String,
+    /// Specs both were evaluated on at their last steps.
+    pub specs: usize,
+    /// `mean(a) − mean(b)` over those specs (and each agent's seeds).
+    pub diff: f64,
+    /// Its 95% interval ([`bootstrap_diff_ci95`]); `None` with one seed each.
+    pub ci95: Option<[f64; 2]>,
+}
+
+/// An agent's normalised scores at its last step, by spec (one per seed), and its first seed.
+fn final_by_spec<'a>(rows: &'a [Row], agent: &str) -> (BTreeMap<&'a str, Vec<f64>>, Option<u64>) {
+    let (last, _) = final_records(rows, agent);
+    let mut by_spec: BTreeMap<&str, Vec<f64>> = BTreeMap::new();
+    let mut first = None;
+    for r in rows
+        .iter()
+        .filter(|r| r.agent == agent && r.rec.step == last)
+    {
+        by_spec
+            .entry(&r.rec.spec)
+            .or_default()
+            .push(r.rec.normalised);
+        first = Some(first.map_or(r.seed, |f: u64| f.min(r.seed)));
+    }
+    (by_spec, first)
+}
+
+/// `a − b` ([`Difference`]) at each agent's last step; `None` when either agent is missing or
+/// they share no spec.
+pub fn difference(rows: &[Row], a: &str, b: &str) -> Option<Difference> {
+    let ((ta, fa), (tb, fb)) = (final_by_spec(rows, a), final_by_spec(rows, b));
+    let common: Vec<&str> = ta.keys().filter(|s| tb.contains_key(*s)).copied().collect();
+    if common.is_empty() {
+        return None;
+    }
+    let pick = |t: &BTreeMap<&str, Vec<f64>>| -> Vec<Vec<f64>> {
+        common.iter().map(|s| t[s].clone()).collect()
+    };
+    let (xa, xb) = (pick(&ta), pick(&tb));
+    let all_mean = |x: &[Vec<f64>]| mean(x.iter().flatten().copied());
+    let first_seed = fa.into_iter().chain(fb).min().unwrap_or(0);
+    Some(Difference {
+        a: a.to_string(),
+        b: b.to_string(),
+        specs: common.len(),
+        diff: all_mean(&xa) - all_mean(&xb),
+        ci95: bootstrap_diff_ci95(&xa, &xb, seeds::BOOTSTRAP.seed(first_seed, 1)),
+    })
+}
+
+/// The comparisons a run's agents invite, by agent-name prefix (a `grid` panel's `20x20/6obj/`,
+/// or none): curriculum − no curriculum on every test spec, and baseline − curriculum on the
+/// specs the baselines were trained on.
+pub fn differences(rows: &[Row]) -> Vec<Difference> {
+    let names = agents(rows);
+    let mut out = Vec::new();
+    for name in names.iter().filter(|n| n.ends_with("no-curriculum")) {
+        let prefix = &name[..name.len() - "no-curriculum".len()];
+        let (cur, base) = (format!("{prefix}curriculum"), format!("{prefix}baseline"));
+        if names.contains(&cur.as_str()) {
+            out.extend(difference(rows, &cur, name));
+        }
+        if names.contains(&base.as_str()) && names.contains(&cur.as_str()) {
+            out.extend(difference(rows, &base, &cur));
+        }
+    }
+    out
+}
+
+/// Prints each difference on a line (nothing when there is none).
+pub fn print_differences(diffs: &[Difference]) {
+    for d in diffs {
+        let ci = d.ci95.map_or(String::new(), |[lo, hi]| {
+            format!(", 95% CI [{lo:+.3}, {hi:+.3}]")
+        });
+        println!(
+            "  {} − {}: {:+.3} on {} specs{ci}",
+            d.a, d.b, d.diff, d.specs
+        );
+    }
 }
 
 /// One seed's final mean normalised score.
@@ -269,6 +386,55 @@ mod tests {
         // Seeded: the same intervals again.
         assert_eq!(bootstrap_ci95(&table, 1).unwrap(), (m, q));
         assert!(bootstrap_ci95(&[vec![0.5], vec![0.7]], 1).is_none());
+    }
+
+    #[test]
+    fn differences_pair_agents_on_their_common_specs() {
+        let rec = |spec: &str, v: f64| EvalRecord {
+            spec: spec.to_string(),
+            step: 10,
+            sampled: 0.0,
+            exact: 0.0,
+            normalised: v,
+            optimum: 1.0,
+            random: 0.0,
+        };
+        let row = |agent: &str, seed: u64, spec: &str, v: f64| Row {
+            agent: agent.to_string(),
+            seed,
+            rec: rec(spec, v),
+        };
+        let mut rows = Vec::new();
+        for seed in 0..3 {
+            let s = seed as f64 * 0.01;
+            for (i, spec) in ["a", "b", "c"].iter().enumerate() {
+                rows.push(row("p/curriculum", seed, spec, 0.9 + s + i as f64 * 0.01));
+                rows.push(row("p/no-curriculum", seed, spec, 0.7 + s));
+            }
+            rows.push(row("p/baseline", seed, "a", 1.0));
+        }
+        let d = differences(&rows);
+        assert_eq!(d.len(), 2);
+        assert_eq!(
+            (d[0].a.as_str(), d[0].b.as_str(), d[0].specs),
+            ("p/curriculum", "p/no-curriculum", 3)
+        );
+        assert!((d[0].diff - 0.21).abs() < 1e-12, "{:?}", d[0]);
+        let [lo, hi] = d[0].ci95.unwrap();
+        assert!(
+            lo <= d[0].diff && d[0].diff <= hi && lo > 0.15 && hi < 0.27,
+            "{lo} {hi}"
+        );
+        // The baseline trained on spec `a` only: compared there (curriculum 0.90, 0.91, 0.92).
+        assert_eq!(
+            (d[1].a.as_str(), d[1].b.as_str(), d[1].specs),
+            ("p/baseline", "p/curriculum", 1)
+        );
+        assert!((d[1].diff - 0.09).abs() < 1e-12);
+        // One seed: the difference, no interval.
+        let one: Vec<Row> = rows.iter().filter(|r| r.seed == 0).cloned().collect();
+        assert!(differences(&one).iter().all(|d| d.ci95.is_none()));
+        assert!(difference(&rows, "p/curriculum", "missing").is_none());
     }
 
     #[test]

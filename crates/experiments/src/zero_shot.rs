@@ -58,6 +58,12 @@ pub struct ZeroShotConfig {
     pub baseline_chunk: usize,
     /// Batch size of the single-spec baselines (the paper's vanilla DQN: 32).
     pub baseline_batch_size: usize,
+    /// Gradient updates per round of the single-spec baselines (the paper's vanilla DQN: 1, one
+    /// update every `train.update_every` steps), whatever `train.updates_per_round` gives the
+    /// logic agents. Left out of `config.json` at 1, so that runs from before the field resume
+    /// and merge.
+    #[serde(skip_serializing_if = "is_one")]
+    pub baseline_updates_per_round: usize,
     /// Sampled episodes per spec per evaluation (the paper's sampled score).
     pub episodes: usize,
     /// Train the curriculum agent.
@@ -87,6 +93,7 @@ impl Default for ZeroShotConfig {
             baselines: 100,
             baseline_chunk: 25,
             baseline_batch_size: 32,
+            baseline_updates_per_round: 1,
             episodes: 10,
             curriculum: true,
             no_curriculum: true,
@@ -112,6 +119,11 @@ impl ZeroShotConfig {
             ..ZeroShotConfig::default()
         }
     }
+}
+
+/// Whether a count is 1 (serde's `skip_serializing_if`).
+fn is_one(n: &usize) -> bool {
+    *n == 1
 }
 
 /// Training settings shrunk for `--quick`.
@@ -170,8 +182,8 @@ fn check_common(c: &ZeroShotConfig) -> Result<(), String> {
     if c.steps == 0 || c.eval_every == 0 {
         return Err("steps and eval_every must be >= 1".into());
     }
-    if c.baseline_batch_size == 0 {
-        return Err("baseline_batch_size must be >= 1".into());
+    if c.baseline_batch_size == 0 || c.baseline_updates_per_round == 0 {
+        return Err("baseline_batch_size and baseline_updates_per_round must be >= 1".into());
     }
     if c.test_specs == 0 {
         return Err("test_specs must be >= 1".into());
@@ -388,6 +400,7 @@ impl<'c> Setup<'c> {
                 t.seed = seed;
                 t.total_steps = c.steps;
                 t.batch_size = c.baseline_batch_size;
+                t.updates_per_round = c.baseline_updates_per_round;
                 baselines.push((seed, t));
             }
         }
@@ -469,5 +482,47 @@ impl<'c> Setup<'c> {
             }
         }
         jobs
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn baselines_keep_their_own_batch_and_updates_per_round() {
+        let mut c = ZeroShotConfig {
+            seeds: 2,
+            ..ZeroShotConfig::default()
+        };
+        c.train.updates_per_round = 2;
+        c.train.batch_size = 64;
+        let dir = Path::new("unused");
+        let s = Setup::new(&c, dir, &Bars::new(), "");
+        assert!(!s.agents.is_empty());
+        assert!(
+            s.agents
+                .iter()
+                .all(|(_, _, t)| t.updates_per_round == 2 && t.batch_size == 64)
+        );
+        assert_eq!(s.baselines.len(), 2);
+        for (seed, t) in &s.baselines {
+            assert_eq!((t.updates_per_round, t.batch_size), (1, 32));
+            assert_eq!(t.seed, *seed);
+        }
+        // The field stays out of config.json at its default (older run folders resume), and a
+        // file that sets it reads back.
+        let json = serde_json::to_value(&c).unwrap();
+        assert!(json.get("baseline_updates_per_round").is_none());
+        c.baseline_updates_per_round = 3;
+        let back: ZeroShotConfig =
+            serde_json::from_value(serde_json::to_value(&c).unwrap()).unwrap();
+        assert_eq!(back.baseline_updates_per_round, 3);
+        c.baseline_updates_per_round = 0;
+        assert!(
+            check_common(&c)
+                .unwrap_err()
+                .contains("baseline_updates_per_round")
+        );
     }
 }

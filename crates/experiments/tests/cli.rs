@@ -389,6 +389,12 @@ fn every_experiment_runs_at_quick_scale() {
     ok(&["report", &s("zs")]);
     let report = std::fs::read_to_string(p("zs").join("report.md")).unwrap();
     assert!(report.contains("zero-shot-normalised.png") && report.contains("| curriculum |"));
+    // The comparisons the run invites: one seed gives the differences without intervals.
+    assert!(
+        report.contains("| curriculum − no-curriculum | ")
+            && report.contains("| baseline − curriculum | "),
+        "{report}"
+    );
 
     // `--replot` redraws the curves of every kind of run from its metrics.csv.
     for (run_dir, stems) in [
