@@ -24,6 +24,8 @@
 //! | the default, a later build (same numerics), seeds 0 / 1 / 2 | .74 / .87, .74 / .86, .75 / .84 | .88 / .93, .85 / .93, .85 / .91 | .91 / .95, .91 / .96, .89 / .96 |
 //! | same build, `updates_per_round` 2 with `specs_per_batch` 8 (about the same arithmetic per step), seeds 0 / 1 | .79 / .85, .74 / .82 | .87 / .95, .87 / .94 | .93 / .97, .93 / .97 |
 //! | same build, batch 64 × 16 specs, `updates_per_round` 2 (≈ 1.8× the time of the row above), seeds 0 / 1 | – | – | .925 / .965, .926 / .966 |
+//! | same build, `target_sync` 50, seeds 0 / 1 | – | – | .919 / .959, .919 / .961 |
+//! | same build, learning rate 4e-3 → 4e-4, seeds 0 / 1 | – | – | .915 / .959, .920 / .971 |
 //!
 //! The γ ceiling (greedy policy of the exact discounted optimal Q, `tune --ceiling`) is .996 mean at
 //! γ .9, .987 at γ .8 and ≈ 1 at .95–.98, so γ is chosen for learnability, not for the ceiling. The
@@ -51,10 +53,10 @@
 //! | same build: `target_sync` 250 | – | – | – | – | .683 |
 //! | same build: ε decayed over 25k steps | – | – | – | – | .718 |
 //! | same build: `n_step` 5 | – | – | – | – | .686 |
-//! | same build: `target_sync` 50 | – | – | – | – | .753 |
+//! | same build: `target_sync` 50 | – | – | – | – | .753 / .664 / .695 (mean .704) |
 //! | same build: `target_sync` 25 | – | – | – | – | .727 |
 //! | same build: `target_sync` 50 with 2 updates of 8 specs | – | – | – | – | .729 |
-//! | same build: learning rate 4e-3 → 4e-4 | – | – | – | – | .739 |
+//! | same build: learning rate 4e-3 → 4e-4 (no extra cost) | – | – | – | – | .739 / .750 / .741 (mean .743) |
 //! | same build: `huber_delta` 10 | – | – | – | – | .702 |
 //! | same build: `grad_clip` 0 (no clipping), or `buffer_size` 50k | – | – | – | – | .715 (the same run: the clip never acts, and 50k steps never fill either buffer) |
 //! | same build: batch 64 (≈ 0.7× the time) | – | – | – | – | .692 / .729 (seeds 0 / 1) |
@@ -67,9 +69,11 @@
 //! Trading specs per batch for updates at about the same cost per environment step (2 × 8 specs
 //! instead of 1 × 16) gains a little on every seed measured: +.016 on the mean of 20×20 / 6's three
 //! seeds, +.018 on 12×12 / 3's first two (the tables above), +.019 on a whole `zero-shot` run
-//! (seed 0, the README), at 4–9% fewer environment steps per second; the schedule levers (constant or higher learning rate, slower
-//! or faster target, longer exploration, longer n-step windows, a wider Huber loss) gain nothing
-//! beyond the seeds' spread there. At 16 specs per batch, what the learning follows is the number of
+//! (seed 0, the README), at 4–9% fewer environment steps per second. Twice the learning rate
+//! (4e-3 → 4e-4) costs nothing and gains on 20×20 / 6 (every seed above every seed of the default,
+//! +.022 on the mean) but not measurably on 12×12 / 3 (+.005); the other schedule levers
+//! (constant learning rate, slower or faster target, longer exploration, longer n-step windows,
+//! a wider Huber loss) gain nothing beyond the seeds' spread. At 16 specs per batch, what the learning follows is the number of
 //! gradient updates more than the rows in each: batch 64 learns about as well as 128 per update at
 //! 0.7× its cost, and two updates of batch 64 as well as two of 128; with both halved (64 × 8, 512
 //! rows) it learns less. An update's cost is a part per spec (the encoder's forward and backward
