@@ -68,20 +68,20 @@
 //!
 //! Trading specs per batch for updates at about the same cost per environment step (2 × 8 specs
 //! instead of 1 × 16) gains a little on every seed measured: +.016 on the mean of 20×20 / 6's three
-//! seeds, +.018 on 12×12 / 3's first two (the tables above), +.019 on a whole `zero-shot` run
-//! (seed 0, the README), at 4–9% fewer environment steps per second. Twice the learning rate
-//! (4e-3 → 4e-4) costs nothing and gains on 20×20 / 6 (every seed above every seed of the default,
-//! +.022 on the mean) but not measurably on 12×12 / 3 (+.005); the other schedule levers
-//! (constant learning rate, slower or faster target, longer exploration, longer n-step windows,
-//! a wider Huber loss) gain nothing beyond the seeds' spread. At 16 specs per batch, what the learning follows is the number of
-//! gradient updates more than the rows in each: batch 64 learns about as well as 128 per update at
-//! 0.7× its cost, and two updates of batch 64 as well as two of 128; with both halved (64 × 8, 512
-//! rows) it learns less. An update's cost is a part per spec (the encoder's forward and backward
-//! passes: about 0.36 ms a spec on 20×20 / 6 at the default, fitted to these runs' wall times) and a
-//! part per row (about 3.7 µs), and a spec costs more the longer it is: on `zero-shot`, whose 100k
-//! steps take the curriculum to the longest specs (a panel's 50k steps stop half way) and whose 144
-//! cells make a row cheaper, two updates of 64 × 16 take 1.8× the time of two of 128 × 8 and score no
-//! better.
+//! seeds, +.018 on 12×12 / 3's first two (the tables above), +.019 on a whole `zero-shot` run (seed
+//! 0, the README), at 4–9% fewer environment steps per second. Twice the learning rate (4e-3 →
+//! 4e-4) costs nothing and gains on 20×20 / 6 (every seed above every seed of the default, +.022 on
+//! the mean) but not measurably on 12×12 / 3 (+.005); the other schedule levers (constant learning
+//! rate, slower or faster target, longer exploration, longer n-step windows, a wider Huber loss)
+//! gain nothing beyond the seeds' spread. At 16 specs per batch, what the learning follows is the
+//! number of gradient updates more than the rows in each: batch 64 learns about as well as 128 per
+//! update at 0.7× its cost, and two updates of batch 64 as well as two of 128; with both halved (64
+//! × 8, 512 rows) it learns less. An update's cost is a part per spec (the encoder's forward and
+//! backward passes: about 0.36 ms a spec on 20×20 / 6 at the default, fitted to these runs' wall
+//! times) and a part per row (about 3.7 µs), and a spec costs more the longer it is: on
+//! `zero-shot`, whose 100k steps take the curriculum to the longest specs (a panel's 50k steps stop
+//! half way) and whose 144 cells make a row cheaper, two updates of 64 × 16 take 1.8× the time of
+//! two of 128 × 8 and score no better.
 //!
 //! Twice the updates per environment step is the strongest lever measured there: it helps every
 //! panel measured, and on 20×20 / 6 every seed scores above every seed of the default, at twice
