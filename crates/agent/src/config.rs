@@ -26,6 +26,7 @@
 //! | same build, batch 64 × 16 specs, `updates_per_round` 2 (≈ 1.8× the time of the row above), seeds 0 / 1 | – | – | .925 / .965, .926 / .966 |
 //! | same build, `target_sync` 50, seeds 0 / 1 | – | – | .919 / .959, .919 / .961 |
 //! | same build, learning rate 4e-3 → 4e-4, seeds 0 / 1 | – | – | .915 / .959, .920 / .971 |
+//! | same build, learning rate 4e-3 → 4e-4 with 2 updates of 8 specs, seed 0 | – | – | .895 / .956 |
 //!
 //! The γ ceiling (greedy policy of the exact discounted optimal Q, `tune --ceiling`) is .996 mean at
 //! γ .9, .987 at γ .8 and ≈ 1 at .95–.98, so γ is chosen for learnability, not for the ceiling. The
@@ -57,6 +58,7 @@
 //! | same build: `target_sync` 25 | – | – | – | – | .727 |
 //! | same build: `target_sync` 50 with 2 updates of 8 specs | – | – | – | – | .729 |
 //! | same build: learning rate 4e-3 → 4e-4 (no extra cost) | – | – | – | – | .739 / .750 / .741 (mean .743) |
+//! | same build: learning rate 4e-3 → 4e-4 with 2 updates of 8 specs | – | – | – | – | .714 / .737 / .741 (mean .731) |
 //! | same build: `huber_delta` 10 | – | – | – | – | .702 |
 //! | same build: `grad_clip` 0 (no clipping), or `buffer_size` 50k | – | – | – | – | .715 (the same run: the clip never acts, and 50k steps never fill either buffer) |
 //! | same build: batch 64 (≈ 0.7× the time) | – | – | – | – | .692 / .729 (seeds 0 / 1) |
@@ -71,7 +73,8 @@
 //! seeds, +.018 on 12×12 / 3's first two (the tables above), +.019 on a whole `zero-shot` run (seed
 //! 0, the README), at 4–9% fewer environment steps per second. Twice the learning rate (4e-3 →
 //! 4e-4) costs nothing and gains on 20×20 / 6 (every seed above every seed of the default, +.022 on
-//! the mean) but not measurably on 12×12 / 3 (+.005); the other schedule levers (constant learning
+//! the mean) but not measurably on 12×12 / 3 (+.005), and with 2 × 8 specs it adds nothing on
+//! 20×20 / 6 and loses on 12×12 / 3 (.895 on seed 0); the other schedule levers (constant learning
 //! rate, slower or faster target, longer exploration, longer n-step windows, a wider Huber loss)
 //! gain nothing beyond the seeds' spread. At 16 specs per batch, what the learning follows is the
 //! number of gradient updates more than the rows in each: batch 64 learns about as well as 128 per
