@@ -37,6 +37,17 @@ pub fn iqm(sorted: &[f64]) -> f64 {
     mean(sorted[k..sorted.len() - k].iter().copied())
 }
 
+/// One stratified resample of `table` (`[task][run]`) into `sample`: for every task, as many runs
+/// as it has, drawn with replacement from its runs.
+fn resample(table: &[Vec<f64>], rng: &mut ChaCha8Rng, sample: &mut Vec<f64>) {
+    sample.clear();
+    for runs in table.iter().filter(|r| !r.is_empty()) {
+        for _ in 0..runs.len() {
+            sample.push(runs[rng.random_range(0..runs.len())]);
+        }
+    }
+}
+
 /// 95% percentile confidence intervals `[lo, hi]` of the mean and of the IQM of a table of scores
 /// `[task][run]`, by the stratified bootstrap of `rliable`: each resample draws, for every task,
 /// as many runs as it has, with replacement, from that task's runs. `None` when no task has two
@@ -49,12 +60,7 @@ pub fn bootstrap_ci95(table: &[Vec<f64>], seed: u64) -> Option<([f64; 2], [f64; 
     let (mut means, mut iqms) = (Vec::with_capacity(BOOTSTRAP_REPS), Vec::new());
     let mut sample = Vec::new();
     for _ in 0..BOOTSTRAP_REPS {
-        sample.clear();
-        for runs in table.iter().filter(|r| !r.is_empty()) {
-            for _ in 0..runs.len() {
-                sample.push(runs[rng.random_range(0..runs.len())]);
-            }
-        }
+        resample(table, &mut rng, &mut sample);
         means.push(mean(sample.iter().copied()));
         sample.sort_by(f64::total_cmp);
         iqms.push(iqm(&sample));
@@ -74,18 +80,13 @@ pub fn bootstrap_diff_ci95(a: &[Vec<f64>], b: &[Vec<f64>], seed: u64) -> Option<
         return None;
     }
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let resample_mean = |table: &[Vec<f64>], rng: &mut ChaCha8Rng| {
-        let (mut sum, mut n) = (0.0, 0usize);
-        for runs in table.iter().filter(|r| !r.is_empty()) {
-            for _ in 0..runs.len() {
-                sum += runs[rng.random_range(0..runs.len())];
-                n += 1;
-            }
-        }
-        sum / n as f64
-    };
+    let (mut sa, mut sb) = (Vec::new(), Vec::new());
     let mut diffs: Vec<f64> = (0..BOOTSTRAP_REPS)
-        .map(|_| resample_mean(a, &mut rng) - resample_mean(b, &mut rng))
+        .map(|_| {
+            resample(a, &mut rng, &mut sa);
+            resample(b, &mut rng, &mut sb);
+            mean(sa.iter().copied()) - mean(sb.iter().copied())
+        })
         .collect();
     diffs.sort_by(f64::total_cmp);
     Some([quantile(&diffs, 0.025), quantile(&diffs, 0.975)])
@@ -253,20 +254,9 @@ pub fn summarise(rows: &[Row]) -> Vec<AgentSummary> {
                 })
                 .collect();
             // Tasks are the specs; each spec's runs are its seeds.
-            let mut specs: Vec<&str> = finals.iter().map(|r| r.rec.spec.as_str()).collect();
-            specs.sort_unstable();
-            specs.dedup();
-            let table: Vec<Vec<f64>> = specs
-                .iter()
-                .map(|spec| {
-                    finals
-                        .iter()
-                        .filter(|r| r.rec.spec == *spec)
-                        .map(|r| r.rec.normalised)
-                        .collect()
-                })
-                .collect();
-            let first_seed = seed_list.first().copied().unwrap_or(0);
+            let (by_spec, first) = final_by_spec(rows, a);
+            let table: Vec<Vec<f64>> = by_spec.into_values().collect();
+            let first_seed = first.unwrap_or(0);
             let ci = bootstrap_ci95(&table, seeds::BOOTSTRAP.seed(first_seed, 0));
             AgentSummary {
                 agent: a.to_string(),
