@@ -109,6 +109,10 @@ pub struct CheckpointHeader {
     pub actors: Vec<ActorState>,
     /// Last training loss.
     pub last_loss: Option<f32>,
+    /// Sampling weights of the training specifications by index, when the run samples them by
+    /// TD error (`crate::priority`); absent otherwise.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub spec_weights: Vec<u64>,
 }
 
 /// A training checkpoint.
@@ -413,6 +417,7 @@ pub(crate) mod tests {
                     },
                 ],
                 last_loss: Some(0.25),
+                spec_weights: vec![3, 1 << 20, 7],
             },
             model: vec![1, 2, 3],
             target: vec![],
@@ -459,6 +464,7 @@ pub(crate) mod tests {
                 rng: RngState::capture(&ChaCha8Rng::seed_from_u64(2)),
                 actors: vec![],
                 last_loss: None,
+                spec_weights: vec![],
             },
             model: (0..64).collect(),
             target: vec![],

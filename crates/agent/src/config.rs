@@ -42,12 +42,13 @@
 //! | none (`updates_per_round` 1, γ .8) | .816 | .784 | .841 | .726 | .678 / .710 / .691 (mean .693) |
 //! | `updates_per_round` 2 (twice the updates per environment step) | .870 | .822 | .887 | .791 | .783 / .751 / .745 (mean .760) |
 //! | `updates_per_round` 4 | – | – | – | – | .809 / .812 / .804 (mean .808) |
+//! | `updates_per_round` 4 over 150k steps (about 12× the default's CPU time; later build), at 25k / 50k / 75k / 100k / 125k / 150k | – | – | – | – | .717 / .763 / .823 / .847 / .849 / .849 |
 //! | state input one-hot cell and coordinates (`obs = "OneHotCoords"`) | – | – | – | – | .700 (slower early: .13 at 15k) |
 //! | γ .9 | – | – | – | – | .650 |
 //! | γ .95 | – | – | – | – | .590 |
 //! | Q-network hidden width 256 | – | – | – | – | .735 |
 //! | three times the steps, 150k (measured on the code before the host-side learner) | – | – | – | – | .773 (coordinates instead of one-hot: .761) |
-//! | none, on the build with host-side optimiser values (same numerics as above, later session) | – | – | – | – | .715 / .715 / .735 (mean .722) |
+//! | none, on the build with host-side optimiser values (same numerics as above, later session) | .840 | .805 | .807 | .763 | .715 / .714 / .735 (mean .722) |
 //! | same build: `updates_per_round` 2 with `specs_per_batch` 8 (about the same arithmetic per environment step, ≈ 10% more time) | – | – | – | – | .725 / .741 / .749 (mean .738) |
 //! | same build: `updates_per_round` 4 with `specs_per_batch` 4 | – | – | – | – | .710 |
 //! | same build: constant learning rate (`lr_end` 2e-3) | – | – | – | – | .708 |
@@ -57,7 +58,7 @@
 //! | same build: `target_sync` 50 | – | – | – | – | .753 / .664 / .695 (mean .704) |
 //! | same build: `target_sync` 25 | – | – | – | – | .727 |
 //! | same build: `target_sync` 50 with 2 updates of 8 specs | – | – | – | – | .729 |
-//! | same build: learning rate 4e-3 → 4e-4 (no extra cost) | – | – | – | – | .739 / .750 / .741 (mean .743) |
+//! | same build: learning rate 4e-3 → 4e-4 (no extra cost; `grid`'s default on 20×20 since, `by_size`) | .848 | .774 | .853 | .788 | .739 / .750 / .741 (mean .743) |
 //! | same build: learning rate 4e-3 → 4e-4 with 2 updates of 8 specs | – | – | – | – | .714 / .737 / .741 (mean .731) |
 //! | same build: `huber_delta` 10 | – | – | – | – | .702 |
 //! | same build: `grad_clip` 0 (no clipping), or `buffer_size` 50k | – | – | – | – | .715 (the same run: the clip never acts, and 50k steps never fill either buffer) |
@@ -67,14 +68,21 @@
 //! | same build: batch 64, 2 updates, `target_sync` 200 / 50 / learning rate 4e-3 | – | – | – | – | .740 / .741 / .733 |
 //! | same build: batch 32, `updates_per_round` 4 (≈ 2.4× the time) | – | – | – | – | .745 |
 //! | same build: batch 64 × 8 specs, `updates_per_round` 2 (512 rows per update) | – | – | – | – | .662 / .720 (seeds 0 / 1) |
+//! | same build: relabelling specs drawn by TD error (`spec_priority`, α 1, 20% uniform) | – | – | – | – | .706 / .709 (seeds 0 / 1) |
+//! | same build: the same, α .5, 50% uniform | – | – | – | – | .716 |
+//! | same build: the same, α 1, 20% uniform, episodes drawn by TD error too | – | – | – | – | .634 |
+//! | same build: the same, α 2, 10% uniform, episodes too | – | – | – | – | .702 |
 //!
 //! Trading specs per batch for updates at about the same cost per environment step (2 × 8 specs
 //! instead of 1 × 16) gains a little on every seed measured: +.016 on the mean of 20×20 / 6's three
 //! seeds, +.018 on 12×12 / 3's first two (the tables above), +.019 on a whole `zero-shot` run (seed
 //! 0, the README), at 4–9% fewer environment steps per second. Twice the learning rate (4e-3 →
-//! 4e-4) costs nothing and gains on 20×20 / 6 (every seed above every seed of the default, +.022 on
-//! the mean) but not measurably on 12×12 / 3 (+.005), and with 2 × 8 specs it adds nothing on
-//! 20×20 / 6 and loses on 12×12 / 3 (.895 on seed 0); the other schedule levers (constant learning
+//! 4e-4) costs nothing and gains on every 20×20 panel (seed 0: +.046, +.025, +.024 with 2, 4, 6
+//! objectives; on 20×20 / 6 every seed above every seed of the default, +.022 on the mean), but
+//! not on 12×12 (+.008 with 4 objectives, −.031 with 6, +.005 on `zero-shot`'s 12×12 / 3), so
+//! `experiments grid` uses it on its 20×20 panels only (`by_size`; the README has their three
+//! seeds); with 2 × 8 specs it adds nothing on 20×20 / 6 and loses on 12×12 / 3 (.895 on seed
+//! 0). The other schedule levers (constant learning
 //! rate, slower or faster target, longer exploration, longer n-step windows, a wider Huber loss)
 //! gain nothing beyond the seeds' spread. At 16 specs per batch, what the learning follows is the
 //! number of gradient updates more than the rows in each: batch 64 learns about as well as 128 per
@@ -86,16 +94,22 @@
 //! half way) and whose 144 cells make a row cheaper, two updates of 64 × 16 take 1.8× the time of
 //! two of 128 × 8 and score no better.
 //!
+//! Drawing the relabelling's specifications toward those with the largest TD errors (the
+//! `spec_priority` section, in the spirit of prioritised level replay: each training spec scored
+//! by the mean |TD error| of its rows in the last update that drew it) gains nothing on 20×20 / 6
+//! at any strength measured, and drawing the episodes' specifications that way too loses.
+//!
 //! Twice the updates per environment step is the strongest lever measured there: it helps every
 //! panel measured, and on 20×20 / 6 every seed scores above every seed of the default, at twice
-//! the learning cost; four times gains less again (means over 3 seeds .693 → .760 → .808). Coordinates
+//! the learning cost; four times gains less again (means over 3 seeds .693 → .760 → .808), and
+//! four times over three times the steps levels off at .85 from 100k steps on. Coordinates
 //! beside the one-hot cell change nothing measurable (one seed, within the seeds' spread). A longer horizon (γ) is worse on the whole, although the specs it was meant
 //! for (reach the far column) do improve.
 //!
 //! Constants off the tenths grid (the encoder reads them by value, see `spec_lang::vocab`): at the
-//! default, the agent trained on tenths scores .887 on the first 1000 tenths test specs and .871
+//! default, the agent trained on tenths scores .890 on the first 1000 tenths test specs and .873
 //! on 1000 specs with constants in hundredths; trained on hundredths (`experiments zero-shot
-//! --constant-steps 100`), .883 and .890 (seed 0).
+//! --constant-steps 100`, an earlier build), .883 and .890 (seed 0).
 
 use morl_env::ObsKind;
 use serde::{Deserialize, Serialize};
@@ -129,6 +143,29 @@ impl Default for CurriculumConfig {
             base_len: 25,
             increments: 20,
             period: 5_000,
+        }
+    }
+}
+
+/// Specification sampling weighted toward the specifications with the largest TD errors (logic
+/// agent only; see [`crate::priority`]). Off by default: the paper samples uniformly.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SpecPriorityConfig {
+    /// Exponent on each specification's score (its last mean |TD error|): 0 is uniform.
+    pub alpha: f64,
+    /// Share of draws made uniformly among the available specifications, whatever their scores.
+    pub uniform: f64,
+    /// Whether episodes also draw their specification by weight (else only the relabelling does).
+    pub episodes: bool,
+}
+
+impl Default for SpecPriorityConfig {
+    fn default() -> Self {
+        Self {
+            alpha: 1.0,
+            uniform: 0.2,
+            episodes: false,
         }
     }
 }
@@ -178,6 +215,10 @@ pub struct TrainConfig {
     pub grad_clip: f64,
     /// The length curriculum over specifications (logic agent only).
     pub curriculum: CurriculumConfig,
+    /// Specification sampling by TD error (logic agent only); `None` (the default, left out of
+    /// the JSON) samples uniformly under the curriculum.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub spec_priority: Option<SpecPriorityConfig>,
     /// State input of the Q-network: one-hot cell, normalised coordinates, or both.
     pub obs: ObsKind,
     /// Hidden size of each direction of the bidirectional GRU encoder (encoding = 2 × this).
@@ -218,6 +259,7 @@ impl Default for TrainConfig {
             huber_delta: 1.0,
             grad_clip: 10.0,
             curriculum: CurriculumConfig::default(),
+            spec_priority: None,
             obs: ObsKind::OneHot,
             enc_hidden: 64,
             enc_layers: 3,
@@ -287,6 +329,16 @@ impl TrainConfig {
             self.curriculum.period >= 1,
             "curriculum.period must be >= 1",
         )?;
+        if let Some(p) = &self.spec_priority {
+            check(
+                p.alpha.is_finite() && (0.0..=4.0).contains(&p.alpha),
+                "spec_priority.alpha must be in [0, 4]",
+            )?;
+            check(
+                (0.0..=1.0).contains(&p.uniform),
+                "spec_priority.uniform must be in [0, 1]",
+            )?;
+        }
         check(
             self.enc_hidden >= 1 && self.enc_layers >= 1,
             "encoder sizes must be >= 1",

@@ -2,8 +2,9 @@
 //!
 //! Model (backend-agnostic Burn modules): [`encoder`] (3-layer bidirectional GRU over spec tokens),
 //! [`qnet`] (the UVFA Q-network), [`model`] (the three conditionings), [`update`] (one DQN learning step).
-//! Training: [`config`], [`replay`] (over [`obs_table`]), [`schedule`], [`curriculum`], [`train`]
-//! (the one loop, over any `morl_env::MoEnv` and any conditioning), [`eval`] (navigation worlds),
+//! Training: [`config`], [`replay`] (over [`obs_table`]), [`schedule`], [`curriculum`] (with
+//! [`priority`]), [`train`] (the one loop, over any `morl_env::MoEnv` and any conditioning),
+//! [`eval`] (navigation worlds),
 //! [`scoring`] (exact scores in any tabular world), [`checkpoint`], [`agentfile`] (trained-agent files),
 //! [`adam`] (a fused Adam for CPU backends); `simd` (run-time SIMD dispatch of the host loops).
 
@@ -20,6 +21,7 @@ pub mod curriculum;
 pub mod error;
 pub mod eval;
 pub mod obs_table;
+pub mod priority;
 pub mod replay;
 pub mod schedule;
 pub mod scoring;

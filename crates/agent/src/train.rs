@@ -162,9 +162,27 @@ pub trait Conditioning {
         step: usize,
         rng: &mut ChaCha8Rng,
     ) -> (Vec<f32>, <Self::Model as QModel>::Conds);
+    /// Takes the mean |TD error| of each condition of the last [`Conditioning::relabel`]'s
+    /// update, in its order (what sampling by TD error weighs specifications by).
+    fn observe_td(&mut self, _td: &[f32]) {}
     /// The curriculum's maximum spec length at `step` (0 without one).
     fn curriculum_len(&self, _step: usize) -> usize {
         0
+    }
+    /// The sampling weights a checkpoint keeps (empty when sampling is uniform).
+    fn spec_weights(&self) -> Vec<u64> {
+        Vec::new()
+    }
+    /// Restores [`Conditioning::spec_weights`].
+    fn restore_spec_weights(&mut self, saved: &[u64]) -> Result<()> {
+        if saved.is_empty() {
+            Ok(())
+        } else {
+            Err(Error::Checkpoint(format!(
+                "the checkpoint has specification weights; a {} run has none",
+                Self::KIND
+            )))
+        }
     }
     /// The caches a checkpoint keeps so that a resume is exact.
     fn save_caches(&self, _learner: &<Self::Model as QModel>::Cache) -> CachedEncodings {
@@ -208,6 +226,8 @@ pub struct Logic {
     vocab_size: usize,
     curriculum: Curriculum,
     specs_per_batch: usize,
+    /// The specifications of the last relabelling, in its order (for [`Conditioning::observe_td`]).
+    last_chosen: Vec<usize>,
     /// The running episode's encoding, computed once per episode by the acting model.
     encoding: Option<Tensor<2>>,
 }
@@ -230,6 +250,7 @@ impl Logic {
             tokens,
             vocab_size: vocab.len(),
             specs_per_batch: TrainConfig::default().specs_per_batch,
+            last_chosen: Vec::new(),
             encoding: None,
         })
     }
@@ -245,7 +266,8 @@ impl Conditioning for Logic {
     const KIND: &'static str = "logic";
 
     fn configure(&mut self, cfg: &TrainConfig) {
-        self.curriculum = Curriculum::new(&self.specs, &cfg.curriculum);
+        self.curriculum =
+            Curriculum::new(&self.specs, &cfg.curriculum).with_priority(cfg.spec_priority.as_ref());
         self.specs_per_batch = cfg.specs_per_batch;
     }
     fn init(
@@ -299,10 +321,26 @@ impl Conditioning for Logic {
         let specs: Vec<CompiledSpec> = chosen.iter().map(|&i| self.compiled[i].clone()).collect();
         let rewards = batches[0].relabel_specs(&specs);
         let tokens = chosen.iter().map(|&i| self.tokens[i].clone()).collect();
+        self.last_chosen = chosen;
         (rewards, tokens)
+    }
+    fn observe_td(&mut self, td: &[f32]) {
+        if self.curriculum.is_weighted() {
+            for (&spec, &e) in self.last_chosen.iter().zip(td) {
+                self.curriculum.observe(spec, e);
+            }
+        }
     }
     fn curriculum_len(&self, step: usize) -> usize {
         self.curriculum.max_len(step)
+    }
+    fn spec_weights(&self) -> Vec<u64> {
+        self.curriculum.spec_weights()
+    }
+    fn restore_spec_weights(&mut self, saved: &[u64]) -> Result<()> {
+        self.curriculum
+            .restore_spec_weights(saved)
+            .map_err(Error::Checkpoint)
     }
     fn save_caches(&self, learner: &TargetCache) -> CachedEncodings {
         CachedEncodings {
@@ -867,6 +905,7 @@ impl<E: MoEnv + Clone, C: Conditioning> Trainer<E, C> {
         };
         self.learner.set_lr(cfg.learning_rate(self.step));
         self.last_loss = Some(self.learner.update(&pairs, &conds));
+        self.cond.observe_td(self.learner.last_condition_td());
         self.updates += 1;
         if self.updates.is_multiple_of(cfg.target_sync) {
             self.learner.sync_target();
@@ -992,6 +1031,7 @@ impl<E: MoEnv + Clone, C: Conditioning> Trainer<E, C> {
                     })
                     .collect(),
                 last_loss: self.last_loss,
+                spec_weights: self.cond.spec_weights(),
             },
             model: module_bytes(self.learner.model())?,
             target: module_bytes(self.learner.target_model())?,
@@ -1062,6 +1102,7 @@ impl<E: MoEnv + Clone, C: Conditioning> Trainer<E, C> {
         t.step = h.step;
         t.updates = h.updates;
         t.last_loss = h.last_loss;
+        t.cond.restore_spec_weights(&h.spec_weights)?;
         if let Some(replays) = &ck.replays {
             if replays.len() != t.actors.len() {
                 return Err(Error::Checkpoint(

@@ -180,6 +180,21 @@ fn taken_mean(q: &[f32], n_actions: usize, actions: &[usize], rows: usize) -> f3
     (sum / rows.max(1) as f64) as f32
 }
 
+/// Mean `|Q(s, a) − y|` of each of `m` conditions (rows condition-major, `R / m` each), as
+/// [`huber`] reads them: what sampling by TD error scores a specification by.
+fn condition_td(q: &[f32], n_actions: usize, actions: &[usize], y: &[f32], m: usize) -> Vec<f32> {
+    let a = n_actions.max(1);
+    let per = y.len() / m.max(1);
+    (0..m)
+        .map(|c| {
+            let sum: f64 = (c * per..(c + 1) * per)
+                .map(|r| f64::from((q[r * a + actions[r % actions.len()].min(a - 1)] - y[r]).abs()))
+                .sum();
+            (sum / per.max(1) as f64) as f32
+        })
+        .collect()
+}
+
 // ---------------------------------------------------------------------------------------------
 // What a model contributes to the step
 
@@ -269,6 +284,8 @@ pub struct Learner<M: QModel> {
     device: Device,
     /// Mean online `Q(s, a)` over the rows of the last step.
     last_q: Option<f32>,
+    /// Mean |TD error| of each condition of the last step.
+    last_td: Vec<f32>,
 }
 
 impl<M: QModel> Learner<M> {
@@ -290,6 +307,7 @@ impl<M: QModel> Learner<M> {
             parallel: false,
             device,
             last_q: None,
+            last_td: Vec::new(),
         }
     }
 
@@ -400,6 +418,12 @@ impl<M: QModel> Learner<M> {
         self.last_q
     }
 
+    /// Mean |TD error| `|Q(s, a) − y|` of each condition of the last step, in the order of its
+    /// conditions (empty before the first).
+    pub fn last_condition_td(&self) -> &[f32] {
+        &self.last_td
+    }
+
     /// One learning step on `batch` relabelled with `conds`; returns the loss.
     pub fn update(&mut self, batch: &PairBatch, conds: &M::Conds) -> f32 {
         self.update_timed(batch, conds).0
@@ -448,6 +472,7 @@ impl<M: QModel> Learner<M> {
         let t2 = Instant::now();
         let (value, dq) = huber(&q, n_actions, &batch.actions, &y, self.cfg.huber_delta);
         self.last_q = Some(taken_mean(&q, n_actions, &batch.actions, y.len()));
+        self.last_td = condition_td(&q, n_actions, &batch.actions, &y, m);
         tm.backward += t2.elapsed();
         let params = self.online.gradients(tape, dq, self.parallel, &mut tm);
         let t3 = Instant::now();

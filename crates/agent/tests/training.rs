@@ -2,7 +2,7 @@
 //! on the 5×5 world), and its checks on the environment.
 
 use agent::checkpoint::Checkpoint;
-use agent::config::{CurriculumConfig, TrainConfig};
+use agent::config::{CurriculumConfig, SpecPriorityConfig, TrainConfig};
 use agent::eval::{LogicEval, observation_table};
 use agent::model::LogicQ;
 use agent::train::{BaselineTrainer, Baselines, Linear, Logic, LogicTrainer, SingleSpec, Trainer};
@@ -102,6 +102,41 @@ fn checkpoint_resumes_identically() {
         fingerprint(resumed.model()) == fingerprint(full.model()),
         "resumed run differs"
     );
+}
+
+#[test]
+fn sampling_by_td_error_changes_the_run_and_resumes_identically() {
+    let uniform = small_cfg(5);
+    let cfg = TrainConfig {
+        spec_priority: Some(SpecPriorityConfig {
+            episodes: true,
+            ..Default::default()
+        }),
+        ..uniform.clone()
+    };
+    let dev = Device::flex();
+    let full = run_logic(&cfg, 717);
+    assert!(
+        fingerprint(full.model()) != fingerprint(run_logic(&uniform, 717).model()),
+        "weighted sampling trained the uniform run"
+    );
+    let first = run_logic(&cfg, 417);
+    let ck = Checkpoint::from_bytes(&first.checkpoint(true).unwrap().to_bytes().unwrap()).unwrap();
+    assert_eq!(ck.header.spec_weights.len(), specs().len());
+    // Some specifications have been scored (weights away from the initial score 1's).
+    assert!(ck.header.spec_weights.iter().any(|&w| w != 1 << 20));
+    let mut resumed = Trainer::resume(&env(), logic(), &ck, &dev).unwrap();
+    resumed.run(300, &mut |_| {}).unwrap();
+    assert_eq!(resumed.progress(), full.progress());
+    assert!(
+        fingerprint(resumed.model()) == fingerprint(full.model()),
+        "resumed run differs"
+    );
+    // Weights the run's specifications do not fit are refused, not ignored.
+    let mut bad = ck.clone();
+    bad.header.spec_weights.pop();
+    let err = Trainer::resume(&env(), logic(), &bad, &dev).err().unwrap();
+    assert!(err.to_string().contains("specification weights"), "{err}");
 }
 
 #[test]

@@ -80,7 +80,12 @@ impl TryFrom<serde_json::Value> for BenchTrain {
     type Error = String;
 
     fn try_from(value: serde_json::Value) -> Result<Self, String> {
-        let known = serde_json::to_value(TrainConfig::default()).map_err(|e| e.to_string())?;
+        // Every field, the optional sections' too.
+        let every = TrainConfig {
+            spec_priority: Some(Default::default()),
+            ..TrainConfig::default()
+        };
+        let known = serde_json::to_value(every).map_err(|e| e.to_string())?;
         if let Some(field) = unknown_field(&value, &known, "") {
             return Err(format!("unknown field `{field}` (not a training setting)"));
         }

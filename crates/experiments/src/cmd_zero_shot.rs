@@ -199,15 +199,20 @@ impl Panel {
     }
 }
 
-/// The panels in run order (objective counts, then sizes).
+/// The panels in run order (objective counts, then sizes), each with its size's training
+/// settings for the logic agents (the baselines keep `panel.train`'s). `c` has been validated.
 fn panels(c: &GridConfig) -> Vec<Panel> {
     let mut out = Vec::new();
     for &k in &c.objectives {
         for &n in &c.sizes {
+            let train = c.logic_train(n).expect("a validated grid configuration");
+            let baseline_train = (train != c.panel.train).then(|| c.panel.train.clone());
             out.push(Panel {
                 config: ZeroShotConfig {
                     size: n,
                     objectives: k,
+                    train,
+                    baseline_train,
                     ..c.panel.clone()
                 },
                 size: n,
@@ -348,4 +353,36 @@ fn grid_run(
         dir.root().display()
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn panels_take_their_size_settings_and_baselines_keep_the_panels() {
+        let c = GridConfig::default();
+        let ps = panels(&c);
+        assert_eq!(ps.len(), 9);
+        for p in &ps {
+            let base = &c.panel.train;
+            if p.size == 20 {
+                assert_eq!(p.config.train.lr, 4e-3);
+                assert_eq!(p.config.baseline_train.as_ref(), Some(base));
+            } else {
+                assert_eq!(&p.config.train, base);
+                assert!(p.config.baseline_train.is_none());
+            }
+        }
+        // With no settings by size every panel trains alike (the grid before `by_size`).
+        let plain = GridConfig {
+            by_size: vec![],
+            ..GridConfig::default()
+        };
+        assert!(
+            panels(&plain)
+                .iter()
+                .all(|p| p.config.train == plain.panel.train && p.config.baseline_train.is_none())
+        );
+    }
 }

@@ -354,7 +354,10 @@ pub fn line_panels(
     } else {
         (480, 360)
     };
-    let size = (cols as u32 * pw, rows as u32 * ph + 40);
+    // Wide enough for the title too (a single column of panels is narrower than it at 22 px,
+    // about 11 px a character).
+    let title_width = 11 * title.chars().count() as u32 + 40;
+    let size = ((cols as u32 * pw).max(title_width), rows as u32 * ph + 40);
     both(
         stem,
         size,

@@ -256,24 +256,32 @@ fn merge<C: ExperimentConfig>(base: &C, path: &Path) -> Result<C, Failure> {
         }
         overlay = overlay["config"].take();
     }
-    let mut merged = serde_json::to_value(base).map_err(Failure::other)?;
+    overlaid(base, &overlay).map_err(|e| Failure::input(format!("error: {}: {e}", path.display())))
+}
+
+/// `base` with the fields of the JSON object `overlay` replaced (at any depth). A key the
+/// configuration does not know, at any depth, is an error naming it; so is a value that does not
+/// fit its field.
+pub fn overlaid<C: Serialize + DeserializeOwned>(
+    base: &C,
+    overlay: &serde_json::Value,
+) -> Result<C, String> {
+    let mut merged = serde_json::to_value(base).map_err(|e| e.to_string())?;
     overlay_json(&mut merged, overlay.clone());
-    let cfg: C = serde_json::from_value(merged)
-        .map_err(|e| Failure::input(format!("error: {}: {e}", path.display())))?;
-    let kept = serde_json::to_value(&cfg).map_err(Failure::other)?;
+    let cfg: C = serde_json::from_value(merged).map_err(|e| e.to_string())?;
+    let kept = serde_json::to_value(&cfg).map_err(|e| e.to_string())?;
     let mut ignored = Vec::new();
-    ignored_keys(&overlay, &kept, "", &mut ignored);
+    ignored_keys(overlay, &kept, "", &mut ignored);
     if !ignored.is_empty() {
-        return Err(Failure::input(format!(
-            "error: {}: unknown field{} {}",
-            path.display(),
+        return Err(format!(
+            "unknown field{} {}",
             if ignored.len() > 1 { "s" } else { "" },
             ignored
                 .iter()
                 .map(|k| format!("`{k}`"))
                 .collect::<Vec<_>>()
                 .join(", ")
-        )));
+        ));
     }
     Ok(cfg)
 }

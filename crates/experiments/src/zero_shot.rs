@@ -15,7 +15,7 @@ use crate::agentfile::AgentMeta;
 use crate::metrics::{self, Row};
 use crate::pool::{self, Job};
 use crate::progress::Bars;
-use crate::settings::ExperimentConfig;
+use crate::settings::{self, ExperimentConfig};
 use crate::specs;
 use crate::stats::{self, AgentSummary};
 use crate::training::{self, EvalPlan};
@@ -64,6 +64,12 @@ pub struct ZeroShotConfig {
     /// and merge.
     #[serde(skip_serializing_if = "is_one")]
     pub baseline_updates_per_round: usize,
+    /// The training settings the single-spec baselines start from (before their batch size and
+    /// updates per round), when they differ from `train`: `grid` sets it on the panels whose
+    /// logic agents train with settings of their world size (`GridConfig::by_size`). `None` (the
+    /// default, left out of `config.json`) is `train`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub baseline_train: Option<TrainConfig>,
     /// Sampled episodes per spec per evaluation (the paper's sampled score).
     pub episodes: usize,
     /// Train the curriculum agent.
@@ -94,6 +100,7 @@ impl Default for ZeroShotConfig {
             baseline_chunk: 25,
             baseline_batch_size: 32,
             baseline_updates_per_round: 1,
+            baseline_train: None,
             episodes: 10,
             curriculum: true,
             no_curriculum: true,
@@ -207,7 +214,8 @@ fn check_common(c: &ZeroShotConfig) -> Result<(), String> {
     c.train.validate().map_err(|e| format!("train: {e}"))
 }
 
-/// Configuration of `grid`: one zero-shot configuration applied to every panel.
+/// Configuration of `grid`: one zero-shot configuration applied to every panel, and the logic
+/// agents' settings by world size.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct GridConfig {
@@ -217,6 +225,25 @@ pub struct GridConfig {
     pub objectives: Vec<usize>,
     /// Settings of each panel (`size` and `objectives` are set per panel).
     pub panel: ZeroShotConfig,
+    /// Training settings of the logic agents by world size, over `panel.train` (entries in
+    /// order, a later one winning); the baselines keep `panel.train`'s. The default trains the
+    /// 20x20 panels' logic agents at twice the learning rate, which gains there at no cost
+    /// (the agent crate's tuning table); `by_size = []` trains every panel alike. Left out of
+    /// `config.json` when empty, and read as empty when absent there, so that the records of
+    /// runs from before the field read as what those runs did.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub by_size: Vec<SizeSettings>,
+}
+
+/// Training settings of the logic agents of the panels of some world sizes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SizeSettings {
+    /// The world sizes these settings apply to.
+    pub sizes: Vec<usize>,
+    /// Fields of `panel.train` replaced for those panels' logic agents (a partial training
+    /// configuration, e.g. `{ lr = 0.004, lr_end = 0.0004 }`).
+    pub train: serde_json::Map<String, serde_json::Value>,
 }
 
 impl Default for GridConfig {
@@ -231,7 +258,38 @@ impl Default for GridConfig {
                 baseline_chunk: 20,
                 ..ZeroShotConfig::default()
             },
+            by_size: vec![SizeSettings {
+                sizes: vec![20],
+                train: serde_json::Map::from_iter([
+                    ("lr".to_string(), serde_json::json!(4e-3)),
+                    ("lr_end".to_string(), serde_json::json!(4e-4)),
+                ]),
+            }],
         }
+    }
+}
+
+impl GridConfig {
+    /// The training settings of the logic agents of a `size` panel: `panel.train` with every
+    /// matching [`SizeSettings`] applied in order.
+    ///
+    /// # Errors
+    /// A message naming the entry and the field when a setting is not a training setting or
+    /// does not fit one, or the result does not validate.
+    pub fn logic_train(&self, size: usize) -> Result<TrainConfig, String> {
+        let mut train = self.panel.train.clone();
+        for (i, e) in self.by_size.iter().enumerate() {
+            if !e.sizes.contains(&size) {
+                continue;
+            }
+            let overlay = serde_json::Value::Object(e.train.clone());
+            train = settings::overlaid(&train, &overlay)
+                .map_err(|why| format!("by_size[{i}].train: {why}"))?;
+        }
+        train
+            .validate()
+            .map_err(|why| format!("the {size}x{size} panels' training settings: {why}"))?;
+        Ok(train)
     }
 }
 
@@ -249,6 +307,7 @@ impl ExperimentConfig for GridConfig {
                 baselines: 1,
                 ..ZeroShotConfig::quick()
             },
+            ..GridConfig::default()
         }
     }
 
@@ -259,6 +318,12 @@ impl ExperimentConfig for GridConfig {
     fn validate(&self) -> Result<(), String> {
         if self.sizes.is_empty() || self.objectives.is_empty() {
             return Err("sizes and objectives must not be empty".into());
+        }
+        if let Some(i) = self.by_size.iter().position(|e| e.sizes.is_empty()) {
+            return Err(format!("by_size[{i}].sizes must not be empty"));
+        }
+        for &n in &self.sizes {
+            self.logic_train(n)?;
         }
         if let Some(k) = self
             .objectives
@@ -396,7 +461,7 @@ impl<'c> Setup<'c> {
         if c.baselines.min(c.test_specs) > 0 {
             for s in 0..c.seeds {
                 let seed = c.seed + s as u64;
-                let mut t = c.train.clone();
+                let mut t = c.baseline_train.clone().unwrap_or_else(|| c.train.clone());
                 t.seed = seed;
                 t.total_steps = c.steps;
                 t.batch_size = c.baseline_batch_size;
@@ -524,5 +589,56 @@ mod tests {
                 .unwrap_err()
                 .contains("baseline_updates_per_round")
         );
+    }
+
+    #[test]
+    fn grid_settings_by_size_reach_the_logic_agents_only() {
+        let g = GridConfig::default();
+        let large = g.logic_train(20).unwrap();
+        assert_eq!((large.lr, large.lr_end), (4e-3, Some(4e-4)));
+        assert_eq!(g.logic_train(12).unwrap(), g.panel.train);
+        assert_eq!(g.logic_train(5).unwrap(), g.panel.train);
+        // A panel's baselines start from `baseline_train` when it is set.
+        let c = ZeroShotConfig {
+            train: large.clone(),
+            baseline_train: Some(g.panel.train.clone()),
+            ..g.panel.clone()
+        };
+        let s = Setup::new(&c, Path::new("unused"), &Bars::new(), "");
+        assert!(s.agents.iter().all(|(_, _, t)| t.lr == 4e-3));
+        assert!(!s.baselines.is_empty());
+        assert!(s.baselines.iter().all(|(_, t)| t.lr == g.panel.train.lr));
+        // A later entry wins; nested fields reach their section; errors name the entry and field.
+        let toml = r#"
+            [[by_size]]
+            sizes = [12, 20]
+            train = { lr = 0.001, curriculum = { period = 7000 } }
+            [[by_size]]
+            sizes = [20]
+            train = { lr = 0.003 }
+        "#;
+        let g: GridConfig = toml::from_str(toml).unwrap();
+        assert_eq!(g.logic_train(20).unwrap().lr, 3e-3);
+        assert_eq!(g.logic_train(12).unwrap().lr, 1e-3);
+        assert_eq!(g.logic_train(12).unwrap().curriculum.period, 7000);
+        assert_eq!(g.logic_train(5).unwrap(), g.panel.train);
+        assert!(g.validate().is_ok());
+        let bad: GridConfig =
+            toml::from_str("[[by_size]]\nsizes = [5]\ntrain = { lrr = 0.1 }\n").unwrap();
+        let e = bad.validate().unwrap_err();
+        assert!(e.contains("by_size[0].train") && e.contains("`lrr`"), "{e}");
+        let bad: GridConfig =
+            toml::from_str("[[by_size]]\nsizes = [5]\ntrain = { lr = 2.0 }\n").unwrap();
+        assert!(bad.validate().unwrap_err().contains("lr must be"));
+        let bad: GridConfig =
+            toml::from_str("[[by_size]]\nsizes = []\ntrain = { lr = 0.1 }\n").unwrap();
+        assert!(bad.validate().unwrap_err().contains("by_size[0].sizes"));
+        // A record without the field (a run from before it) reads as no settings by size, and
+        // no settings stay out of the record.
+        let mut record = serde_json::to_value(GridConfig::default()).unwrap();
+        record.as_object_mut().unwrap().remove("by_size");
+        let old: GridConfig = serde_json::from_value(record.clone()).unwrap();
+        assert!(old.by_size.is_empty());
+        assert_eq!(serde_json::to_value(&old).unwrap(), record);
     }
 }
