@@ -68,6 +68,8 @@
 //! | same build: batch 64, 2 updates, `target_sync` 200 / 50 / learning rate 4e-3 | – | – | – | – | .740 / .741 / .733 |
 //! | same build: batch 32, `updates_per_round` 4 (≈ 2.4× the time) | – | – | – | – | .745 |
 //! | same build: batch 64 × 8 specs, `updates_per_round` 2 (512 rows per update) | – | – | – | – | .662 / .720 (seeds 0 / 1) |
+//! | this build, at `grid`'s 20×20 default (learning rate 4e-3 → 4e-4): Q-network hidden width 256 (≈ 1.9× the time) | – | – | – | – | .777 / .730 / .743 (mean .750; width 128: .743) |
+//! | same build and learning rate: width 256 with `updates_per_round` 2 (≈ 3.9× the time) | – | – | – | – | .793 |
 //! | same build: relabelling specs drawn by TD error (`spec_priority`, α 1, 20% uniform) | – | – | – | – | .706 / .709 (seeds 0 / 1) |
 //! | same build: the same, α .5, 50% uniform | – | – | – | – | .716 |
 //! | same build: the same, α 1, 20% uniform, episodes drawn by TD error too | – | – | – | – | .634 |
