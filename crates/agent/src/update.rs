@@ -148,13 +148,24 @@ pub fn td_target(
         .collect()
 }
 
-/// The Huber loss (mean over rows) of `Q(s, a)` against the targets `y`, and its gradient with
+/// The Huber loss (mean over rows) of `Q(s, a)` against the targets `y`, its gradient with
 /// respect to the Q-values `q: [R, A]` (nonzero only at the taken actions; `actions: [B]`
-/// repeated for the `R / B` conditions).
-fn huber(q: &[f32], n_actions: usize, actions: &[usize], y: &[f32], delta: f32) -> (f32, Vec<f32>) {
+/// repeated for the `R / B` conditions), and the mean `|Q(s, a) − y|` of each of the `m`
+/// conditions (rows condition-major, `R / m` each: what sampling by TD error scores a
+/// specification by).
+fn huber(
+    q: &[f32],
+    n_actions: usize,
+    actions: &[usize],
+    y: &[f32],
+    delta: f32,
+    m: usize,
+) -> (f32, Vec<f32>, Vec<f32>) {
     let a = n_actions.max(1);
     let rows = y.len();
+    let per = (rows / m.max(1)).max(1);
     let mut dq = vec![0.0f32; q.len()];
+    let mut td = vec![0.0f64; m];
     let mut sum = 0.0f32;
     let scale = 1.0 / rows.max(1) as f32;
     for (r, &target) in y.iter().enumerate() {
@@ -167,8 +178,12 @@ fn huber(q: &[f32], n_actions: usize, actions: &[usize], y: &[f32], delta: f32) 
             delta * (ad - 0.5 * delta)
         };
         dq[i] = d.clamp(-delta, delta) * scale;
+        if let Some(t) = td.get_mut(r / per) {
+            *t += f64::from(ad);
+        }
     }
-    (sum * scale, dq)
+    let td = td.into_iter().map(|t| (t / per as f64) as f32).collect();
+    (sum * scale, dq, td)
 }
 
 /// Mean of `Q(s, a)` over `rows` rows (row `r` took `actions[r % len]`), as [`huber`] reads them.
@@ -178,21 +193,6 @@ fn taken_mean(q: &[f32], n_actions: usize, actions: &[usize], rows: usize) -> f3
         .map(|r| f64::from(q[r * a + actions[r % actions.len()].min(a - 1)]))
         .sum();
     (sum / rows.max(1) as f64) as f32
-}
-
-/// Mean `|Q(s, a) − y|` of each of `m` conditions (rows condition-major, `R / m` each), as
-/// [`huber`] reads them: what sampling by TD error scores a specification by.
-fn condition_td(q: &[f32], n_actions: usize, actions: &[usize], y: &[f32], m: usize) -> Vec<f32> {
-    let a = n_actions.max(1);
-    let per = y.len() / m.max(1);
-    (0..m)
-        .map(|c| {
-            let sum: f64 = (c * per..(c + 1) * per)
-                .map(|r| f64::from((q[r * a + actions[r % actions.len()].min(a - 1)] - y[r]).abs()))
-                .sum();
-            (sum / per.max(1) as f64) as f32
-        })
-        .collect()
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -470,9 +470,9 @@ impl<M: QModel> Learner<M> {
 
         // 3. Huber loss and its gradient, the backward passes, Adam.
         let t2 = Instant::now();
-        let (value, dq) = huber(&q, n_actions, &batch.actions, &y, self.cfg.huber_delta);
+        let (value, dq, td) = huber(&q, n_actions, &batch.actions, &y, self.cfg.huber_delta, m);
         self.last_q = Some(taken_mean(&q, n_actions, &batch.actions, y.len()));
-        self.last_td = condition_td(&q, n_actions, &batch.actions, &y, m);
+        self.last_td = td;
         tm.backward += t2.elapsed();
         let params = self.online.gradients(tape, dq, self.parallel, &mut tm);
         let t3 = Instant::now();
@@ -995,7 +995,7 @@ mod tests {
         let q = [0.5, -2.0, 3.0, 0.1, 1.0, 4.0];
         let actions = [1, 0];
         let y = [0.0, 1.5, 2.0];
-        let (loss, dq) = huber(&q, 2, &actions, &y, 1.0);
+        let (loss, dq, _) = huber(&q, 2, &actions, &y, 1.0, 1);
         let qt: Tensor<2> =
             Tensor::from_data(TensorData::new(q.to_vec(), [3, 2]), &ad).require_grad();
         let idx: Tensor<2, burn::tensor::Int> =

@@ -17,7 +17,7 @@ use morl_env::{GridMap, NavEnv, ObsKind, Oracle, VecNavEnv};
 use serde::{Deserialize, Serialize};
 use spec_lang::{CompiledSpec, GeneratorConfig, Vocab};
 
-use crate::settings::{CommonArgs, ExperimentConfig};
+use crate::settings::{self, CommonArgs, ExperimentConfig};
 use crate::{CmdResult, Failure, backend, specs};
 
 /// `bench`.
@@ -53,45 +53,12 @@ impl From<BenchTrain> for TrainConfig {
     }
 }
 
-/// The first field of `value` (a path like `curriculum.period`) that `known` does not have.
-fn unknown_field(value: &serde_json::Value, known: &serde_json::Value, at: &str) -> Option<String> {
-    let (serde_json::Value::Object(v), serde_json::Value::Object(k)) = (value, known) else {
-        return None;
-    };
-    for (key, val) in v {
-        let path = if at.is_empty() {
-            key.clone()
-        } else {
-            format!("{at}.{key}")
-        };
-        match k.get(key) {
-            None => return Some(path),
-            Some(kv) => {
-                if let Some(p) = unknown_field(val, kv, &path) {
-                    return Some(p);
-                }
-            }
-        }
-    }
-    None
-}
-
 impl TryFrom<serde_json::Value> for BenchTrain {
     type Error = String;
 
     fn try_from(value: serde_json::Value) -> Result<Self, String> {
-        // Every field, the optional sections' too.
-        let every = TrainConfig {
-            spec_priority: Some(Default::default()),
-            ..TrainConfig::default()
-        };
-        let known = serde_json::to_value(every).map_err(|e| e.to_string())?;
-        if let Some(field) = unknown_field(&value, &known, "") {
-            return Err(format!("unknown field `{field}` (not a training setting)"));
-        }
-        serde_json::from_value(value)
-            .map(BenchTrain)
-            .map_err(|e| e.to_string())
+        // The defaults with the file's fields, every key checked (the optional sections' too).
+        settings::overlaid(&TrainConfig::default(), &value).map(BenchTrain)
     }
 }
 
