@@ -6,8 +6,8 @@ use std::path::{Path, PathBuf};
 use std::sync::{Mutex, MutexGuard};
 
 use agent::agentfile::{self, LoadedAgent};
-use agent::eval::LogicEval;
-use agent::qnet::argmax_rows;
+use agent::nets::host::argmax_rows;
+use agent::score::eval::LogicEval;
 use burn::tensor::{Device, Tensor, TensorData};
 use morl_env::{MoEnv, NavEnv, Oracle};
 use numpy::{AllowTypeChange, PyArray1, PyArrayLike1};

@@ -13,9 +13,9 @@
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
-use agent::encoder::SpecEncoderConfig;
-use agent::model::{LogicQ, LogicQConfig};
-use agent::update::{Learner, PairBatch, UpdateConfig, UpdateTimings};
+use agent::learn::update::{Learner, PairBatch, UpdateConfig, UpdateTimings};
+use agent::nets::encoder::SpecEncoderConfig;
+use agent::nets::model::{LogicQ, LogicQConfig};
 use burn::tensor::{Device, Tensor, TensorData};
 use criterion::{Criterion, criterion_group, criterion_main};
 use rand::RngExt;

@@ -14,10 +14,10 @@
 
 use std::time::Instant;
 
-use agent::config::{CurriculumConfig, TrainConfig};
-use agent::eval::summarise;
-use agent::scoring::Scorer;
-use agent::train::{Logic, Trainer};
+use agent::learn::config::{CurriculumConfig, TrainConfig};
+use agent::learn::train::{Logic, Trainer};
+use agent::score::eval::summarise;
+use agent::score::scoring::Scorer;
 use burn::tensor::Device;
 use morl_env::{MoEnv, Outcome, TabularModel};
 use rand::{RngExt, SeedableRng};

@@ -12,9 +12,9 @@
 
 use std::time::Instant;
 
-use agent::config::TrainConfig;
-use agent::eval::{LogicEval, summarise};
-use agent::train::{Logic, Trainer};
+use agent::learn::config::TrainConfig;
+use agent::learn::train::{Logic, Trainer};
+use agent::score::eval::{LogicEval, summarise};
 use burn::tensor::Device;
 use morl_env::{GridMap, NavEnv, Oracle};
 use spec_lang::Vocab;

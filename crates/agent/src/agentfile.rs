@@ -18,9 +18,9 @@ use morl_env::{GridMap, MoEnv, NavEnv, World};
 use serde::{Deserialize, Serialize};
 use spec_lang::Vocab;
 
-use crate::checkpoint::Checkpoint;
-use crate::config::TrainConfig;
-use crate::model::LogicQ;
+use crate::learn::checkpoint::Checkpoint;
+use crate::learn::config::TrainConfig;
+use crate::nets::model::LogicQ;
 use crate::{Error, Result};
 
 const MAGIC: &[u8; 8] = b"MORLAGNT";
@@ -225,7 +225,7 @@ pub fn load_bytes(bytes: &[u8], device: &Device) -> Result<LoadedAgent> {
     let fresh = config
         .logic_model(meta.vocab.len(), env.obs_dim(), env.n_actions())
         .init(device);
-    let model = crate::train::load_module(fresh, &checkpoint.model)
+    let model = crate::learn::train::load_module(fresh, &checkpoint.model)
         .map_err(|e| bad(format!("cannot load the model: {e}")))?;
     Ok(LoadedAgent {
         meta,
@@ -276,7 +276,7 @@ pub fn load_read(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::checkpoint::tests::small_checkpoint;
+    use crate::learn::checkpoint::tests::small_checkpoint;
 
     fn meta() -> AgentMeta {
         AgentMeta {

@@ -1,31 +1,20 @@
 //! The logic-conditioned DQN agent of the paper, in Burn.
 //!
-//! Model (backend-agnostic Burn modules): [`encoder`] (3-layer bidirectional GRU over spec tokens),
-//! [`qnet`] (the UVFA Q-network), [`model`] (the three conditionings), [`update`] (one DQN learning step).
-//! Training: [`config`], [`replay`] (over [`obs_table`]), [`schedule`], [`curriculum`] (with
-//! [`priority`]), [`train`] (the one loop, over any `morl_env::MoEnv` and any conditioning),
-//! [`eval`] (navigation worlds),
-//! [`scoring`] (exact scores in any tabular world), [`checkpoint`], [`agentfile`] (trained-agent files),
-//! [`adam`] (a fused Adam for CPU backends); `simd` (run-time SIMD dispatch of the host loops).
+//! - [`nets`]: the networks as backend-agnostic Burn modules and their host passes — the spec
+//!   encoder (3-layer bidirectional GRU), the UVFA Q-network, the three conditionings, and the
+//!   host maths they share (`nets::host`, `nets::simd`).
+//! - [`learn`]: learning from experience — the settings ([`learn::config`]), the replay buffer,
+//!   the schedules and the length curriculum, the host Adam, one DQN step ([`learn::update`]),
+//!   THE training loop ([`learn::train`], over any `morl_env::MoEnv` and any conditioning) and
+//!   its checkpoints.
+//! - [`score`]: greedy policies and exact scores — in the navigation worlds ([`score::eval`])
+//!   and in any tabular world ([`score::scoring`]).
+//! - [`agentfile`]: trained-agent files (metadata + checkpoint), shared by the CLI and Python.
 
-pub mod encoder;
-pub mod model;
-pub mod qnet;
-pub mod update;
-
-pub mod adam;
 pub mod agentfile;
-pub mod checkpoint;
-pub mod config;
-pub mod curriculum;
 pub mod error;
-pub mod eval;
-pub mod obs_table;
-pub mod priority;
-pub mod replay;
-pub mod schedule;
-pub mod scoring;
-mod simd;
-pub mod train;
+pub mod learn;
+pub mod nets;
+pub mod score;
 
 pub use error::{Error, Result};

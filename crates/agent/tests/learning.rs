@@ -1,8 +1,8 @@
 //! Tests that the agents learn (fixed seeds; the figures are asserted, measured with the exact oracle).
 
-use agent::config::{CurriculumConfig, TrainConfig};
-use agent::eval::{LogicEval, evaluate_baselines, plain_policy, summarise};
-use agent::train::{Baselines, Logic, LogicTrainer, SingleSpec, Trainer};
+use agent::learn::config::{CurriculumConfig, TrainConfig};
+use agent::learn::train::{Baselines, Logic, LogicTrainer, SingleSpec, Trainer};
+use agent::score::eval::{LogicEval, evaluate_baselines, plain_policy, summarise};
 use burn::tensor::Device;
 use morl_env::{GridMap, NavEnv, ObsKind, Oracle};
 use spec_lang::{Vocab, parse};

@@ -1,11 +1,13 @@
 //! Reproducibility and checkpoint/resume of the training loop under every conditioning (small runs
 //! on the 5×5 world), and its checks on the environment.
 
-use agent::checkpoint::Checkpoint;
-use agent::config::{CurriculumConfig, SpecPriorityConfig, TrainConfig};
-use agent::eval::{LogicEval, observation_table};
-use agent::model::LogicQ;
-use agent::train::{BaselineTrainer, Baselines, Linear, Logic, LogicTrainer, SingleSpec, Trainer};
+use agent::learn::checkpoint::Checkpoint;
+use agent::learn::config::{CurriculumConfig, SpecPriorityConfig, TrainConfig};
+use agent::learn::train::{
+    BaselineTrainer, Baselines, Linear, Logic, LogicTrainer, SingleSpec, Trainer,
+};
+use agent::nets::model::LogicQ;
+use agent::score::eval::{LogicEval, observation_table};
 use burn::tensor::Device;
 use burn::tensor::{Tensor, TensorData};
 use morl_env::{GridMap, MoEnv, NavEnv, ObsKind};

@@ -1,7 +1,7 @@
 //! [`Failure`], the error of every subcommand, and the exit code each kind maps to: 2 for bad
-//! input (the user's to fix), 1 for any other failure.
+//! input (the user's to fix), 1 for any other failure (and 0 for a run that is already finished).
 
-use crate::plot;
+use crate::figures::plot;
 
 /// A failure, with the exit code it maps to.
 #[derive(Debug)]
@@ -10,6 +10,9 @@ pub enum Failure {
     Input(String),
     /// Anything else: exit code 1.
     Other(String),
+    /// Not a failure: what was asked for is already done (`--resume` of a finished run), so
+    /// nothing is written; exit code 0, the text printed on stdout.
+    Finished(String),
 }
 
 impl Failure {
@@ -21,11 +24,12 @@ impl Failure {
     pub fn other(msg: impl std::fmt::Display) -> Failure {
         Failure::Other(msg.to_string())
     }
-    /// The process exit code: 2 for bad input, 1 otherwise.
+    /// The process exit code: 2 for bad input, 0 for a run already finished, 1 otherwise.
     pub fn exit_code(&self) -> u8 {
         match self {
             Failure::Input(_) => 2,
             Failure::Other(_) => 1,
+            Failure::Finished(_) => 0,
         }
     }
 }

@@ -10,38 +10,14 @@
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
-mod agentfile;
 mod backend;
-mod cmd_agent;
-mod cmd_agents;
-mod cmd_bench;
-mod cmd_compare;
-mod cmd_env;
-mod cmd_report;
-mod cmd_spec;
-mod cmd_zero_shot;
-mod curves;
-mod diag;
-mod envs;
+mod commands;
 mod failure;
 mod figures;
-mod heatmaps;
-mod jobs;
-mod metrics;
-mod plan;
-mod plot;
-mod pool;
-mod progress;
-mod runfs;
-mod seeds;
-mod settings;
-mod specs;
-mod stats;
-mod tensorboard;
-mod training;
-mod tsne;
-mod world;
-mod zero_shot;
+mod files;
+mod inputs;
+mod results;
+mod run;
 
 use std::process::ExitCode;
 
@@ -62,40 +38,40 @@ struct Cli {
 enum Command {
     /// Check or evaluate one specification.
     #[command(subcommand)]
-    Spec(cmd_spec::SpecCmd),
+    Spec(commands::spec::SpecCmd),
     /// Generate or verify the shipped spec sets in `assets/specs`.
     #[command(subcommand)]
-    Specs(cmd_spec::SpecsCmd),
+    Specs(commands::spec::SpecsCmd),
     /// Draw or dump a navigation environment.
     #[command(subcommand)]
-    Env(cmd_env::EnvCmd),
+    Env(commands::env::EnvCmd),
     /// Exact optimum, random-policy value and optimal policy of a spec (dynamic programming).
-    Oracle(cmd_env::OracleArgs),
+    Oracle(commands::env::OracleArgs),
     /// Zero-shot generalisation: logic agents (with / without curriculum) on unseen specs vs
     /// single-spec DQN baselines (the paper's left plot). The main job.
-    ZeroShot(cmd_zero_shot::ZeroShotArgs),
+    ZeroShot(commands::zero_shot::ZeroShotArgs),
     /// Warm start: the curriculum agent fine-tuned on single test specs vs baselines from scratch
     /// (the paper's middle plot).
-    WarmStart(cmd_compare::WarmStartArgs),
+    WarmStart(commands::compare::WarmStartArgs),
     /// The logic agent vs a linear Dirichlet-weights agent on the conjunctions of soft objectives,
     /// each scored by both scalarisations (the paper's right plot).
-    Linear(cmd_compare::LinearArgs),
+    Linear(commands::compare::LinearArgs),
     /// The 3x3 grid of sizes (5, 12, 20) x objective counts (2, 4, 6), nine panels.
-    Grid(cmd_zero_shot::GridArgs),
+    Grid(commands::zero_shot::GridArgs),
     /// Reward maps and greedy policies of given specs beside the oracle's optimal policies.
-    Policies(cmd_agent::StudyArgs),
+    Policies(commands::agent::StudyArgs),
     /// Value maps along the interpolation -o3 → o3, t-SNE of equivalent specs, and value maps of
     /// equivalent specs.
-    Encodings(cmd_agent::StudyArgs),
+    Encodings(commands::agent::StudyArgs),
     /// Load a trained agent and give it any spec: its greedy policy and exact score.
-    Query(cmd_agent::QueryArgs),
+    Query(commands::agent::QueryArgs),
     /// The trained agents shipped in assets/agents: list, export a run's agent, check scores.
     #[command(subcommand)]
-    Agents(cmd_agents::AgentsCmd),
+    Agents(commands::agents::AgentsCmd),
     /// Write `report.md` for a run folder: final scores and figures.
-    Report(cmd_report::ReportArgs),
+    Report(commands::report::ReportArgs),
     /// Throughput figures: environment steps, oracle solves, spec evaluations, training.
-    Bench(cmd_bench::BenchArgs),
+    Bench(commands::bench::BenchArgs),
     /// Split a run into independent jobs for a cluster: `plan <experiment> [its flags] --out DIR`
     /// writes the run folder's config.json, DIR/jobs.jsonl (one job per line: id, name, command
     /// line) and DIR/commands.txt (for GNU parallel), and with --slurm / --k8s the files of those
@@ -104,10 +80,10 @@ enum Command {
     /// not split and run as a single process.
     Plan(PlanArgs),
     /// Run one job of a planned run (a finished job is left as it is, so retries are harmless).
-    Job(plan::JobArgs),
+    Job(run::plan::JobArgs),
     /// Build metrics.csv, summary.json and the figures of a planned run whose jobs are all done:
     /// the same as the single-process run of the experiment gives.
-    Merge(plan::MergeArgs),
+    Merge(run::plan::MergeArgs),
 }
 
 /// `plan`: an experiment and its flags, and the engines to write files for.
@@ -116,30 +92,30 @@ struct PlanArgs {
     #[command(subcommand)]
     experiment: Planned,
     #[command(flatten)]
-    engines: plan::EngineArgs,
+    engines: run::plan::EngineArgs,
 }
 
 /// The experiments that `plan` splits into jobs (their flags as when run directly).
 #[derive(Subcommand, Debug)]
 enum Planned {
     /// Each logic agent and each baseline chunk of each seed is one job.
-    ZeroShot(cmd_zero_shot::ZeroShotArgs),
+    ZeroShot(commands::zero_shot::ZeroShotArgs),
     /// Each job of each panel is one job.
-    Grid(cmd_zero_shot::GridArgs),
+    Grid(commands::zero_shot::GridArgs),
     /// Each fine-tuned agent and each baseline chunk is one job (the pretraining, when --from is
     /// not given, runs in `plan` itself).
-    WarmStart(cmd_compare::WarmStartArgs),
+    WarmStart(commands::compare::WarmStartArgs),
     /// The logic and the linear agent are one job each.
-    Linear(cmd_compare::LinearArgs),
+    Linear(commands::compare::LinearArgs),
 }
 
 /// Runs a stage of the planned run in `dir`, by the experiment its config.json records.
-fn planned(dir: &std::path::Path, stage: plan::Stage) -> CmdResult {
-    match plan::experiment_of(dir)?.as_str() {
-        "zero-shot" => cmd_zero_shot::planned(dir, stage),
-        "grid" => cmd_zero_shot::planned_grid(dir, stage),
-        "warm-start" => cmd_compare::planned_warm_start(dir, stage),
-        "linear" => cmd_compare::planned_linear(dir, stage),
+fn planned(dir: &std::path::Path, stage: run::plan::Stage) -> CmdResult {
+    match run::plan::experiment_of(dir)?.as_str() {
+        "zero-shot" => commands::zero_shot::planned(dir, stage),
+        "grid" => commands::zero_shot::planned_grid(dir, stage),
+        "warm-start" => commands::compare::planned_warm_start(dir, stage),
+        "linear" => commands::compare::planned_linear(dir, stage),
         other => Err(Failure::input(format!(
             "error: {} holds a `{other}` run, which is not split into jobs (plan zero-shot, grid, \
              warm-start or linear)",
@@ -151,28 +127,28 @@ fn planned(dir: &std::path::Path, stage: plan::Stage) -> CmdResult {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Spec(c) => cmd_spec::run_spec(c),
-        Command::Specs(c) => cmd_spec::run_specs(c),
-        Command::Env(c) => cmd_env::run_env(c),
-        Command::Oracle(a) => cmd_env::run_oracle(a),
-        Command::ZeroShot(a) => cmd_zero_shot::run(a),
-        Command::Grid(a) => cmd_zero_shot::run_grid(a),
-        Command::WarmStart(a) => cmd_compare::run_warm_start(a),
-        Command::Linear(a) => cmd_compare::run_linear(a),
-        Command::Policies(a) => cmd_agent::run_policies(a),
-        Command::Encodings(a) => cmd_agent::run_encodings(a),
-        Command::Query(a) => cmd_agent::run_query(a),
-        Command::Agents(c) => cmd_agents::run_agents(c),
-        Command::Report(a) => cmd_report::run(a),
-        Command::Bench(a) => cmd_bench::run(a),
-        Command::Plan(p) => match p.experiment {
-            Planned::ZeroShot(a) => cmd_zero_shot::plan(a, &p.engines),
-            Planned::Grid(a) => cmd_zero_shot::plan_grid(a, &p.engines),
-            Planned::WarmStart(a) => cmd_compare::plan_warm_start(a, &p.engines),
-            Planned::Linear(a) => cmd_compare::plan_linear(a, &p.engines),
-        },
-        Command::Job(a) => planned(&a.dir, plan::Stage::Job(a.index)),
-        Command::Merge(a) => planned(&a.dir, plan::Stage::Merge),
+        Command::Spec(c) => commands::spec::run_spec(c),
+        Command::Specs(c) => commands::spec::run_specs(c),
+        Command::Env(c) => commands::env::run_env(c),
+        Command::Oracle(a) => commands::env::run_oracle(a),
+        Command::ZeroShot(a) => commands::zero_shot::run(a),
+        Command::Grid(a) => commands::zero_shot::run_grid(a),
+        Command::WarmStart(a) => commands::compare::run_warm_start(a),
+        Command::Linear(a) => commands::compare::run_linear(a),
+        Command::Policies(a) => commands::agent::run_policies(a),
+        Command::Encodings(a) => commands::agent::run_encodings(a),
+        Command::Query(a) => commands::agent::run_query(a),
+        Command::Agents(c) => commands::agents::run_agents(c),
+        Command::Report(a) => commands::report::run(a),
+        Command::Bench(a) => commands::bench::run(a),
+        Command::Plan(p) => p.engines.check().and_then(|()| match p.experiment {
+            Planned::ZeroShot(a) => commands::zero_shot::plan(a, &p.engines),
+            Planned::Grid(a) => commands::zero_shot::plan_grid(a, &p.engines),
+            Planned::WarmStart(a) => commands::compare::plan_warm_start(a, &p.engines),
+            Planned::Linear(a) => commands::compare::plan_linear(a, &p.engines),
+        }),
+        Command::Job(a) => planned(&a.dir, run::plan::Stage::Job(a.index)),
+        Command::Merge(a) => planned(&a.dir, run::plan::Stage::Merge),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -180,6 +156,7 @@ fn main() -> ExitCode {
             match &f {
                 Failure::Input(msg) => eprint!("{}", with_newline(msg)),
                 Failure::Other(msg) => eprint!("error: {}", with_newline(msg)),
+                Failure::Finished(msg) => print!("{}", with_newline(msg)),
             }
             ExitCode::from(f.exit_code())
         }

@@ -247,6 +247,38 @@ fn report_refuses_cut_and_empty_metrics() {
     assert!(out.contains("incomplete"), "{out}");
     let report = std::fs::read_to_string(zs.join("report.md")).unwrap();
     assert!(report.contains("**incomplete**"), "{report}");
+    // A NaN score is not a score; a run with no metrics.csv at all has nothing to report.
+    let header = good.lines().next().unwrap();
+    std::fs::write(
+        &metrics,
+        format!("{header}\ncurriculum,0,400,o1,NaN,NaN,NaN,NaN,NaN\n"),
+    )
+    .unwrap();
+    let err = input_error(&["report", s(&zs)]);
+    assert!(err.contains("metrics.csv:2: malformed row"), "{err}");
+    std::fs::remove_file(&metrics).unwrap();
+    let err = input_error(&["report", s(&zs)]);
+    assert!(err.contains("no metrics.csv"), "{err}");
+}
+
+#[test]
+fn a_control_character_in_an_engine_option_is_refused_before_planning() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("planned");
+    let err = input_error(&[
+        "plan",
+        "zero-shot",
+        "--quick",
+        "--slurm",
+        "--sbatch=--time=01:00:00\nrm -rf /",
+        "--out",
+        s(&out),
+    ]);
+    assert!(
+        err.contains("--sbatch") && err.contains("control character"),
+        "{err}"
+    );
+    assert!(!out.exists(), "nothing is written");
 }
 
 #[test]
@@ -411,4 +443,93 @@ fn messages_name_the_real_problem() {
     assert!(err.contains("chain of more than 1000"), "{err}");
     assert!(err.contains(&format!("spec:1:{col}")), "{err}");
     ok(&["spec", "check", &vec!["o1"; 1001].join(" & ")]);
+}
+
+#[test]
+fn agents_export_writes_where_told_and_never_replaces_silently() {
+    let dir = tempfile::tempdir().unwrap();
+    let to = dir.path().join("shipped");
+    let export = |extra: &[&str], cwd: &Path| {
+        let mut args = vec![
+            "agents", "export", "5x5-o2", "--name", "mine", "--specs", "2",
+        ];
+        args.extend_from_slice(extra);
+        Command::new(env!("CARGO_BIN_EXE_experiments"))
+            .args(&args)
+            .current_dir(cwd)
+            .output()
+            .unwrap()
+    };
+    let out = export(&["--to", s(&to)], dir.path());
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(to.join("mine.ckpt").is_file());
+    let manifest = std::fs::read_to_string(to.join("agents.json")).unwrap();
+    assert!(manifest.contains("\"mine\""), "{manifest}");
+    // The same name again: refused, the folder as it was; with --replace: replaced.
+    let before = snapshot(&to);
+    let out = export(&["--to", s(&to), "--test-mean", "0.5"], dir.path());
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains("--replace"), "{}", stderr(&out));
+    assert_eq!(snapshot(&to), before);
+    let out = export(
+        &["--to", s(&to), "--test-mean", "0.5", "--replace"],
+        dir.path(),
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let manifest = std::fs::read_to_string(to.join("agents.json")).unwrap();
+    assert_eq!(manifest.matches("\"mine\"").count(), 1, "{manifest}");
+    // A normalised mean above 1 is not one.
+    let out = export(
+        &["--to", s(&to), "--test-mean", "7", "--replace"],
+        dir.path(),
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains("--test-mean 7"), "{}", stderr(&out));
+    // Without --to, outside a checkout: an error that says so, nothing written.
+    let out = export(&[], dir.path());
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains("--to DIR"), "{}", stderr(&out));
+    assert!(!dir.path().join("assets").exists());
+}
+
+#[test]
+fn agents_check_reports_every_agent_past_a_corrupt_one() {
+    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/agents");
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("agents");
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(shipped.join("agents.json")).unwrap())
+            .unwrap();
+    let keep = ["5x5-o2", "5x5-o4"];
+    manifest["agents"]
+        .as_array_mut()
+        .unwrap()
+        .retain(|a| keep.contains(&a["name"].as_str().unwrap()));
+    std::fs::write(dir.join("agents.json"), manifest.to_string()).unwrap();
+    for name in keep {
+        let file = format!("{name}.ckpt");
+        std::fs::copy(shipped.join(&file), dir.join(&file)).unwrap();
+    }
+    ok(&["agents", "check", "--dir", s(&dir)]);
+    // The first agent corrupt: the second is still checked, and the failure names the first.
+    let first = dir.join("5x5-o2.ckpt");
+    let mut bytes = std::fs::read(&first).unwrap();
+    let mid = bytes.len() / 2;
+    bytes[mid] ^= 0xff;
+    std::fs::write(&first, bytes).unwrap();
+    let out = run(&["agents", "check", "--dir", s(&dir)]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{stdout}\n{err}");
+    assert!(
+        stdout
+            .lines()
+            .any(|l| l.starts_with("5x5-o4") && l.ends_with("ok")),
+        "the second agent is checked: {stdout}"
+    );
+    assert!(
+        err.contains("1 of 2 agents cannot be checked") && err.contains("5x5-o2"),
+        "{err}"
+    );
 }

@@ -59,6 +59,20 @@ pub enum Error {
         /// Number of columns.
         cols: usize,
     },
+    /// The map has more rows or columns than [`crate::grid::map::MAX_SIDE`].
+    #[error(
+        "map line {line}, column {column}: map is at least {found} cells on a side, more than the {limit} allowed"
+    )]
+    MapTooLarge {
+        /// 1-based line where the limit is passed.
+        line: usize,
+        /// 1-based column where the limit is passed.
+        column: usize,
+        /// Rows or columns seen.
+        found: usize,
+        /// The limit.
+        limit: usize,
+    },
     /// The map text has no rows.
     #[error("map is empty (line 1, column 1)")]
     EmptyMap,
@@ -198,6 +212,7 @@ impl Error {
             | Error::RaggedRow { line, column, .. }
             | Error::NotSquare { line, column, .. } => Some((line, column)),
             Error::BlankLine { line } => Some((line, 1)),
+            Error::MapTooLarge { line, column, .. } => Some((line, column)),
             Error::EmptyMap | Error::MapTooSmall { .. } | Error::NoRoad | Error::NoHazard => {
                 Some((1, 1))
             }

@@ -49,7 +49,7 @@
 //! ports of MO-Gymnasium 1.3.2's environments of those names (dynamics, start state, terminal
 //! conditions and time limits of 200 and 100 steps), each with its exact [`TabularModel`].
 //! Their [`MoEnv`] rewards lie in `[0, 1]`: four-room's already do, resource-gathering's are
-//! min–max normalised from its `reward_space` ([`resource_gathering::normalise_reward`]). Their
+//! min–max normalised from its `reward_space` ([`ports::resource_gathering::normalise_reward`]). Their
 //! observations are learning-friendly ([`ObsKind`]: one-hot or normalised position, then the
 //! item flags); `gym_observation` gives MO-Gymnasium's own. Recorded MO-Gymnasium episodes
 //! (`scripts/record_mo_gymnasium.py`) are replayed against them in `tests/mo_gymnasium.rs`.
@@ -112,37 +112,35 @@
 //! # Ok::<(), morl_env::Error>(())
 //! ```
 
-pub mod env;
 pub mod error;
-pub mod four_room;
-pub mod map;
-pub mod oracle;
-pub mod resource_gathering;
-pub mod rewards;
+pub mod grid;
+pub mod mo_env;
+pub mod model;
+pub mod ports;
 pub mod sampled;
+pub mod scores;
 pub mod tabular;
-pub mod vec_env;
 pub mod world;
 
-pub use env::{
-    DEFAULT_SLIP, DOWN, LEFT, MoEnv, N_ACTIONS, NavEnv, ObsKind, RIGHT, Step, UP, action_arrow,
-    action_name, check_reward,
-};
 pub use error::{Error, Result};
-pub use four_room::FourRoom;
-pub use map::{BUILTIN_SIZES, CellKind, GridMap};
-pub use oracle::{
-    Oracle, Scores, Solution, TIE_TOLERANCE, normalise, sample_score, sample_scores,
-    sample_scores_time_dependent,
+pub use grid::actions::{
+    DEFAULT_SLIP, DOWN, LEFT, N_ACTIONS, RIGHT, UP, action_arrow, action_name,
 };
-pub use resource_gathering::ResourceGathering;
-pub use rewards::{
+pub use grid::map::{BUILTIN_SIZES, CellKind, GridMap};
+pub use grid::nav::{NavEnv, Step};
+pub use grid::oracle::{
+    Oracle, Solution, TIE_TOLERANCE, sample_score, sample_scores, sample_scores_time_dependent,
+};
+pub use grid::rewards::{
     CellRewards, MAX_OBJECTIVES, OBJECTIVE_NAMES, PAPER_OBJECTIVE_COUNTS, RewardTable,
     objective_name, reward_table,
 };
+pub use grid::vec_env::{VecNavEnv, VecStep, sub_seed};
+pub use mo_env::{MoEnv, ObsKind, check_reward};
+pub use model::{Outcome, TabularModel};
+pub use ports::four_room::FourRoom;
+pub use ports::resource_gathering::ResourceGathering;
 pub use sampled::{sample_env_score, sample_env_scores};
-pub use tabular::{
-    Outcome, PROB_TOLERANCE, ReachedPolicy, Scalarisation, TabularModel, TabularOracle, Weighted,
-};
-pub use vec_env::{VecNavEnv, VecStep, sub_seed};
+pub use scores::{Scores, normalise};
+pub use tabular::{PROB_TOLERANCE, ReachedPolicy, Scalarisation, TabularOracle, Weighted};
 pub use world::{WORLD_NAMES, World};

@@ -3,9 +3,9 @@
 
 use spec_lang::CompiledSpec;
 
-use crate::env::{MoEnv, check_reward};
 use crate::error::{Error, Result};
-use crate::vec_env::sub_seed;
+use crate::grid::vec_env::sub_seed;
+use crate::mo_env::{MoEnv, check_reward};
 
 /// The score of each of `episodes` seeded episodes of `env` under the policy `act` (observation
 /// → action): episode `i` starts with `reset(Some(sub_seed(seed, i)))` and runs until it is

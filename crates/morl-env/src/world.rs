@@ -1,13 +1,14 @@
 //! The built-in worlds by name (`nav-12x12`, `four-room`, `resource-gathering`), as one type that
 //! is a [`MoEnv`] and a [`TabularModel`], so that a binary can pick one at run time.
 
-use crate::env::{MoEnv, NavEnv, ObsKind};
 use crate::error::{Error, Result};
-use crate::four_room::FourRoom;
-use crate::map::GridMap;
-use crate::resource_gathering::ResourceGathering;
-use crate::rewards::objective_name;
-use crate::tabular::{Outcome, TabularModel};
+use crate::grid::map::GridMap;
+use crate::grid::nav::NavEnv;
+use crate::grid::rewards::objective_name;
+use crate::mo_env::{MoEnv, ObsKind};
+use crate::model::{Outcome, TabularModel};
+use crate::ports::four_room::FourRoom;
+use crate::ports::resource_gathering::ResourceGathering;
 
 /// The names [`World::by_name`] accepts (a navigation world also by any `nav-NxN` of a built-in
 /// size).

@@ -6,7 +6,7 @@
 //! (next observation, raw reward, terminated), deterministic steps must be reproduced by
 //! `MoEnv::step` itself, and truncation must come on the same step as Gymnasium's TimeLimit.
 
-use morl_env::resource_gathering::{normalise_reward, raw_reward};
+use morl_env::ports::resource_gathering::{normalise_reward, raw_reward};
 use morl_env::{FourRoom, ObsKind, Outcome, ResourceGathering, TabularModel};
 use serde::Deserialize;
 

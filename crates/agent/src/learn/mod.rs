@@ -1,0 +1,13 @@
+//! Learning from experience: settings, replay, schedules, the curriculum, the optimiser, one
+//! DQN step, the one training loop and its checkpoints.
+
+pub mod adam;
+pub mod checkpoint;
+pub mod config;
+pub mod curriculum;
+pub mod obs_table;
+pub mod priority;
+pub mod replay;
+pub mod schedule;
+pub mod train;
+pub mod update;

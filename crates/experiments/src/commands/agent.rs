@@ -1,0 +1,701 @@
+//! Commands that look inside one trained logic agent: `policies` (greedy policies beside the
+//! oracle's), `encodings` (value maps along an interpolation, t-SNE of equivalent specs, value maps
+//! of equivalent specs) and `query` (any spec typed on the command line).
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use agent::learn::train::{Logic, Trainer};
+use agent::score::eval::{EvalRecord, LogicEval};
+use burn::tensor::Device;
+use clap::Args;
+use morl_env::{MoEnv, NavEnv, Oracle};
+use serde::{Deserialize, Serialize};
+use serde_json::json;
+use spec_lang::Spec;
+
+use crate::figures::plot::{self, GridPanel, PointGroup};
+use crate::figures::{heatmaps, tsne};
+use crate::inputs::agentfile::{self, AgentMeta, LoadedAgent};
+use crate::inputs::{diag, specs};
+use crate::results::metrics::{self, rows_of};
+use crate::results::stats;
+use crate::run::config::ZeroShotConfig;
+use crate::run::folder::{self, RunDir};
+use crate::run::progress::Bars;
+use crate::run::settings::{self, CommonArgs, ExperimentConfig, check_episodes};
+use crate::run::training::{self, EvalPlan};
+use crate::run::world::World;
+use crate::{CmdResult, Failure, backend};
+
+/// The paper's three zero-shot policy specs (its policy figure).
+pub const PAPER_POLICY_SPECS: [&str; 3] =
+    ["o2 >= 1 & o3", "o3 >= .9 | o3 <= 0", "o1 >= .8 & o3 <= .6"];
+
+/// The eight buckets of the t-SNE figure: each bucket is one spec and its equivalent rewrites.
+pub const TSNE_BUCKETS: [&str; 8] = [
+    "o1 & o2 & o3",
+    "!o3",
+    "o3",
+    "o1 | o2",
+    "o2 >= .5 & o3",
+    "!o1 & o2",
+    "o1 >= .8 | o3 <= .2",
+    "o2 & (o1 | o3)",
+];
+
+/// Equivalent specs whose value maps the paper compares (A–D).
+pub const EQUIVALENT_TEXTS: [&str; 4] = ["-o3", "(-o3)", "((-o3))", "((-o3 | -o3))"];
+
+/// Settings of the commands that need a trained agent.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AgentStudyConfig {
+    /// The agent to study; without one, a curriculum agent is trained first (`train_run`).
+    pub agent: Option<PathBuf>,
+    /// How to train the agent when none is given.
+    pub train_run: ZeroShotConfig,
+    /// Specs (policies figure).
+    pub specs: Vec<String>,
+    /// Variants per t-SNE bucket (the paper: 200).
+    pub tsne_per_bucket: usize,
+    /// t-SNE iterations.
+    pub tsne_epochs: usize,
+    /// Interpolation points between `-o3` and `o3`.
+    pub interpolation_steps: usize,
+    /// Sampled episodes per spec.
+    pub episodes: usize,
+    /// Seed (t-SNE, rewrites, sampled episodes).
+    pub seed: u64,
+}
+
+impl Default for AgentStudyConfig {
+    fn default() -> Self {
+        AgentStudyConfig {
+            agent: None,
+            train_run: ZeroShotConfig {
+                no_curriculum: false,
+                baselines: 0,
+                ..ZeroShotConfig::default()
+            },
+            specs: PAPER_POLICY_SPECS.iter().map(|s| s.to_string()).collect(),
+            tsne_per_bucket: 200,
+            tsne_epochs: 1000,
+            interpolation_steps: 7,
+            episodes: 100,
+            seed: 0,
+        }
+    }
+}
+
+impl ExperimentConfig for AgentStudyConfig {
+    const NAME: &'static str = "agent study";
+
+    fn quick() -> Self {
+        AgentStudyConfig {
+            train_run: ZeroShotConfig::quick_pretrain(12),
+            tsne_per_bucket: 12,
+            tsne_epochs: 100,
+            interpolation_steps: 3,
+            episodes: 2,
+            ..Default::default()
+        }
+    }
+
+    fn apply(&mut self, seed: Option<u64>, steps: Option<usize>) {
+        if let Some(s) = seed {
+            self.seed = s;
+            self.train_run.seed = s;
+        }
+        if let Some(s) = steps {
+            self.train_run.steps = s;
+        }
+    }
+
+    fn reads_record_of(experiment: &str) -> bool {
+        matches!(experiment, "policies" | "encodings")
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        if self.tsne_per_bucket == 0 || self.interpolation_steps < 2 {
+            return Err("tsne_per_bucket must be >= 1 and interpolation_steps >= 2".into());
+        }
+        settings::bounded("tsne_per_bucket", self.tsne_per_bucket)?;
+        settings::bounded("tsne_epochs", self.tsne_epochs)?;
+        settings::bounded("interpolation_steps", self.interpolation_steps)?;
+        check_episodes("episodes", self.episodes)?;
+        self.train_run
+            .train
+            .validate()
+            .map_err(|e| format!("train_run.train: {e}"))
+    }
+}
+
+/// Flags of `policies` and `encodings`.
+#[derive(Args, Debug)]
+pub struct StudyArgs {
+    #[command(flatten)]
+    pub common: CommonArgs,
+    /// A trained agent (an agent file, or a shipped agent's name: `experiments agents list`);
+    /// without it, one is trained.
+    #[arg(long)]
+    pub agent: Option<PathBuf>,
+    /// Specs to draw (`policies`; default: the paper's three).
+    #[arg(long = "spec", allow_hyphen_values = true)]
+    pub specs: Vec<String>,
+}
+
+/// Trains the agent of a study when none was given (and saves it in the run folder).
+fn train_agent(
+    c: &AgentStudyConfig,
+    dir: &RunDir,
+    device: &Device,
+) -> Result<LoadedAgent, Failure> {
+    let run = &c.train_run;
+    let world = World::load(run)?;
+    let bars = Bars::new().in_folder(dir.root(), c);
+    let mut t = run.train.clone();
+    t.seed = run.seed;
+    t.total_steps = run.steps;
+    t.curriculum.enabled = run.curriculum;
+    let path = dir.path("checkpoints/agent.ckpt");
+    world.nav()?;
+    let meta = AgentMeta::logic("curriculum", &world.env, &world.vocab);
+    let plan = EvalPlan {
+        scorer: &world.scorer,
+        test: &world.test,
+        every: run.eval_every,
+        episodes: 0,
+        seed: run.seed,
+    };
+    let pb = bars.bar(run.steps as u64, "training agent");
+    let t = training::evaluated(&t, run.eval_every);
+    let mut trainer = Trainer::new(
+        &world.env,
+        Logic::new(&world.train, &world.vocab)?,
+        &t,
+        device,
+    )?;
+    let recs = training::logic_run(
+        &mut trainer,
+        &plan,
+        &world.vocab,
+        device,
+        run.steps,
+        &pb,
+        bars.outputs("training agent", t.checkpoint_every),
+        Some((&path, meta)),
+        &[],
+    )?;
+    metrics::write_metrics(
+        &dir.path(folder::TRAINING_METRICS),
+        &rows_of("curriculum", run.seed, recs),
+    )?;
+    agentfile::load(&path, device)
+}
+
+/// What a study works with: its configuration, run folder, device, agent (with its navigation
+/// world) and specs.
+struct Study {
+    c: AgentStudyConfig,
+    dir: RunDir,
+    device: Device,
+    ag: LoadedAgent,
+    nav: NavEnv,
+    specs: Vec<Spec>,
+}
+
+/// A study's configuration, agent, specs and run folder. Every input (flags, configuration,
+/// agent file, specs, world) is checked before the run folder is touched; the agent is trained
+/// afterwards when none is given.
+fn study_setup(a: &StudyArgs, name: &str) -> Result<Study, Failure> {
+    let mut c: AgentStudyConfig = settings::resolve(&a.common)?;
+    if a.agent.is_some() {
+        c.agent = a.agent.clone();
+    }
+    if !a.specs.is_empty() {
+        c.specs = a.specs.clone();
+    }
+    settings::check_out(&a.common, name)?;
+    let (device, _) = backend::device().map_err(Failure::other)?;
+    let given = c
+        .agent
+        .as_ref()
+        .map(|p| {
+            let ag = agentfile::load(p, &device)?;
+            if ag.env.as_nav().is_none() {
+                return Err(Failure::input(format!(
+                    "error: {}: an agent trained in `{}`; {name} draws the navigation grid, so it \
+                     takes navigation-grid agents only (`query` scores this one)",
+                    p.display(),
+                    ag.env.name()
+                )));
+            }
+            Ok(ag)
+        })
+        .transpose()?;
+    // The objectives and vocabulary the specs are checked against: the given agent's, or those
+    // the agent to be trained will have.
+    let (objectives, vocab) = match &given {
+        Some(ag) => (ag.meta.objectives, ag.meta.vocab.clone()),
+        None => {
+            let run = &c.train_run;
+            run.check_inputs()?;
+            let world = crate::inputs::envs::world(
+                run.env.as_deref(),
+                run.objectives,
+                run.map.is_some(),
+                run.train.obs,
+                || {
+                    crate::inputs::envs::EnvArgs {
+                        env: None,
+                        size: run.size,
+                        objectives: run.objectives,
+                        map: run.map.clone(),
+                    }
+                    .load_with_obs(run.train.obs)
+                },
+            )?;
+            if world.as_nav().is_none() {
+                return Err(crate::inputs::envs::not_nav(&morl_env::MoEnv::name(&world)));
+            }
+            let k = morl_env::MoEnv::n_objectives(&world);
+            (k, spec_lang::Vocab::new(k))
+        }
+    };
+    let specs: Vec<Spec> = c
+        .specs
+        .iter()
+        .map(|s| spec_for(s, objectives, &vocab))
+        .collect::<Result<_, _>>()?;
+    let (dir, device, _) = settings::start_run(&a.common, name, &c)?;
+    let ag = match given {
+        Some(ag) => ag,
+        None => train_agent(&c, &dir, &device)?,
+    };
+    let nav = ag
+        .env
+        .as_nav()
+        .cloned()
+        .ok_or_else(|| Failure::other("the study's agent is not a navigation-grid agent"))?;
+    Ok(Study {
+        c,
+        dir,
+        device,
+        ag,
+        nav,
+        specs,
+    })
+}
+
+/// Parses a user's spec for `objectives` and `vocab`: syntax and objectives, then the
+/// vocabulary, each error with a caret under the offending text.
+fn spec_for(src: &str, objectives: usize, vocab: &spec_lang::Vocab) -> Result<Spec, Failure> {
+    let spec = specs::parse_spec(src, Some(objectives))?;
+    vocab
+        .encode(src)
+        .map_err(|e| Failure::Input(diag::render(src, &e)))?;
+    Ok(spec)
+}
+
+/// Parses a user's spec for an agent: syntax and objectives, then the vocabulary, each error with
+/// a caret under the offending text.
+pub fn spec_for_agent(src: &str, agent: &LoadedAgent) -> Result<Spec, Failure> {
+    spec_for(src, agent.meta.objectives, &agent.meta.vocab)
+}
+
+/// Runs `policies`.
+pub fn run_policies(a: StudyArgs) -> CmdResult {
+    let start = Instant::now();
+    let Study {
+        c,
+        dir,
+        device,
+        ag,
+        nav,
+        specs,
+    } = study_setup(&a, "policies")?;
+    let oracle = Oracle::new(&nav);
+    let ev = LogicEval::new(ag.model.clone(), &nav, &ag.meta.vocab, &device)?;
+    let records = ev.evaluate(&specs, &oracle, ag.meta.step, c.episodes, c.seed)?;
+    let policies = ev.policies(&specs)?;
+    let mut panels = Vec::new();
+    let mut out_json = Vec::new();
+    for ((spec, policy), rec) in specs.iter().zip(&policies).zip(&records) {
+        let rewards = oracle.spec_rewards(spec);
+        let opt = oracle.optimum(&rewards);
+        panels.push(heatmaps::panel(
+            format!("{spec}: agent (normalised {:.2})", rec.normalised),
+            nav.map(),
+            &rewards,
+            Some(policy.clone()),
+        ));
+        panels.push(heatmaps::panel(
+            format!("{spec}: oracle's optimal policy"),
+            nav.map(),
+            &rewards,
+            Some(opt.policy.clone()),
+        ));
+        out_json.push(json!({
+            "spec": spec.to_string(),
+            "scores": rec,
+            "policy": policy,
+            "optimal_policy": opt.policy,
+            "policy_arrows": nav.map().render_policy(policy).map_err(Failure::other)?.lines().collect::<Vec<_>>(),
+        }));
+    }
+    let files = plot::grid_panels(
+        &dir.path("policies"),
+        "Agent policy (left), optimal policy (right)",
+        &panels,
+        2,
+    )?;
+    let rows = rows_of(&ag.meta.label, ag.config.seed, records.clone());
+    metrics::write_metrics(&dir.path(folder::METRICS), &rows)?;
+    dir.write_json("policies.json", &out_json)?;
+    dir.write_json(
+        folder::SUMMARY,
+        &json!({
+            "experiment": "policies",
+            "wall_seconds": start.elapsed().as_secs_f64(),
+            "agent_step": ag.meta.step,
+            "agents": stats::summarise(&rows),
+        }),
+    )?;
+    for r in &records {
+        println!(
+            "{:<28} exact {:>7.2}  optimum {:>7.2}  random {:>7.2}  normalised {:>6.3}",
+            r.spec, r.exact, r.optimum, r.random, r.normalised
+        );
+    }
+    for f in files {
+        println!("wrote {}", f.display());
+    }
+    Ok(())
+}
+
+/// Runs `encodings`.
+pub fn run_encodings(a: StudyArgs) -> CmdResult {
+    let start = Instant::now();
+    let Study {
+        c,
+        dir,
+        device,
+        ag,
+        nav,
+        ..
+    } = study_setup(&a, "encodings")?;
+    let ev = LogicEval::new(ag.model.clone(), &nav, &ag.meta.vocab, &device)?;
+    let mut files = Vec::new();
+
+    // 1. Interpolation between the encodings of -o3 and o3.
+    let ends = ev.encodings(&["-o3".to_string(), "o3".to_string()])?;
+    let k = c.interpolation_steps;
+    let mut panels = Vec::new();
+    for i in 0..k {
+        let t = i as f32 / (k - 1) as f32;
+        let enc: Vec<f32> = ends[0]
+            .iter()
+            .zip(&ends[1])
+            .map(|(x, y)| (1.0 - t) * x + t * y)
+            .collect();
+        panels.push(heatmaps::panel(
+            format!("{:.2}·enc(-o3) + {:.2}·enc(o3)", 1.0 - t, t),
+            nav.map(),
+            &ev.values_from_encoding(&enc),
+            None,
+        ));
+    }
+    files.extend(plot::grid_panels(
+        &dir.path("interpolation"),
+        "Predicted state values along the encodings from -o3 to o3",
+        &panels,
+        k.min(7),
+    )?);
+
+    // 2. t-SNE of equivalent specs in 8 buckets.
+    let mut texts = Vec::new();
+    let mut groups: Vec<(String, std::ops::Range<usize>)> = Vec::new();
+    for (b, base) in TSNE_BUCKETS.iter().enumerate() {
+        let spec = specs::parse_spec(base, Some(ag.meta.objectives))?;
+        let from = texts.len();
+        texts.push(base.to_string());
+        texts.extend(spec_lang::equivalent_variants(
+            &spec,
+            c.tsne_per_bucket.saturating_sub(1),
+            c.seed + b as u64,
+        ));
+        groups.push((base.to_string(), from..texts.len()));
+    }
+    let encs = ev.encodings(&texts)?;
+    let xy = tsne::embed(&encs, c.seed, c.tsne_epochs);
+    let point_groups: Vec<PointGroup> = groups
+        .iter()
+        .map(|(label, r)| PointGroup {
+            label: format!("{label} ({})", r.len()),
+            points: xy[r.clone()].to_vec(),
+        })
+        .collect();
+    files.extend(plot::scatter(
+        &dir.path("tsne"),
+        &format!(
+            "t-SNE of {} spec encodings: {} buckets of equivalent specs",
+            texts.len(),
+            groups.len()
+        ),
+        &point_groups,
+    )?);
+    let mut csv = crate::files::Csv::new(&["bucket", "text", "x", "y"]);
+    for (label, r) in &groups {
+        for i in r.clone() {
+            csv.push(vec![
+                label.clone(),
+                texts[i].clone(),
+                crate::files::f(xy[i].0),
+                crate::files::f(xy[i].1),
+            ]);
+        }
+    }
+    csv.write(&dir.path("tsne.csv"))?;
+    let cohesion = bucket_cohesion(&encs, &groups);
+
+    // 3. Value maps of four equivalent specs.
+    let eq: Vec<String> = EQUIVALENT_TEXTS.iter().map(|s| s.to_string()).collect();
+    let eq_enc = ev.encodings(&eq)?;
+    let maps: Vec<Vec<f32>> = eq_enc.iter().map(|e| ev.values_from_encoding(e)).collect();
+    let panels: Vec<GridPanel> = eq
+        .iter()
+        .zip(&maps)
+        .enumerate()
+        .map(|(i, (t, v))| {
+            heatmaps::panel(
+                format!("{}) {t}", (b'A' + i as u8) as char),
+                nav.map(),
+                v,
+                None,
+            )
+        })
+        .collect();
+    files.extend(plot::grid_panels(
+        &dir.path("equivalent"),
+        "Predicted state values of four equivalent specs",
+        &panels,
+        4,
+    )?);
+    let max_diff: f64 = maps
+        .iter()
+        .skip(1)
+        .flat_map(|m| {
+            m.iter()
+                .zip(&maps[0])
+                .map(|(a, b)| f64::from((a - b).abs()))
+        })
+        .fold(0.0, f64::max);
+    dir.write_json(
+        folder::SUMMARY,
+        &json!({
+            "experiment": "encodings",
+            "wall_seconds": start.elapsed().as_secs_f64(),
+            "agent_step": ag.meta.step,
+            "tsne_points": texts.len(),
+            "bucket_cohesion": cohesion,
+            "equivalent_value_max_abs_diff": max_diff,
+        }),
+    )?;
+    println!(
+        "t-SNE: {} encodings; mean within-bucket / between-bucket distance {:.3}",
+        texts.len(),
+        cohesion
+    );
+    println!("equivalent specs: max |value difference| over cells {max_diff:.4}");
+    for f in files {
+        println!("wrote {}", f.display());
+    }
+    Ok(())
+}
+
+/// Mean within-bucket distance over mean between-bucket distance of the raw encodings (below 1:
+/// equivalent specs sit closer together than others).
+fn bucket_cohesion(encs: &[Vec<f32>], groups: &[(String, std::ops::Range<usize>)]) -> f64 {
+    let dist = |a: &[f32], b: &[f32]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| f64::from((x - y).powi(2)))
+            .sum::<f64>()
+            .sqrt()
+    };
+    let bucket_of = |i: usize| groups.iter().position(|(_, r)| r.contains(&i));
+    let (mut within, mut nw, mut between, mut nb) = (0.0, 0usize, 0.0, 0usize);
+    // A strided subsample keeps this quadratic measure cheap for 1,600 points.
+    let idx: Vec<usize> = (0..encs.len()).step_by((encs.len() / 400).max(1)).collect();
+    for (x, &i) in idx.iter().enumerate() {
+        for &j in &idx[x + 1..] {
+            let d = dist(&encs[i], &encs[j]);
+            if bucket_of(i) == bucket_of(j) {
+                within += d;
+                nw += 1;
+            } else {
+                between += d;
+                nb += 1;
+            }
+        }
+    }
+    if nw == 0 || nb == 0 || between == 0.0 {
+        return f64::NAN;
+    }
+    (within / nw as f64) / (between / nb as f64)
+}
+
+/// `query`: give a trained agent any spec.
+#[derive(Args, Debug)]
+pub struct QueryArgs {
+    /// The trained agent: an agent file or the name of a shipped agent.
+    #[arg(long, long_help = agentfile::agent_help())]
+    pub agent: PathBuf,
+    /// The specification, e.g. "o1 >= .8 & o3 <= .6" (a leading `-` is negation: `-o3`).
+    #[arg(allow_hyphen_values = true)]
+    pub spec: String,
+    /// Draw the spec's reward map with the agent's and the optimal policy into this folder.
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    /// Print one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Sampled episodes for the sampled score.
+    #[arg(long, default_value_t = 100)]
+    pub episodes: usize,
+    /// Seed of the sampled episodes.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}
+
+/// Runs `query`.
+pub fn run_query(a: QueryArgs) -> CmdResult {
+    check_episodes("--episodes", a.episodes).map_err(|e| Failure::input(format!("error: {e}")))?;
+    let (device, _) = backend::device().map_err(Failure::other)?;
+    let ag = agentfile::load(&a.agent, &device)?;
+    let spec = spec_for_agent(&a.spec, &ag)?;
+    let Some(nav) = ag.env.as_nav() else {
+        return query_tabular(&a, &ag, &spec, &device);
+    };
+    let oracle = Oracle::new(nav);
+    let ev = LogicEval::new(ag.model.clone(), nav, &ag.meta.vocab, &device)?;
+    let rec: EvalRecord = ev
+        .evaluate(
+            std::slice::from_ref(&spec),
+            &oracle,
+            ag.meta.step,
+            a.episodes,
+            a.seed,
+        )?
+        .remove(0);
+    let policy = ev.policies(std::slice::from_ref(&spec))?.remove(0);
+    let arrows = nav.map().render_policy(&policy).map_err(Failure::other)?;
+    if let Some(dir) = &a.plot {
+        plot_query(dir, nav, &spec, &policy, &oracle, &ev, &rec)?;
+    }
+    if a.json {
+        let mut v = scores_json(&spec, &ag, &rec);
+        v["policy"] = json!(policy);
+        v["policy_arrows"] = json!(arrows.lines().collect::<Vec<_>>());
+        println!("{v}");
+    } else {
+        let n = nav.size();
+        print_scores(&spec, &ag, &format!("{n}x{n}"), &rec, a.episodes);
+        println!("greedy policy:");
+        print!("{arrows}");
+    }
+    Ok(())
+}
+
+/// `query --json`'s fields common to every world: the spec, the agent's step and its scores.
+fn scores_json(spec: &Spec, ag: &LoadedAgent, rec: &EvalRecord) -> serde_json::Value {
+    json!({
+        "spec": spec.to_string(),
+        "agent_step": ag.meta.step,
+        "exact": rec.exact,
+        "normalised": rec.normalised,
+        "sampled": rec.sampled,
+        "optimum": rec.optimum,
+        "random": rec.random,
+    })
+}
+
+/// `query`'s text output: the spec, the agent in `world`, and its scores.
+fn print_scores(spec: &Spec, ag: &LoadedAgent, world: &str, rec: &EvalRecord, episodes: usize) {
+    println!("spec:       {spec}");
+    println!(
+        "agent:      {} ({} steps), {world} with {} objectives",
+        ag.meta.label, ag.meta.step, ag.meta.objectives
+    );
+    println!("exact:      {:.4}", rec.exact);
+    println!("optimum:    {:.4}", rec.optimum);
+    println!("random:     {:.4}", rec.random);
+    println!(
+        "normalised: {:.4}  (1 = optimal, 0 = random)",
+        rec.normalised
+    );
+    println!(
+        "sampled:    {:.4}  (mean of {episodes} episodes)",
+        rec.sampled
+    );
+}
+
+/// `query` for an agent of a world without a map (the MO-Gymnasium ports): exact scores by the
+/// tabular oracle, the greedy policy asked for on the states it reaches.
+fn query_tabular(a: &QueryArgs, ag: &LoadedAgent, spec: &Spec, device: &Device) -> CmdResult {
+    let world = ag.env.name();
+    if a.plot.is_some() {
+        return Err(Failure::input(format!(
+            "error: --plot draws the navigation grid; this agent was trained in `{world}`"
+        )));
+    }
+    let specs = std::slice::from_ref(spec);
+    let (mut recs, policies) = agentfile::exact_scores(ag, specs, a.episodes, a.seed, device)?;
+    let rec = recs.remove(0);
+    let reached = policies[0].len();
+    if a.json {
+        let mut v = scores_json(spec, ag, &rec);
+        v["env"] = json!(world);
+        v["reached_states"] = json!(reached);
+        println!("{v}");
+    } else {
+        print_scores(spec, ag, &world, &rec, a.episodes);
+        println!("greedy policy: on the {reached} states it reaches");
+    }
+    Ok(())
+}
+
+fn plot_query(
+    dir: &Path,
+    nav: &NavEnv,
+    spec: &Spec,
+    policy: &[usize],
+    oracle: &Oracle,
+    ev: &LogicEval,
+    rec: &EvalRecord,
+) -> Result<(), Failure> {
+    let rewards = oracle.spec_rewards(spec);
+    let opt = oracle.optimum(&rewards);
+    let values = ev.state_values(spec)?;
+    let panels = vec![
+        heatmaps::panel(
+            format!("agent policy (normalised {:.2})", rec.normalised),
+            nav.map(),
+            &rewards,
+            Some(policy.to_vec()),
+        ),
+        heatmaps::panel(
+            "optimal policy (oracle)",
+            nav.map(),
+            &rewards,
+            Some(opt.policy),
+        ),
+        heatmaps::panel("agent's predicted state values", nav.map(), &values, None),
+    ];
+    let files = plot::grid_panels(&dir.join("query"), &format!("{spec}"), &panels, 3)?;
+    for f in files {
+        eprintln!("wrote {}", f.display());
+    }
+    Ok(())
+}

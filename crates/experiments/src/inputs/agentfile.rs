@@ -1,0 +1,136 @@
+//! Trained-agent files (`*.ckpt`) as the commands use them: the format is `agent::agentfile`;
+//! here its errors become [`Failure`]s (a bad, corrupt or foreign file is bad input, exit 2), and
+//! an agent may be named by the short name of a shipped agent (`assets/agents/<name>.ckpt`).
+
+use std::path::{Path, PathBuf};
+
+use agent::learn::checkpoint::Checkpoint;
+use agent::score::eval::EvalRecord;
+use agent::score::scoring::Scorer;
+use burn::tensor::Device;
+use morl_env::ReachedPolicy;
+use spec_lang::Spec;
+
+pub use agent::agentfile::{AgentMeta, LoadedAgent};
+
+use crate::Failure;
+use crate::files;
+use crate::inputs::specs;
+
+/// Writes an agent file atomically (a temporary file, then a rename).
+pub fn save(path: &Path, meta: &AgentMeta, ck: &Checkpoint) -> Result<(), Failure> {
+    files::write_file(path, &agent::agentfile::to_bytes(meta, ck)?)
+}
+
+/// Reads an agent file, given by path or by the name of a shipped agent; a bad or foreign file,
+/// or a name that is neither, is an input error naming it.
+pub fn load(path: &Path, device: &Device) -> Result<LoadedAgent, Failure> {
+    let path = resolve(path)?;
+    Ok(agent::agentfile::load_read(
+        &path,
+        std::fs::read(&path),
+        device,
+    )?)
+}
+
+/// Exact scores (and `episodes` sampled ones) of a loaded agent of any world on `specs`, by the
+/// tabular oracle of its world, with the greedy policies on the states they reach.
+pub fn exact_scores(
+    ag: &LoadedAgent,
+    specs: &[Spec],
+    episodes: usize,
+    seed: u64,
+    device: &Device,
+) -> Result<(Vec<EvalRecord>, Vec<ReachedPolicy>), Failure> {
+    let scorer = Scorer::new(ag.env.clone())?;
+    let policies = scorer.logic_policies(&ag.model, &ag.meta.vocab, specs, device)?;
+    let recs = scorer.score(specs, &policies, ag.meta.step, episodes, seed)?;
+    Ok((recs, policies))
+}
+
+/// The folder of the shipped trained agents.
+pub fn shipped_dir() -> PathBuf {
+    specs::assets_dir().join("agents")
+}
+
+/// The names of the shipped agents (`<name>.ckpt` in [`shipped_dir`]), sorted.
+pub fn shipped_names() -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(shipped_dir())
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().into_string().ok()?;
+            name.strip_suffix(".ckpt").map(str::to_string)
+        })
+        .collect();
+    names.sort();
+    names
+}
+
+/// A bare name (one path component, no extension) can only mean a shipped agent.
+fn is_bare_name(p: &Path) -> bool {
+    p.components().count() == 1 && p.extension().is_none()
+}
+
+/// The file an `--agent` argument names: the path itself when it exists, else the shipped agent
+/// of that name.
+///
+/// # Errors
+/// A bare name that is not a shipped agent, with the list of those that are.
+pub fn resolve(arg: &Path) -> Result<PathBuf, Failure> {
+    if arg.exists() || !is_bare_name(arg) {
+        return Ok(arg.to_path_buf());
+    }
+    let shipped = shipped_dir().join(format!("{}.ckpt", arg.display()));
+    if shipped.is_file() {
+        return Ok(shipped);
+    }
+    let names = shipped_names();
+    Err(Failure::input(format!(
+        "error: `{}` is neither an agent file nor a shipped agent (shipped: {})",
+        arg.display(),
+        if names.is_empty() {
+            "none".to_string()
+        } else {
+            names.join(", ")
+        }
+    )))
+}
+
+/// The help text of an `--agent` argument, listing the shipped agents.
+pub fn agent_help() -> String {
+    let names = shipped_names();
+    let list = if names.is_empty() {
+        "none found".to_string()
+    } else {
+        names.join(", ")
+    };
+    format!(
+        "A trained agent: an agent file (`checkpoints/*.ckpt` of a zero-shot or grid run), or the \
+         name of a shipped agent in assets/agents ({list}; see `experiments agents list`)"
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paths_pass_and_bare_names_are_looked_up() {
+        let tmp = tempfile::tempdir().unwrap();
+        let f = tmp.path().join("a.ckpt");
+        std::fs::write(&f, b"x").unwrap();
+        assert_eq!(resolve(&f).unwrap(), f);
+        // A path that does not exist stays a path (the loader names it).
+        let missing = tmp.path().join("missing.ckpt");
+        assert_eq!(resolve(&missing).unwrap(), missing);
+        let Failure::Input(e) = resolve(Path::new("no-such-agent")).unwrap_err() else {
+            panic!("an input error expected");
+        };
+        assert!(e.contains("no-such-agent") && e.contains("shipped"), "{e}");
+        for name in shipped_names() {
+            assert!(resolve(Path::new(&name)).unwrap().is_file(), "{name}");
+        }
+    }
+}

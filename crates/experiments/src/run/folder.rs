@@ -1,0 +1,388 @@
+//! Run folders: what is at a run's `--out`, claiming it for a new run or a resume, and the
+//! folder's paths.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use crate::Failure;
+use crate::files::{io_failure, write_json};
+
+/// `config.json`: the experiment, how it was run, and its full configuration (written first).
+pub const CONFIG: &str = "config.json";
+/// `metrics.csv`: every evaluation of every agent.
+pub const METRICS: &str = "metrics.csv";
+/// `summary.json`: the final scores, written last: a run folder that holds it is finished.
+pub const SUMMARY: &str = "summary.json";
+/// `training-metrics.csv`: the evaluations of an agent a study trained first.
+pub const TRAINING_METRICS: &str = "training-metrics.csv";
+
+/// The files a run of some experiment writes at the top of its folder (besides figures): the
+/// records above, `report.md` (`report`), the studies' tables, and a planned run's job list and
+/// engine files.
+const RUN_FILES: [&str; 13] = [
+    CONFIG,
+    METRICS,
+    SUMMARY,
+    TRAINING_METRICS,
+    "report.md",
+    "policies.json",
+    "tsne.csv",
+    "jobs.jsonl",
+    "commands.txt",
+    "slurm.sbatch",
+    "submit.sh",
+    "job.yaml",
+    "merge.yaml",
+];
+
+/// The folders a run writes at the top of its folder: its jobs' states, their TensorBoard event
+/// files, its agent files, a planned run's logs (a grid's panel folders besides, see
+/// [`is_panel_folder`]).
+const RUN_FOLDERS: [&str; 4] = [
+    crate::run::jobs::JOBS_FOLDER,
+    "events",
+    "checkpoints",
+    "logs",
+];
+
+/// The figures (each a `.png` and an `.svg`) a run draws at the top of its folder: the score
+/// curves of `zero-shot`, `warm-start` and `linear` (`<experiment>-<measure>`), `linear`'s final
+/// bars, `grid`'s two panels, and the studies' figures.
+const FIGURES: [&str; 17] = [
+    "zero-shot-sampled",
+    "zero-shot-exact",
+    "zero-shot-normalised",
+    "warm-start-sampled",
+    "warm-start-exact",
+    "warm-start-normalised",
+    "linear-sampled",
+    "linear-exact",
+    "linear-normalised",
+    "linear-final",
+    "grid-sampled",
+    "grid-normalised",
+    "policies",
+    "interpolation",
+    "tsne",
+    "equivalent",
+    "oracle",
+];
+
+/// The sub-folder of a `grid` panel: `<n>x<n>-<k>obj`.
+pub fn panel_folder(size: usize, objectives: usize) -> String {
+    format!("{size}x{size}-{objectives}obj")
+}
+
+/// Whether `name` is a `grid` panel's folder ([`panel_folder`]).
+fn is_panel_folder(name: &str) -> bool {
+    let Some((n, rest)) = name.split_once('x') else {
+        return false;
+    };
+    let Some((m, k)) = rest.split_once('-') else {
+        return false;
+    };
+    let digits = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
+    digits(n) && n == m && k.strip_suffix("obj").is_some_and(digits)
+}
+
+/// Whether the entry `name` at the top of a run folder is one a run writes (so `--force` may
+/// remove it); every other entry is the user's and is kept.
+pub fn is_run_entry(name: &str, is_dir: bool) -> bool {
+    if is_dir {
+        return RUN_FOLDERS.contains(&name) || is_panel_folder(name);
+    }
+    if RUN_FILES.contains(&name) {
+        return true;
+    }
+    // An atomic write killed between its write and its rename leaves `.<name>.<pid>-….tmp`.
+    if let Some(inner) = name.strip_prefix('.').and_then(|n| n.strip_suffix(".tmp"))
+        && let Some((file, _)) = inner.rsplit_once('.')
+    {
+        return is_run_entry(file, false);
+    }
+    let stem = name
+        .strip_suffix(".png")
+        .or_else(|| name.strip_suffix(".svg"));
+    stem.is_some_and(|s| FIGURES.contains(&s))
+}
+
+/// A run folder: `config.json`, `metrics.csv`, `summary.json`, checkpoints and figures.
+#[derive(Clone, Debug)]
+pub struct RunDir {
+    root: PathBuf,
+}
+
+/// What is at a run's `--out` before it starts.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Existing {
+    /// Nothing, or an empty folder.
+    Empty,
+    /// A run folder: its `config.json` names this experiment.
+    Run(String),
+    /// A folder whose `config.json` cannot be read as a run's record (why).
+    Corrupt(String),
+    /// A non-empty folder (or a file) that is not a run folder.
+    Other,
+}
+
+/// What is at `root`: nothing, a run folder (and its experiment), or something else.
+pub fn existing(root: &Path) -> Result<Existing, Failure> {
+    if !root.exists() {
+        return Ok(Existing::Empty);
+    }
+    if !root.is_dir() {
+        return Ok(Existing::Other);
+    }
+    let mut entries = fs::read_dir(root).map_err(|e| io_failure("read", root, &e))?;
+    if entries.next().is_none() {
+        return Ok(Existing::Empty);
+    }
+    let path = root.join(CONFIG);
+    let text = match fs::read(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Existing::Other),
+        Err(e) => return Err(io_failure("read", &path, &e)),
+    };
+    let record = match serde_json::from_slice::<serde_json::Value>(&text) {
+        Ok(v) => v,
+        Err(e) => return Ok(Existing::Corrupt(format!("not JSON: {e}"))),
+    };
+    match (
+        record.get("experiment").and_then(|e| e.as_str()),
+        record.get("config"),
+    ) {
+        (Some(experiment), Some(_)) => Ok(Existing::Run(experiment.to_string())),
+        _ => Ok(Existing::Corrupt(
+            "no `experiment` and `config` in it".to_string(),
+        )),
+    }
+}
+
+/// Whether the run in `root` finished: its `summary.json`, written last, is there.
+pub fn is_finished(root: &Path) -> bool {
+    root.join(SUMMARY).is_file()
+}
+
+/// The refusal of a folder whose `config.json` is corrupt.
+fn corrupt_record(root: &Path, why: &str) -> Failure {
+    Failure::input(format!(
+        "error: --out {}: its {CONFIG} is corrupt ({why}), so the run in it can be neither resumed \
+         nor checked; pass --force to replace that run (only the files a run writes are removed) \
+         or choose another folder",
+        root.display()
+    ))
+}
+
+/// The permission to write a run into a folder, checked before anything is written (see
+/// [`claim`]); [`Claim::create`] then writes it.
+#[derive(Debug)]
+pub struct Claim {
+    root: PathBuf,
+    /// The folder holds an earlier run that `--force` replaces: its entries are removed first.
+    replace: bool,
+}
+
+/// Checks that a run may write into `root`, writing nothing: a new or empty folder is fine; a
+/// non-empty one is refused unless `force` and it is a run folder (then [`Claim::create`]
+/// empties it); a non-empty folder that is not a run folder is never emptied.
+/// `--resume` claims a run folder with [`claim_to_resume`] instead.
+pub fn claim(root: &Path, experiment: &str, force: bool) -> Result<Claim, Failure> {
+    let replace = match existing(root)? {
+        Existing::Empty => false,
+        Existing::Run(_) | Existing::Corrupt(_) if force => true,
+        Existing::Corrupt(why) => return Err(corrupt_record(root, &why)),
+        Existing::Run(other) => {
+            let same = if other == experiment {
+                format!("an earlier `{experiment}` run")
+            } else {
+                format!("a `{other}` run")
+            };
+            let how = if is_finished(root) {
+                "pass --force to replace it (the files it wrote are deleted first; yours are kept)"
+            } else {
+                "it has no summary.json, so it stopped or is still running: pass --resume to \
+                 continue it with the same configuration, or --force to replace it (the files it \
+                 wrote are deleted first; yours are kept)"
+            };
+            return Err(Failure::input(format!(
+                "error: --out {} already holds {same}; {how}; or choose another folder",
+                root.display()
+            )));
+        }
+        Existing::Other if root.is_file() => {
+            return Err(Failure::input(format!(
+                "error: --out {} is a file; choose a folder",
+                root.display()
+            )));
+        }
+        Existing::Other => {
+            return Err(Failure::input(format!(
+                "error: --out {} is not empty and is not a run folder (no config.json of a run); \
+                 choose a new or empty folder",
+                root.display()
+            )));
+        }
+    };
+    Ok(Claim {
+        root: root.to_path_buf(),
+        replace,
+    })
+}
+
+/// Claims `root` to continue the run in it (`--resume`): nothing is removed; the caller has
+/// checked that the recorded configuration is the new one. A folder that is neither empty nor a
+/// run folder is refused as by [`claim`].
+pub fn claim_to_resume(root: &Path) -> Result<Claim, Failure> {
+    match existing(root)? {
+        Existing::Empty | Existing::Run(_) => Ok(Claim {
+            root: root.to_path_buf(),
+            replace: false,
+        }),
+        Existing::Corrupt(why) => Err(corrupt_record(root, &why)),
+        Existing::Other => claim(root, "", false),
+    }
+}
+
+impl Claim {
+    /// Creates the folder (and parents), removes the earlier run's entries when replacing one
+    /// (only those a run writes, [`is_run_entry`]: the user's own files and folders are kept),
+    /// and records the run's full configuration in `config.json`.
+    pub fn create<C: Serialize>(self, config: &C) -> Result<RunDir, Failure> {
+        fs::create_dir_all(&self.root).map_err(|e| io_failure("create", &self.root, &e))?;
+        if self.replace {
+            let entries =
+                fs::read_dir(&self.root).map_err(|e| io_failure("read", &self.root, &e))?;
+            for entry in entries {
+                let p = entry
+                    .map_err(|e| io_failure("read", &self.root, &e))?
+                    .path();
+                let is_dir = p.is_dir() && !p.is_symlink();
+                let name = p.file_name().and_then(|n| n.to_str()).unwrap_or_default();
+                if !is_run_entry(name, is_dir) {
+                    continue;
+                }
+                let removed = if is_dir {
+                    fs::remove_dir_all(&p)
+                } else {
+                    fs::remove_file(&p)
+                };
+                removed.map_err(|e| io_failure("remove", &p, &e))?;
+            }
+        }
+        let dir = RunDir { root: self.root };
+        let p = dir.path(CONFIG);
+        write_json(&p, config).map_err(|e| io_failure("write", &p, &e))?;
+        Ok(dir)
+    }
+}
+
+impl RunDir {
+    /// An existing run folder, as it is (nothing is written): a planned run that `job` and
+    /// `merge` continue.
+    pub fn open(root: &Path) -> RunDir {
+        RunDir {
+            root: root.to_path_buf(),
+        }
+    }
+
+    /// The folder.
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+
+    /// A path inside the folder.
+    pub fn path(&self, name: &str) -> PathBuf {
+        self.root.join(name)
+    }
+
+    /// Writes JSON inside the folder atomically; an error names the file.
+    pub fn write_json<T: Serialize + ?Sized>(
+        &self,
+        name: &str,
+        value: &T,
+    ) -> Result<PathBuf, Failure> {
+        let p = self.path(name);
+        write_json(&p, value).map_err(|e| io_failure("write", &p, &e))?;
+        Ok(p)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::files::write_atomic;
+
+    #[test]
+    fn a_runs_entries_are_told_from_the_users() {
+        for (name, dir) in [
+            ("config.json", false),
+            ("grid-normalised.svg", false),
+            ("linear-final.png", false),
+            ("jobs", true),
+            ("5x5-2obj", true),
+            ("20x20-6obj", true),
+            (".metrics.csv.12-ab-0.tmp", false),
+        ] {
+            assert!(is_run_entry(name, dir), "{name}");
+        }
+        for (name, dir) in [
+            ("notes.txt", false),
+            ("mine.png", false),
+            ("config.json", true),
+            ("jobs", false),
+            ("mydata", true),
+            ("5x12-2obj", true),
+            ("5x5-obj", true),
+            ("x-2obj", true),
+        ] {
+            assert!(!is_run_entry(name, dir), "{name}");
+        }
+        assert_eq!(panel_folder(12, 4), "12x12-4obj");
+        assert!(is_panel_folder(&panel_folder(12, 4)));
+    }
+
+    #[test]
+    fn a_non_empty_folder_is_claimed_only_with_force_and_only_if_a_run() {
+        let dir = tempfile::tempdir().unwrap();
+        let root = dir.path().join("run");
+        let c = claim(&root, "zero-shot", false).unwrap();
+        let run = c
+            .create(&serde_json::json!({"experiment": "zero-shot", "config": {}}))
+            .unwrap();
+        write_atomic(&run.path("zero-shot-exact.png"), b"x").unwrap();
+        write_atomic(&run.path("notes.txt"), b"mine").unwrap();
+        let Err(Failure::Input(m)) = claim(&root, "zero-shot", false) else {
+            panic!("a second run into the same folder is refused")
+        };
+        assert!(
+            m.contains("earlier `zero-shot` run") && m.contains("--force"),
+            "{m}"
+        );
+        let Err(Failure::Input(m)) = claim(&root, "linear", false) else {
+            panic!("another experiment's folder is refused")
+        };
+        assert!(m.contains("a `zero-shot` run"), "{m}");
+        // Refusing wrote nothing.
+        assert!(run.path("zero-shot-exact.png").exists());
+        let run = claim(&root, "linear", true)
+            .unwrap()
+            .create(&serde_json::json!({"experiment": "linear", "config": {}}))
+            .unwrap();
+        assert!(
+            !run.path("zero-shot-exact.png").exists(),
+            "--force replaces the old run"
+        );
+        assert!(run.path("notes.txt").exists(), "and keeps the user's files");
+        assert_eq!(existing(&root).unwrap(), Existing::Run("linear".into()));
+        // A folder that is not a run folder is never emptied.
+        let other = dir.path().join("mine");
+        fs::create_dir_all(&other).unwrap();
+        fs::write(other.join("notes.txt"), "keep").unwrap();
+        assert!(
+            matches!(claim(&other, "linear", true), Err(Failure::Input(m)) if m.contains("not a run folder"))
+        );
+        assert!(other.join("notes.txt").exists());
+    }
+}

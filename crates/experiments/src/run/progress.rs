@@ -1,0 +1,89 @@
+//! Progress bars of a run's jobs on stderr (hidden when stderr is not a terminal).
+
+use std::path::{Path, PathBuf};
+
+use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+use crate::Failure;
+use crate::run::jobs::{JOBS_FOLDER, JobDir, JobIdentity, safe_name};
+use crate::run::tensorboard::EventWriter;
+
+/// Where one job of a run writes besides its results.
+#[derive(Clone, Debug, Default)]
+pub struct JobOutputs {
+    /// The folder of its TensorBoard event file.
+    pub events: Option<PathBuf>,
+    /// Its resumable state.
+    pub job: Option<JobDir>,
+}
+
+impl JobOutputs {
+    /// A new event file in [`JobOutputs::events`], if any.
+    ///
+    /// # Errors
+    /// An I/O failure naming the path.
+    pub fn event_writer(&self) -> Result<Option<EventWriter>, Failure> {
+        self.events.as_deref().map(EventWriter::create).transpose()
+    }
+}
+
+/// Progress bars for a run (hidden when stderr is not a terminal), and where its jobs' live
+/// TensorBoard event files go.
+pub struct Bars {
+    multi: MultiProgress,
+    events: Option<PathBuf>,
+    jobs: Option<PathBuf>,
+    /// The configuration the jobs run under, as JSON (their state files name it).
+    config: serde_json::Value,
+}
+
+impl Bars {
+    /// A set of bars drawn on stderr, with no event files.
+    pub fn new() -> Bars {
+        Bars {
+            multi: MultiProgress::with_draw_target(ProgressDrawTarget::stderr()),
+            events: None,
+            jobs: None,
+            config: serde_json::Value::Null,
+        }
+    }
+
+    /// The same bars, with the jobs' live TensorBoard event files in `folder/events/<job>/`
+    /// (`tensorboard --logdir <run folder>` shows them while the run goes) and their resumable
+    /// state in `folder/jobs/<job>/`, each job's files naming the job and `config`, the
+    /// configuration they run under.
+    pub fn in_folder<C: serde::Serialize + ?Sized>(&self, folder: &Path, config: &C) -> Bars {
+        Bars {
+            multi: self.multi.clone(),
+            events: Some(folder.join("events")),
+            jobs: Some(folder.join(JOBS_FOLDER)),
+            config: serde_json::to_value(config).unwrap_or_default(),
+        }
+    }
+
+    /// Where the job `label` writes its event files and keeps its state (checkpointing every
+    /// `every` steps); nothing when the bars have no run folder. Spaces and other characters
+    /// outside `[A-Za-z0-9._-]` in `label` become `-`.
+    pub fn outputs(&self, label: &str, every: usize) -> JobOutputs {
+        JobOutputs {
+            events: self.events.as_ref().map(|root| root.join(safe_name(label))),
+            job: self
+                .jobs
+                .as_ref()
+                .map(|root| JobDir::new(root, JobIdentity::new(label, &self.config), every)),
+        }
+    }
+
+    /// A new bar of `len` steps.
+    pub fn bar(&self, len: u64, prefix: &str) -> ProgressBar {
+        let pb = self.multi.add(ProgressBar::new(len));
+        pb.set_style(
+            ProgressStyle::with_template(
+                "{prefix:>16} [{elapsed_precise}] {wide_bar} {pos}/{len} (ETA {eta}) {msg}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        pb.set_prefix(prefix.to_string());
+        pb
+    }
+}
