@@ -533,3 +533,62 @@ fn agents_check_reports_every_agent_past_a_corrupt_one() {
         "{err}"
     );
 }
+
+#[test]
+fn studies_of_a_two_objective_agent_and_given_specs() {
+    let tmp = tempfile::tempdir().unwrap();
+    // The paper's default specs name o3: on 2 objectives their counterparts are drawn.
+    let pol = tmp.path().join("pol");
+    let out = ok(&["policies", "--quick", "--agent", "5x5-o2", "--out", s(&pol)]);
+    assert!(out.contains("o1 >= 1 & o2"), "{out}");
+    // encodings draws the value maps of the specs given with --spec.
+    let enc = tmp.path().join("enc");
+    ok(&[
+        "encodings",
+        "--quick",
+        "--agent",
+        "5x5-o2",
+        "--spec",
+        "o1",
+        "--spec",
+        "o1 & o2",
+        "--out",
+        s(&enc),
+    ]);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(enc.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(
+        summary["value_map_specs"],
+        serde_json::json!(["o1", "o1 & o2"])
+    );
+}
+
+#[test]
+fn query_on_a_port_agent_shows_its_greedy_path() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run_dir = tmp.path().join("fr");
+    ok(&[
+        "zero-shot",
+        "--quick",
+        "--env",
+        "four-room",
+        "--out",
+        s(&run_dir),
+    ]);
+    let agent = run_dir.join("checkpoints/curriculum.ckpt");
+    let out = ok(&["query", "--agent", s(&agent), "o1 | o2"]);
+    let path: Vec<&str> = out
+        .lines()
+        .skip_while(|l| !l.contains("most likely path"))
+        .collect();
+    assert!(path.len() >= 2, "the path is listed: {out}");
+    assert!(
+        path[1].contains("action") && path[1].contains("reward"),
+        "{out}"
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&ok(&["query", "--agent", s(&agent), "o1 | o2", "--json"])).unwrap();
+    let steps = v["likely_path"].as_array().unwrap();
+    assert!(!steps.is_empty() && steps.len() <= 200, "{v}");
+    assert_eq!(steps[0]["observation"].as_array().unwrap().len(), 14, "{v}");
+}

@@ -137,7 +137,7 @@ pub use grid::rewards::{
 };
 pub use grid::vec_env::{VecNavEnv, VecStep, sub_seed};
 pub use mo_env::{MoEnv, ObsKind, check_reward};
-pub use model::{Outcome, TabularModel};
+pub use model::{Outcome, PathStep, TabularModel, likely_path};
 pub use ports::four_room::FourRoom;
 pub use ports::resource_gathering::ResourceGathering;
 pub use sampled::{sample_env_score, sample_env_scores};

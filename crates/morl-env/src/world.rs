@@ -73,6 +73,19 @@ impl World {
         }
     }
 
+    /// A state as a person reads it: a grid's cell as `[row, col]`, a port's state as
+    /// MO-Gymnasium's observation of it (`[row, col, flags…]`).
+    pub fn describe_state(&self, state: usize) -> Vec<i64> {
+        match self {
+            World::Nav(e) => {
+                let n = e.size();
+                vec![(state / n) as i64, (state % n) as i64]
+            }
+            World::FourRoom(e) => e.gym_observation_of(state),
+            World::ResourceGathering(e) => e.gym_observation_of(state),
+        }
+    }
+
     /// The objectives' names, in order.
     pub fn objective_names(&self) -> Vec<String> {
         match self {

@@ -47,6 +47,35 @@ pub const TSNE_BUCKETS: [&str; 8] = [
 /// Equivalent specs whose value maps the paper compares (A–D).
 pub const EQUIVALENT_TEXTS: [&str; 4] = ["-o3", "(-o3)", "((-o3))", "((-o3 | -o3))"];
 
+/// A text of the paper's specs over o1–o3 for a world of `k` objectives: for `k < 3` each `oN`
+/// becomes `o(max(1, N − (3 − k)))` (on 2 objectives `o2 >= 1 & o3` is `o1 >= 1 & o2`), so
+/// the paper's figures have a counterpart on every world; for `k >= 3` the text as it is.
+pub fn for_objectives(text: &str, k: usize) -> String {
+    if k >= 3 {
+        return text.to_string();
+    }
+    let shift = 3 - k;
+    let b = text.as_bytes();
+    let mut out = String::with_capacity(text.len());
+    let mut i = 0;
+    while i < b.len() {
+        let digit = b.get(i + 1).filter(|d| (b'1'..=b'3').contains(d));
+        let alone = !b.get(i + 2).is_some_and(u8::is_ascii_digit);
+        match digit {
+            Some(&d) if b[i] == b'o' && alone => {
+                let n = usize::from(d - b'0');
+                out.push_str(&format!("o{}", n.saturating_sub(shift).max(1)));
+                i += 2;
+            }
+            _ => {
+                out.push(char::from(b[i]));
+                i += 1;
+            }
+        }
+    }
+    out
+}
+
 /// Settings of the commands that need a trained agent.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -140,7 +169,8 @@ pub struct StudyArgs {
     /// without it, one is trained.
     #[arg(long)]
     pub agent: Option<PathBuf>,
-    /// Specs to draw (`policies`; default: the paper's three).
+    /// Specs to draw (repeatable): `policies` draws their policies (default: the paper's three),
+    /// `encodings` their value maps (default: four equivalent rewrites of `-o3`).
     #[arg(long = "spec", allow_hyphen_values = true)]
     pub specs: Vec<String>,
 }
@@ -203,6 +233,8 @@ struct Study {
     ag: LoadedAgent,
     nav: NavEnv,
     specs: Vec<Spec>,
+    /// Whether the specs were given (`--spec` or the configuration), not the paper's defaults.
+    specs_given: bool,
 }
 
 /// A study's configuration, agent, specs and run folder. Every input (flags, configuration,
@@ -216,6 +248,7 @@ fn study_setup(a: &StudyArgs, name: &str) -> Result<Study, Failure> {
     if !a.specs.is_empty() {
         c.specs = a.specs.clone();
     }
+    let specs_given = c.specs != AgentStudyConfig::default().specs;
     settings::check_out(&a.common, name)?;
     let (device, _) = backend::device().map_err(Failure::other)?;
     let given = c
@@ -263,6 +296,19 @@ fn study_setup(a: &StudyArgs, name: &str) -> Result<Study, Failure> {
             (k, spec_lang::Vocab::new(k))
         }
     };
+    if !specs_given && objectives < 3 {
+        // The paper's specs name o3: draw their counterparts on this world's objectives.
+        c.specs = c
+            .specs
+            .iter()
+            .map(|s| for_objectives(s, objectives))
+            .collect();
+        eprintln!(
+            "note: the paper's specs name o3 and this world has {objectives} objectives: {name} \
+             uses {} (give your own with --spec)",
+            c.specs.join(", ")
+        );
+    }
     let specs: Vec<Spec> = c
         .specs
         .iter()
@@ -285,6 +331,7 @@ fn study_setup(a: &StudyArgs, name: &str) -> Result<Study, Failure> {
         ag,
         nav,
         specs,
+        specs_given,
     })
 }
 
@@ -314,6 +361,7 @@ pub fn run_policies(a: StudyArgs) -> CmdResult {
         ag,
         nav,
         specs,
+        ..
     } = study_setup(&a, "policies")?;
     let oracle = Oracle::new(&nav);
     let ev = LogicEval::new(ag.model.clone(), &nav, &ag.meta.vocab, &device)?;
@@ -383,13 +431,17 @@ pub fn run_encodings(a: StudyArgs) -> CmdResult {
         device,
         ag,
         nav,
+        specs_given,
         ..
     } = study_setup(&a, "encodings")?;
+    let k_obj = ag.meta.objectives;
+    let on_world = |t: &str| for_objectives(t, k_obj);
     let ev = LogicEval::new(ag.model.clone(), &nav, &ag.meta.vocab, &device)?;
     let mut files = Vec::new();
 
-    // 1. Interpolation between the encodings of -o3 and o3.
-    let ends = ev.encodings(&["-o3".to_string(), "o3".to_string()])?;
+    // 1. Interpolation between the encodings of -o3 and o3 (o2 and o1 on smaller worlds).
+    let (neg, pos) = (on_world("-o3"), on_world("o3"));
+    let ends = ev.encodings(&[neg.clone(), pos.clone()])?;
     let k = c.interpolation_steps;
     let mut panels = Vec::new();
     for i in 0..k {
@@ -400,7 +452,7 @@ pub fn run_encodings(a: StudyArgs) -> CmdResult {
             .map(|(x, y)| (1.0 - t) * x + t * y)
             .collect();
         panels.push(heatmaps::panel(
-            format!("{:.2}·enc(-o3) + {:.2}·enc(o3)", 1.0 - t, t),
+            format!("{:.2}·enc({neg}) + {:.2}·enc({pos})", 1.0 - t, t),
             nav.map(),
             &ev.values_from_encoding(&enc),
             None,
@@ -408,7 +460,7 @@ pub fn run_encodings(a: StudyArgs) -> CmdResult {
     }
     files.extend(plot::grid_panels(
         &dir.path("interpolation"),
-        "Predicted state values along the encodings from -o3 to o3",
+        &format!("Predicted state values along the encodings from {neg} to {pos}"),
         &panels,
         k.min(7),
     )?);
@@ -416,7 +468,11 @@ pub fn run_encodings(a: StudyArgs) -> CmdResult {
     // 2. t-SNE of equivalent specs in 8 buckets.
     let mut texts = Vec::new();
     let mut groups: Vec<(String, std::ops::Range<usize>)> = Vec::new();
-    for (b, base) in TSNE_BUCKETS.iter().enumerate() {
+    let mut bases: Vec<String> = TSNE_BUCKETS.iter().map(|t| on_world(t)).collect();
+    // Renumbered onto fewer objectives, two buckets may coincide: each is drawn once.
+    let mut seen = std::collections::BTreeSet::new();
+    bases.retain(|b| seen.insert(b.clone()));
+    for (b, base) in bases.iter().enumerate() {
         let spec = specs::parse_spec(base, Some(ag.meta.objectives))?;
         let from = texts.len();
         texts.push(base.to_string());
@@ -459,8 +515,12 @@ pub fn run_encodings(a: StudyArgs) -> CmdResult {
     csv.write(&dir.path("tsne.csv"))?;
     let cohesion = bucket_cohesion(&encs, &groups);
 
-    // 3. Value maps of four equivalent specs.
-    let eq: Vec<String> = EQUIVALENT_TEXTS.iter().map(|s| s.to_string()).collect();
+    // 3. Value maps of four equivalent specs, or of the specs given with --spec.
+    let eq: Vec<String> = if specs_given {
+        c.specs.clone()
+    } else {
+        EQUIVALENT_TEXTS.iter().map(|s| on_world(s)).collect()
+    };
     let eq_enc = ev.encodings(&eq)?;
     let maps: Vec<Vec<f32>> = eq_enc.iter().map(|e| ev.values_from_encoding(e)).collect();
     let panels: Vec<GridPanel> = eq
@@ -478,9 +538,13 @@ pub fn run_encodings(a: StudyArgs) -> CmdResult {
         .collect();
     files.extend(plot::grid_panels(
         &dir.path("equivalent"),
-        "Predicted state values of four equivalent specs",
+        if specs_given {
+            "Predicted state values of the given specs"
+        } else {
+            "Predicted state values of four equivalent specs"
+        },
         &panels,
-        4,
+        eq.len().min(4),
     )?);
     let max_diff: f64 = maps
         .iter()
@@ -499,6 +563,7 @@ pub fn run_encodings(a: StudyArgs) -> CmdResult {
             "agent_step": ag.meta.step,
             "tsne_points": texts.len(),
             "bucket_cohesion": cohesion,
+            "value_map_specs": eq,
             "equivalent_value_max_abs_diff": max_diff,
         }),
     )?;
@@ -507,7 +572,12 @@ pub fn run_encodings(a: StudyArgs) -> CmdResult {
         texts.len(),
         cohesion
     );
-    println!("equivalent specs: max |value difference| over cells {max_diff:.4}");
+    let which = if specs_given {
+        "given specs"
+    } else {
+        "equivalent specs"
+    };
+    println!("{which}: max |value difference| from the first over cells {max_diff:.4}");
     for f in files {
         println!("wrote {}", f.display());
     }
@@ -642,26 +712,70 @@ fn print_scores(spec: &Spec, ag: &LoadedAgent, world: &str, rec: &EvalRecord, ep
 }
 
 /// `query` for an agent of a world without a map (the MO-Gymnasium ports): exact scores by the
-/// tabular oracle, the greedy policy asked for on the states it reaches.
+/// tabular oracle, and the greedy policy's most likely path from the start (a port's state is not
+/// one cell, so the path shows what the policy does: each state as MO-Gymnasium's observation,
+/// the action, the reward vector).
 fn query_tabular(a: &QueryArgs, ag: &LoadedAgent, spec: &Spec, device: &Device) -> CmdResult {
     let world = ag.env.name();
     if a.plot.is_some() {
         return Err(Failure::input(format!(
-            "error: --plot draws the navigation grid; this agent was trained in `{world}`"
+            "error: --plot draws the navigation grid; this agent was trained in `{world}` (the \
+             text output shows its greedy policy's most likely path)"
         )));
     }
     let specs = std::slice::from_ref(spec);
     let (mut recs, policies) = agentfile::exact_scores(ag, specs, a.episodes, a.seed, device)?;
     let rec = recs.remove(0);
     let reached = policies[0].len();
+    let path = morl_env::likely_path(&ag.env, |s| policies[0].action(s));
     if a.json {
         let mut v = scores_json(spec, ag, &rec);
         v["env"] = json!(world);
         v["reached_states"] = json!(reached);
+        v["likely_path"] = json!(
+            path.iter()
+                .map(|p| json!({
+                    "observation": ag.env.describe_state(p.state),
+                    "action": p.action,
+                    "reward": p.reward,
+                    "terminated": p.terminated,
+                }))
+                .collect::<Vec<_>>()
+        );
         println!("{v}");
     } else {
         print_scores(spec, ag, &world, &rec, a.episodes);
-        println!("greedy policy: on the {reached} states it reaches");
+        println!(
+            "greedy policy: an action in each of the {reached} states it reaches; its most likely \
+             path from the start ({} steps; observation [row, col, ...], action, reward):",
+            path.len()
+        );
+        // A run of identical steps (a policy stuck against a wall) is one line.
+        let mut t = 0;
+        while t < path.len() {
+            let p = &path[t];
+            let same = path[t..]
+                .iter()
+                .take_while(|q| q.state == p.state && q.action == p.action && q.reward == p.reward)
+                .count();
+            let steps = if same > 1 {
+                format!("{t}-{}", t + same - 1)
+            } else {
+                t.to_string()
+            };
+            println!(
+                "  {steps:>7}  {:?}  action {}  reward {:?}{}",
+                ag.env.describe_state(p.state),
+                p.action,
+                p.reward,
+                if path[t + same - 1].terminated {
+                    "  (episode ends)"
+                } else {
+                    ""
+                }
+            );
+            t += same;
+        }
     }
     Ok(())
 }
@@ -698,4 +812,21 @@ fn plot_query(
         eprintln!("wrote {}", f.display());
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::for_objectives;
+
+    #[test]
+    fn the_papers_specs_have_counterparts_on_fewer_objectives() {
+        assert_eq!(for_objectives("o2 >= 1 & o3", 2), "o1 >= 1 & o2");
+        assert_eq!(
+            for_objectives("o1 >= .8 & o3 <= .6", 2),
+            "o1 >= .8 & o2 <= .6"
+        );
+        assert_eq!(for_objectives("((-o3 | -o3))", 1), "((-o1 | -o1))");
+        assert_eq!(for_objectives("o2 & o13", 2), "o1 & o13");
+        assert_eq!(for_objectives("o2 >= 1 & o3", 3), "o2 >= 1 & o3");
+    }
 }
