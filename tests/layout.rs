@@ -251,13 +251,13 @@ fn architecture_names_every_source_file_and_no_other() {
                 name != "mod.rs" && f != "lib.rs" && f != "main.rs"
             })
             .collect();
-        // The crate roots (`lib.rs`, `main.rs`) may be named or not.
+        // The crate roots (`lib.rs`, `main.rs`) and folders' `mod.rs` may be named or not.
         let said: BTreeSet<String> = named
             .get(krate)
             .cloned()
             .unwrap_or_default()
             .into_iter()
-            .filter(|f| f != "lib.rs" && f != "main.rs")
+            .filter(|f| f != "lib.rs" && f != "main.rs" && f.rsplit('/').next() != Some("mod.rs"))
             .collect();
         let missing: Vec<_> = have.difference(&said).collect();
         let stale: Vec<_> = said.difference(&have).collect();

@@ -23,6 +23,9 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+use run::experiment::{self, Experiment};
+use run::settings::ExperimentConfig;
+
 pub use failure::{CmdResult, Failure};
 
 /// Logical specifications of objectives in multi-objective RL: train, evaluate and query agents
@@ -32,6 +35,62 @@ pub use failure::{CmdResult, Failure};
 struct Cli {
     #[command(subcommand)]
     command: Command,
+}
+
+/// Lists each experiment once: its subcommand (its doc is its help), and the [`Experiment`] that
+/// runs it directly, under `plan`, and as `job` / `merge`. Adding an experiment is its file in
+/// `commands/` and one line here.
+macro_rules! experiments {
+    ($($(#[doc = $doc:literal])* $variant:ident => $exp:ty,)*) => {
+        /// The experiments of the paper, each run directly or split into jobs by `plan`.
+        #[derive(Subcommand, Debug)]
+        enum Experiments {
+            $($(#[doc = $doc])* $variant(<$exp as Experiment>::Args),)*
+        }
+
+        impl Experiments {
+            /// Runs the experiment in this process.
+            fn run(self) -> CmdResult {
+                match self {
+                    $(Experiments::$variant(a) => experiment::run::<$exp>(a),)*
+                }
+            }
+
+            /// Writes the experiment's planned run.
+            fn plan(self, engines: &run::plan::EngineArgs) -> CmdResult {
+                match self {
+                    $(Experiments::$variant(a) => experiment::plan::<$exp>(a, engines),)*
+                }
+            }
+        }
+
+        /// Runs a stage of the planned run in `dir`, by the experiment its config.json records.
+        fn planned(dir: &std::path::Path, stage: run::plan::Stage) -> CmdResult {
+            let name = run::plan::experiment_of(dir)?;
+            $(if name == <<$exp as Experiment>::Config as ExperimentConfig>::NAME {
+                return experiment::stage::<$exp>(dir, stage);
+            })*
+            Err(Failure::input(format!(
+                "error: {} holds a `{name}` run, which is not split into jobs (plan zero-shot, \
+                 grid, warm-start or linear)",
+                dir.display()
+            )))
+        }
+    };
+}
+
+experiments! {
+    /// Zero-shot generalisation: logic agents (with / without curriculum) on unseen specs vs
+    /// single-spec DQN baselines (the paper's left plot). The main job.
+    ZeroShot => commands::zero_shot::ZeroShot,
+    /// Warm start: the curriculum agent fine-tuned on single test specs vs baselines from scratch
+    /// (the paper's middle plot).
+    WarmStart => commands::compare::WarmStart,
+    /// The logic agent vs a linear Dirichlet-weights agent on the conjunctions of soft objectives,
+    /// each scored by both scalarisations (the paper's right plot).
+    Linear => commands::compare::Linear,
+    /// The 3x3 grid of sizes (5, 12, 20) x objective counts (2, 4, 6), nine panels.
+    Grid => commands::zero_shot::Grid,
 }
 
 #[derive(Subcommand, Debug)]
@@ -47,17 +106,8 @@ enum Command {
     Env(commands::env::EnvCmd),
     /// Exact optimum, random-policy value and optimal policy of a spec (dynamic programming).
     Oracle(commands::env::OracleArgs),
-    /// Zero-shot generalisation: logic agents (with / without curriculum) on unseen specs vs
-    /// single-spec DQN baselines (the paper's left plot). The main job.
-    ZeroShot(commands::zero_shot::ZeroShotArgs),
-    /// Warm start: the curriculum agent fine-tuned on single test specs vs baselines from scratch
-    /// (the paper's middle plot).
-    WarmStart(commands::compare::WarmStartArgs),
-    /// The logic agent vs a linear Dirichlet-weights agent on the conjunctions of soft objectives,
-    /// each scored by both scalarisations (the paper's right plot).
-    Linear(commands::compare::LinearArgs),
-    /// The 3x3 grid of sizes (5, 12, 20) x objective counts (2, 4, 6), nine panels.
-    Grid(commands::zero_shot::GridArgs),
+    #[command(flatten)]
+    Experiment(Experiments),
     /// Reward maps and greedy policies of given specs beside the oracle's optimal policies.
     Policies(commands::agent::StudyArgs),
     /// Value maps along the interpolation -o3 → o3, t-SNE of equivalent specs, and value maps of
@@ -75,9 +125,10 @@ enum Command {
     /// Split a run into independent jobs for a cluster: `plan <experiment> [its flags] --out DIR`
     /// writes the run folder's config.json, DIR/jobs.jsonl (one job per line: id, name, command
     /// line) and DIR/commands.txt (for GNU parallel), and with --slurm / --k8s the files of those
-    /// engines. Run each job with `job`, then `merge`. A warm-start without --from pretrains its
-    /// agent here, in this process, first; `policies` and `encodings` (one pretrained agent) are
-    /// not split and run as a single process.
+    /// engines. Each logic agent, each fine-tuned agent and each chunk of baselines (of each seed,
+    /// of each grid panel) is one job. Run each job with `job`, then `merge`. A warm-start
+    /// without --from pretrains its agent here, in this process, first; `policies` and
+    /// `encodings` (one pretrained agent) are not split and run as a single process.
     Plan(PlanArgs),
     /// Run one job of a planned run (a finished job is left as it is, so retries are harmless).
     Job(run::plan::JobArgs),
@@ -90,38 +141,9 @@ enum Command {
 #[derive(clap::Args, Debug)]
 struct PlanArgs {
     #[command(subcommand)]
-    experiment: Planned,
+    experiment: Experiments,
     #[command(flatten)]
     engines: run::plan::EngineArgs,
-}
-
-/// The experiments that `plan` splits into jobs (their flags as when run directly).
-#[derive(Subcommand, Debug)]
-enum Planned {
-    /// Each logic agent and each baseline chunk of each seed is one job.
-    ZeroShot(commands::zero_shot::ZeroShotArgs),
-    /// Each job of each panel is one job.
-    Grid(commands::zero_shot::GridArgs),
-    /// Each fine-tuned agent and each baseline chunk is one job (the pretraining, when --from is
-    /// not given, runs in `plan` itself).
-    WarmStart(commands::compare::WarmStartArgs),
-    /// The logic and the linear agent are one job each.
-    Linear(commands::compare::LinearArgs),
-}
-
-/// Runs a stage of the planned run in `dir`, by the experiment its config.json records.
-fn planned(dir: &std::path::Path, stage: run::plan::Stage) -> CmdResult {
-    match run::plan::experiment_of(dir)?.as_str() {
-        "zero-shot" => commands::zero_shot::planned(dir, stage),
-        "grid" => commands::zero_shot::planned_grid(dir, stage),
-        "warm-start" => commands::compare::planned_warm_start(dir, stage),
-        "linear" => commands::compare::planned_linear(dir, stage),
-        other => Err(Failure::input(format!(
-            "error: {} holds a `{other}` run, which is not split into jobs (plan zero-shot, grid, \
-             warm-start or linear)",
-            dir.display()
-        ))),
-    }
 }
 
 fn main() -> ExitCode {
@@ -131,22 +153,17 @@ fn main() -> ExitCode {
         Command::Specs(c) => commands::spec::run_specs(c),
         Command::Env(c) => commands::env::run_env(c),
         Command::Oracle(a) => commands::env::run_oracle(a),
-        Command::ZeroShot(a) => commands::zero_shot::run(a),
-        Command::Grid(a) => commands::zero_shot::run_grid(a),
-        Command::WarmStart(a) => commands::compare::run_warm_start(a),
-        Command::Linear(a) => commands::compare::run_linear(a),
+        Command::Experiment(e) => e.run(),
         Command::Policies(a) => commands::agent::run_policies(a),
         Command::Encodings(a) => commands::agent::run_encodings(a),
         Command::Query(a) => commands::agent::run_query(a),
         Command::Agents(c) => commands::agents::run_agents(c),
         Command::Report(a) => commands::report::run(a),
         Command::Bench(a) => commands::bench::run(a),
-        Command::Plan(p) => p.engines.check().and_then(|()| match p.experiment {
-            Planned::ZeroShot(a) => commands::zero_shot::plan(a, &p.engines),
-            Planned::Grid(a) => commands::zero_shot::plan_grid(a, &p.engines),
-            Planned::WarmStart(a) => commands::compare::plan_warm_start(a, &p.engines),
-            Planned::Linear(a) => commands::compare::plan_linear(a, &p.engines),
-        }),
+        Command::Plan(p) => p
+            .engines
+            .check()
+            .and_then(|()| p.experiment.plan(&p.engines)),
         Command::Job(a) => planned(&a.dir, run::plan::Stage::Job(a.index)),
         Command::Merge(a) => planned(&a.dir, run::plan::Stage::Merge),
     };

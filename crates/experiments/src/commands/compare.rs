@@ -1,12 +1,12 @@
-//! `warm-start` (the paper's middle plot) and `linear` (its right plot), and their planned form
-//! (`plan`, `job`, `merge`, see [`crate::run::plan`]).
+//! The experiments `warm-start` (the paper's middle plot) and `linear` (its right plot): their
+//! flags, configurations and [`Experiment`]s.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use agent::learn::config::TrainConfig;
 
-use agent::learn::train::{Linear, LinearTrainer, Logic, LogicTrainer, Trainer};
+use agent::learn::train::{self, LinearTrainer, Logic, LogicTrainer, Trainer};
 use agent::score::scoring::Scorer;
 use burn::tensor::Device;
 use clap::Args;
@@ -21,8 +21,9 @@ use crate::inputs::specs;
 use crate::results::metrics::{self, Row, rows_of};
 use crate::results::stats::{self, print_summary};
 use crate::run::config::{ZeroShotConfig, quick_train};
+use crate::run::experiment::Experiment;
 use crate::run::folder::{self, RunDir};
-use crate::run::plan::{self, EngineArgs, Stage};
+use crate::run::plan::{self, PlannedJob};
 use crate::run::pool::{self, Job};
 use crate::run::progress::Bars;
 use crate::run::seeds;
@@ -300,40 +301,58 @@ fn warm_specs(c: &WarmStartConfig, ag: &LoadedAgent) -> Result<Vec<Spec>, Failur
     Ok(test.into_iter().take(c.specs).collect())
 }
 
-/// Runs `warm-start`.
-pub fn run_warm_start(a: WarmStartArgs) -> CmdResult {
-    let (c, given) = warm_config(&a)?;
-    let (dir, device, threads) = settings::start_run(&a.common, "warm-start", &c)?;
-    warm_run(&c, &dir, &device, threads, given, None)
-}
+/// `warm-start`: each fine-tuned agent and each baseline chunk of each seed is one job; the
+/// agent they start from is pretrained first (by `plan` itself for a planned run) unless `from`
+/// names one.
+pub struct WarmStart;
 
-/// `plan warm-start`: the run folder and its jobs; the agent to start from is pretrained first,
-/// in this process, when `from` is not given.
-pub fn plan_warm_start(a: WarmStartArgs, engines: &EngineArgs) -> CmdResult {
-    let (c, given) = warm_config(&a)?;
-    let (dir, device, threads) = settings::start_run(&a.common, "warm-start", &c)?;
-    let bars = Bars::new().in_folder(dir.root(), &c);
-    let agents = warm_agents(&c, &dir, &device, threads, &bars, given)?;
-    let n = warm_specs(&c, &agents[0])?.len();
-    let jobs = plan::planned("", "", warm_labels(&c, n));
-    plan::write_plan(&dir, "warm-start", &c, &jobs, engines)
-}
+impl Experiment for WarmStart {
+    type Args = WarmStartArgs;
+    type Config = WarmStartConfig;
+    type Given = Option<LoadedAgent>;
 
-/// `job` or `merge` of a planned `warm-start` run (its pretraining was done by `plan`).
-pub fn planned_warm_start(dir: &Path, stage: Stage) -> CmdResult {
-    plan::run_stage(
-        dir,
-        stage,
-        |c: &WarmStartConfig, run, device| {
-            let ag = agentfile::load(&start_agent_path(c, run, c.seed), device)?;
-            Ok(plan::planned(
-                "",
-                "",
-                warm_labels(c, warm_specs(c, &ag)?.len()),
-            ))
-        },
-        |c, run, device, only| warm_run(c, run, device, 1, None, only),
-    )
+    fn common(a: &WarmStartArgs) -> &CommonArgs {
+        &a.common
+    }
+
+    fn config(a: &WarmStartArgs) -> Result<(WarmStartConfig, Option<LoadedAgent>), Failure> {
+        warm_config(a)
+    }
+
+    fn before_plan(
+        c: &WarmStartConfig,
+        dir: &RunDir,
+        device: &Device,
+        threads: usize,
+        given: Option<LoadedAgent>,
+    ) -> CmdResult {
+        let bars = Bars::new().in_folder(dir.root(), c);
+        warm_agents(c, dir, device, threads, &bars, given).map(|_| ())
+    }
+
+    fn jobs(
+        c: &WarmStartConfig,
+        dir: &RunDir,
+        device: &Device,
+    ) -> Result<Vec<PlannedJob>, Failure> {
+        let ag = agentfile::load(&start_agent_path(c, dir, c.seed), device)?;
+        Ok(plan::planned(
+            "",
+            "",
+            warm_labels(c, warm_specs(c, &ag)?.len()),
+        ))
+    }
+
+    fn run(
+        c: &WarmStartConfig,
+        dir: &RunDir,
+        device: &Device,
+        threads: usize,
+        given: Option<LoadedAgent>,
+        only: Option<usize>,
+    ) -> CmdResult {
+        warm_run(c, dir, device, threads, given, only)
+    }
 }
 
 /// What one seed of `warm-start` trains with: its seed, starting agent, fine-tuning settings of
@@ -613,29 +632,36 @@ fn linear_labels(run: &ZeroShotConfig) -> Vec<String> {
         .collect()
 }
 
-/// Runs `linear`.
-pub fn run_linear(a: LinearArgs) -> CmdResult {
-    let c = linear_config(&a)?;
-    let (dir, device, threads) = settings::start_run(&a.common, "linear", &c)?;
-    linear_run(&c, &dir, &device, threads, None)
-}
+/// `linear`: the logic and the linear agent of each seed are one job each.
+pub struct Linear;
 
-/// `plan linear`: the run folder and its two jobs, nothing trained.
-pub fn plan_linear(a: LinearArgs, engines: &EngineArgs) -> CmdResult {
-    let c = linear_config(&a)?;
-    let (dir, _, _) = settings::start_run(&a.common, "linear", &c)?;
-    let jobs = plan::planned("", "", linear_labels(&c.run));
-    plan::write_plan(&dir, "linear", &c, &jobs, engines)
-}
+impl Experiment for Linear {
+    type Args = LinearArgs;
+    type Config = LinearConfig;
+    type Given = ();
 
-/// `job` or `merge` of a planned `linear` run.
-pub fn planned_linear(dir: &Path, stage: Stage) -> CmdResult {
-    plan::run_stage(
-        dir,
-        stage,
-        |c: &LinearConfig, _, _| Ok(plan::planned("", "", linear_labels(&c.run))),
-        |c, run, device, only| linear_run(c, run, device, 1, only),
-    )
+    fn common(a: &LinearArgs) -> &CommonArgs {
+        &a.common
+    }
+
+    fn config(a: &LinearArgs) -> Result<(LinearConfig, ()), Failure> {
+        Ok((linear_config(a)?, ()))
+    }
+
+    fn jobs(c: &LinearConfig, _: &RunDir, _: &Device) -> Result<Vec<PlannedJob>, Failure> {
+        Ok(plan::planned("", "", linear_labels(&c.run)))
+    }
+
+    fn run(
+        c: &LinearConfig,
+        dir: &RunDir,
+        device: &Device,
+        threads: usize,
+        (): (),
+        only: Option<usize>,
+    ) -> CmdResult {
+        linear_run(c, dir, device, threads, only)
+    }
 }
 
 /// The run (or with `only`, its one job) into a folder whose `config.json` is written.
@@ -703,7 +729,7 @@ fn linear_run(
             let out = bars_ref.outputs(linear_name, t_ref.checkpoint_every);
             let t = training::evaluated(t_ref, run.eval_every);
             let k = env.n_objectives();
-            let mut tr = Trainer::new(env, Linear::new(k), &t, device_ref)?;
+            let mut tr = Trainer::new(env, train::Linear::new(k), &t, device_ref)?;
             let weights: Vec<Vec<f32>> = combos_ref.iter().map(|c| c.1.clone()).collect();
             training::train_run(
                 &mut tr,

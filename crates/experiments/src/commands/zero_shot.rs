@@ -1,8 +1,7 @@
-//! The commands `zero-shot` (the paper's left plot) and `grid` (its nine-panel figure): their
-//! flags, and each run's metrics, summary and figures; also their planned form (`plan`, `job`,
-//! `merge`, see [`crate::run::plan`]). The run itself is [`crate::run::zero_shot`].
+//! The experiments `zero-shot` (the paper's left plot) and `grid` (its nine-panel figure): their
+//! flags, their [`Experiment`]s (jobs, and each run's metrics, summary and figures). The run
+//! itself is [`crate::run::zero_shot`].
 
-use std::path::Path;
 use std::time::Instant;
 
 use burn::tensor::Device;
@@ -13,8 +12,9 @@ use crate::figures::runs::{self, zero_shot_title};
 use crate::results::metrics;
 use crate::results::stats::{self, AgentSummary, Difference, print_summary};
 use crate::run::config::{GridConfig, ZeroShotConfig};
+use crate::run::experiment::Experiment;
 use crate::run::folder::{self, RunDir};
-use crate::run::plan::{self, EngineArgs, PlannedJob, Stage};
+use crate::run::plan::{self, PlannedJob};
 use crate::run::pool;
 use crate::run::progress::Bars;
 use crate::run::settings::{self, CommonArgs, ExperimentConfig};
@@ -80,32 +80,36 @@ fn zero_shot_config(a: &ZeroShotArgs) -> Result<ZeroShotConfig, Failure> {
     Ok(c)
 }
 
-/// Runs `zero-shot`.
-pub fn run(a: ZeroShotArgs) -> CmdResult {
-    let c = zero_shot_config(&a)?;
-    let (dir, device, threads) = settings::start_run(&a.common, "zero-shot", &c)?;
-    zero_shot_run(&c, &dir, &device, threads, None)
-}
+/// `zero-shot`: the logic agents and the baselines of each seed, each one job.
+pub struct ZeroShot;
 
-/// `plan zero-shot`: the run folder and its jobs, nothing trained.
-pub fn plan(a: ZeroShotArgs, engines: &EngineArgs) -> CmdResult {
-    let c = zero_shot_config(&a)?;
-    let (dir, _, _) = settings::start_run(&a.common, "zero-shot", &c)?;
-    plan::write_plan(&dir, "zero-shot", &c, &zero_shot_jobs(&c), engines)
-}
+impl Experiment for ZeroShot {
+    type Args = ZeroShotArgs;
+    type Config = ZeroShotConfig;
+    type Given = ();
 
-fn zero_shot_jobs(c: &ZeroShotConfig) -> Vec<PlannedJob> {
-    plan::planned("", "", zero_shot::job_labels(c, ""))
-}
+    fn common(a: &ZeroShotArgs) -> &CommonArgs {
+        &a.common
+    }
 
-/// `job` or `merge` of a planned `zero-shot` run.
-pub fn planned(dir: &Path, stage: Stage) -> CmdResult {
-    plan::run_stage(
-        dir,
-        stage,
-        |c: &ZeroShotConfig, _, _| Ok(zero_shot_jobs(c)),
-        |c, run, device, only| zero_shot_run(c, run, device, 1, only),
-    )
+    fn config(a: &ZeroShotArgs) -> Result<(ZeroShotConfig, ()), Failure> {
+        Ok((zero_shot_config(a)?, ()))
+    }
+
+    fn jobs(c: &ZeroShotConfig, _: &RunDir, _: &Device) -> Result<Vec<PlannedJob>, Failure> {
+        Ok(plan::planned("", "", zero_shot::job_labels(c, "")))
+    }
+
+    fn run(
+        c: &ZeroShotConfig,
+        dir: &RunDir,
+        device: &Device,
+        threads: usize,
+        (): (),
+        only: Option<usize>,
+    ) -> CmdResult {
+        zero_shot_run(c, dir, device, threads, only)
+    }
 }
 
 /// The run (or with `only`, its one job) into a folder whose `config.json` is written.
@@ -224,42 +228,46 @@ fn panels(c: &GridConfig) -> Vec<Panel> {
     out
 }
 
-/// Runs `grid`.
-pub fn run_grid(a: GridArgs) -> CmdResult {
-    let c = grid_config(&a)?;
-    let (dir, device, threads) = settings::start_run(&a.common, "grid", &c)?;
-    grid_run(&c, &dir, &device, threads, None)
-}
+/// `grid`: every job of every panel, each one job (numbered over the panels in order).
+pub struct Grid;
 
-/// `plan grid`: the run folder and every panel's jobs, nothing trained.
-pub fn plan_grid(a: GridArgs, engines: &EngineArgs) -> CmdResult {
-    let c = grid_config(&a)?;
-    let (dir, _, _) = settings::start_run(&a.common, "grid", &c)?;
-    plan::write_plan(&dir, "grid", &c, &grid_jobs(&c), engines)
-}
+impl Experiment for Grid {
+    type Args = GridArgs;
+    type Config = GridConfig;
+    type Given = ();
 
-fn grid_jobs(c: &GridConfig) -> Vec<PlannedJob> {
-    panels(c)
-        .iter()
-        .flat_map(|p| {
-            let prefix = p.prefix();
-            plan::planned(
-                &p.folder(),
-                &prefix,
-                zero_shot::job_labels(&p.config, &prefix),
-            )
-        })
-        .collect()
-}
+    fn common(a: &GridArgs) -> &CommonArgs {
+        &a.common
+    }
 
-/// `job` or `merge` of a planned `grid` run.
-pub fn planned_grid(dir: &Path, stage: Stage) -> CmdResult {
-    plan::run_stage(
-        dir,
-        stage,
-        |c: &GridConfig, _, _| Ok(grid_jobs(c)),
-        |c, run, device, only| grid_run(c, run, device, 1, only),
-    )
+    fn config(a: &GridArgs) -> Result<(GridConfig, ()), Failure> {
+        Ok((grid_config(a)?, ()))
+    }
+
+    fn jobs(c: &GridConfig, _: &RunDir, _: &Device) -> Result<Vec<PlannedJob>, Failure> {
+        Ok(panels(c)
+            .iter()
+            .flat_map(|p| {
+                let prefix = p.prefix();
+                plan::planned(
+                    &p.folder(),
+                    &prefix,
+                    zero_shot::job_labels(&p.config, &prefix),
+                )
+            })
+            .collect())
+    }
+
+    fn run(
+        c: &GridConfig,
+        dir: &RunDir,
+        device: &Device,
+        threads: usize,
+        (): (),
+        only: Option<usize>,
+    ) -> CmdResult {
+        grid_run(c, dir, device, threads, only)
+    }
 }
 
 /// The grid (or with `only`, its one job: job numbers run over the panels in order) into a
