@@ -173,3 +173,42 @@ fn a_config_files_size_is_not_called_a_flag() {
     assert!(!err.contains("--size"), "{err}");
     assert!(err.contains("size = 7"), "{err}");
 }
+
+#[test]
+fn the_configuration_is_judged_once_with_the_flags_applied() {
+    let tmp = tempfile::tempdir().unwrap();
+    // The file alone is invalid (`seeds = 0`); the flag that the run will use makes it valid.
+    let cfg = tmp.path().join("seeds0.toml");
+    std::fs::write(&cfg, "seeds = 0\n").unwrap();
+    let out = tmp.path().join("planned");
+    let planned = run(&[
+        "plan",
+        "zero-shot",
+        "--quick",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--seeds",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        planned.status.success(),
+        "{}",
+        String::from_utf8_lossy(&planned.stderr)
+    );
+    let record: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap()).unwrap();
+    assert_eq!(record["config"]["seeds"], 2);
+    // And a flag's own value is judged like the file's.
+    let err = input_error(&[
+        "plan",
+        "zero-shot",
+        "--quick",
+        "--seeds",
+        "0",
+        "--out",
+        tmp.path().join("zero").to_str().unwrap(),
+    ]);
+    assert!(err.contains("seeds must be >= 1"), "{err}");
+}

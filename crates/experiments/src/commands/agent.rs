@@ -241,13 +241,14 @@ struct Study {
 /// agent file, specs, world) is checked before the run folder is touched; the agent is trained
 /// afterwards when none is given.
 fn study_setup(a: &StudyArgs, name: &str) -> Result<Study, Failure> {
-    let mut c: AgentStudyConfig = settings::resolve(&a.common)?;
-    if a.agent.is_some() {
-        c.agent = a.agent.clone();
-    }
-    if !a.specs.is_empty() {
-        c.specs = a.specs.clone();
-    }
+    let mut c: AgentStudyConfig = settings::resolve_with(&a.common, |c: &mut AgentStudyConfig| {
+        if a.agent.is_some() {
+            c.agent = a.agent.clone();
+        }
+        if !a.specs.is_empty() {
+            c.specs = a.specs.clone();
+        }
+    })?;
     let specs_given = c.specs != AgentStudyConfig::default().specs;
     settings::check_out(&a.common, name)?;
     let (device, _) = backend::device().map_err(Failure::other)?;

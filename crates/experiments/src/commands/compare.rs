@@ -186,21 +186,20 @@ pub struct WarmStartArgs {
 /// The configuration of `warm-start` from its flags, every input checked (nothing written), and
 /// the starting agent when `from` names one.
 fn warm_config(a: &WarmStartArgs) -> Result<(WarmStartConfig, Option<LoadedAgent>), Failure> {
-    let mut c: WarmStartConfig = settings::resolve(&a.common)?;
-    if a.from.is_some() {
-        c.from.clone_from(&a.from);
-    }
-    if let Some(s) = a.specs {
-        c.specs = s;
-    }
-    if let Some(s) = a.seeds {
-        c.seeds = s;
-    }
-    if a.env.is_some() {
-        c.pretrain.env = a.env.clone();
-    }
-    c.validate()
-        .map_err(|e| Failure::input(format!("error: invalid warm-start configuration: {e}")))?;
+    let c: WarmStartConfig = settings::resolve_with(&a.common, |c: &mut WarmStartConfig| {
+        if a.from.is_some() {
+            c.from.clone_from(&a.from);
+        }
+        if let Some(s) = a.specs {
+            c.specs = s;
+        }
+        if let Some(s) = a.seeds {
+            c.seeds = s;
+        }
+        if a.env.is_some() {
+            c.pretrain.env = a.env.clone();
+        }
+    })?;
     // The starting agent, when given, is read before the run folder is written.
     let given = match &c.from {
         Some(p) => Some(agentfile::load(
@@ -600,15 +599,14 @@ fn score_both(
 
 /// The configuration of `linear` from its flags, every input checked (nothing written).
 fn linear_config(a: &LinearArgs) -> Result<LinearConfig, Failure> {
-    let mut c: LinearConfig = settings::resolve(&a.common)?;
-    if a.env.is_some() {
-        c.run.env.clone_from(&a.env);
-    }
-    if let Some(s) = a.seeds {
-        c.run.seeds = s;
-    }
-    c.validate()
-        .map_err(|e| Failure::input(format!("error: invalid linear configuration: {e}")))?;
+    let c: LinearConfig = settings::resolve_with(&a.common, |c: &mut LinearConfig| {
+        if a.env.is_some() {
+            c.run.env.clone_from(&a.env);
+        }
+        if let Some(s) = a.seeds {
+            c.run.seeds = s;
+        }
+    })?;
     c.run.check_inputs()?;
     Ok(c)
 }

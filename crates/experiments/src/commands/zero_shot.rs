@@ -17,7 +17,7 @@ use crate::run::folder::{self, RunDir};
 use crate::run::plan::{self, PlannedJob};
 use crate::run::pool;
 use crate::run::progress::Bars;
-use crate::run::settings::{self, CommonArgs, ExperimentConfig};
+use crate::run::settings::{self, CommonArgs};
 use crate::run::world::World;
 use crate::run::zero_shot::{self, Setup, run_config_only};
 use crate::{CmdResult, Failure};
@@ -58,24 +58,23 @@ struct ZeroShotSummary<'a> {
 
 /// The configuration of `zero-shot` from its flags, every input checked (nothing written).
 fn zero_shot_config(a: &ZeroShotArgs) -> Result<ZeroShotConfig, Failure> {
-    let mut c: ZeroShotConfig = settings::resolve(&a.common)?;
-    if let Some(b) = a.baselines {
-        c.baselines = b;
-    }
-    if let Some(s) = a.seeds {
-        c.seeds = s;
-    }
-    if let Some(t) = a.test_specs {
-        c.test_specs = t;
-    }
-    if let Some(n) = a.constant_steps {
-        c.constant_steps = n;
-    }
-    if a.env.is_some() {
-        c.env.clone_from(&a.env);
-    }
-    c.validate()
-        .map_err(|e| Failure::input(format!("error: invalid zero-shot configuration: {e}")))?;
+    let c: ZeroShotConfig = settings::resolve_with(&a.common, |c: &mut ZeroShotConfig| {
+        if let Some(b) = a.baselines {
+            c.baselines = b;
+        }
+        if let Some(s) = a.seeds {
+            c.seeds = s;
+        }
+        if let Some(t) = a.test_specs {
+            c.test_specs = t;
+        }
+        if let Some(n) = a.constant_steps {
+            c.constant_steps = n;
+        }
+        if a.env.is_some() {
+            c.env.clone_from(&a.env);
+        }
+    })?;
     c.check_inputs()?;
     Ok(c)
 }
@@ -172,15 +171,14 @@ struct GridPanelSummary {
 
 /// The configuration of `grid` from its flags, every input checked (nothing written).
 fn grid_config(a: &GridArgs) -> Result<GridConfig, Failure> {
-    let mut c: GridConfig = settings::resolve(&a.common)?;
-    if let Some(s) = &a.sizes {
-        c.sizes.clone_from(s);
-    }
-    if let Some(o) = &a.objectives {
-        c.objectives.clone_from(o);
-    }
-    c.validate()
-        .map_err(|e| Failure::input(format!("error: invalid grid configuration: {e}")))?;
+    let c: GridConfig = settings::resolve_with(&a.common, |c: &mut GridConfig| {
+        if let Some(s) = &a.sizes {
+            c.sizes.clone_from(s);
+        }
+        if let Some(o) = &a.objectives {
+            c.objectives.clone_from(o);
+        }
+    })?;
     for pc in panels(&c) {
         pc.config.check_inputs()?;
     }

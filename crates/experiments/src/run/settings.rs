@@ -433,11 +433,22 @@ fn overlay_json(base: &mut serde_json::Value, over: serde_json::Value) {
 
 /// Resolves a configuration from the common flags.
 pub fn resolve<C: ExperimentConfig>(args: &CommonArgs) -> Result<C, Failure> {
+    resolve_with(args, |_| {})
+}
+
+/// Resolves a configuration once: defaults (or `--quick`), the `--config` file, `--seed` and
+/// `--steps`, then the command's own flags (`flags`), and only then checks every count and value,
+/// so that a value is judged as the run will use it.
+pub fn resolve_with<C: ExperimentConfig>(
+    args: &CommonArgs,
+    flags: impl FnOnce(&mut C),
+) -> Result<C, Failure> {
     let mut cfg = if args.quick { C::quick() } else { C::default() };
     if let Some(path) = &args.config {
         cfg = merge(&cfg, path)?;
     }
     cfg.apply(args.seed, args.steps);
+    flags(&mut cfg);
     let value = serde_json::to_value(&cfg).map_err(Failure::other)?;
     check_counts(&value, "")
         .map_err(|e| Failure::input(format!("error: invalid {} configuration: {e}", C::NAME)))?;
@@ -485,9 +496,6 @@ pub fn start_run<C: Serialize>(
     name: &str,
     config: &C,
 ) -> Result<(crate::run::folder::RunDir, burn::tensor::Device, usize), Failure> {
-    let value = serde_json::to_value(config).map_err(Failure::other)?;
-    check_counts(&value, "")
-        .map_err(|e| Failure::input(format!("error: invalid {name} configuration: {e}")))?;
     let claim = check_out(args, name)?;
     let (device, backend_name) = crate::backend::device().map_err(Failure::other)?;
     if args.threads == Some(0) {
