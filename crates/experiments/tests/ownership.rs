@@ -204,3 +204,39 @@ fn rerunning_a_stopped_run_suggests_resume() {
     let err = input_error(&["zero-shot", "--quick", "--out", s(&dir)]);
     assert!(err.contains("--resume") && err.contains("--force"), "{err}");
 }
+
+#[test]
+fn sigterm_says_how_to_resume() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let child = bin()
+        .args([
+            "zero-shot",
+            "--quick",
+            "--steps",
+            "1000000",
+            "--out",
+            s(&dir),
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The handler is in place once the run folder is claimed (config.json written).
+    let started = std::time::Instant::now();
+    while !dir.join("config.json").exists() {
+        assert!(started.elapsed().as_secs() < 60, "the run never started");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let killed = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert!(err.contains("SIGTERM") && err.contains("--resume"), "{err}");
+    assert!(!dir.join("summary.json").exists());
+}
