@@ -559,11 +559,19 @@ fn the_mo_gymnasium_worlds_run_by_name() {
         ws.to_str().unwrap(),
     ]);
     assert_run_folder(&ws);
-    // Commands that draw the navigation grid refuse it by name.
-    for args in [
-        &["policies", "--agent", c, "--spec", "o1", "--out"][..],
-        &["query", "--agent", c, "o1", "--plot"],
-    ] {
+    // `query --plot` draws the agent's path on the port's map; the commands that draw the
+    // navigation grid cell by cell refuse it by name.
+    let drawn = tmp.path().join("drawn");
+    ok(&[
+        "query",
+        "--agent",
+        c,
+        "o1",
+        "--plot",
+        drawn.to_str().unwrap(),
+    ]);
+    assert!(drawn.join("query.png").is_file());
+    for args in [&["policies", "--agent", c, "--spec", "o1", "--out"][..]] {
         let mut args = args.to_vec();
         let o = tmp.path().join("refused");
         args.push(o.to_str().unwrap());

@@ -591,4 +591,17 @@ fn query_on_a_port_agent_shows_its_greedy_path() {
     let steps = v["likely_path"].as_array().unwrap();
     assert!(!steps.is_empty() && steps.len() <= 200, "{v}");
     assert_eq!(steps[0]["observation"].as_array().unwrap().len(), 14, "{v}");
+    // --plot draws the path on the port's map.
+    let plot_dir = tmp.path().join("plot");
+    ok(&[
+        "query",
+        "--agent",
+        s(&agent),
+        "o1 | o2",
+        "--plot",
+        s(&plot_dir),
+    ]);
+    for f in ["query.png", "query.svg"] {
+        assert!(plot_dir.join(f).is_file(), "{f}");
+    }
 }

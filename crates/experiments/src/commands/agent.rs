@@ -15,7 +15,7 @@ use serde_json::json;
 use spec_lang::Spec;
 
 use crate::figures::plot::{self, GridPanel, PointGroup};
-use crate::figures::{heatmaps, tsne};
+use crate::figures::{heatmaps, paths, tsne};
 use crate::inputs::agentfile::{self, AgentMeta, LoadedAgent};
 use crate::inputs::{diag, specs};
 use crate::results::metrics::{self, rows_of};
@@ -626,7 +626,8 @@ pub struct QueryArgs {
     /// The specification, e.g. "o1 >= .8 & o3 <= .6" (a leading `-` is negation: `-o3`).
     #[arg(allow_hyphen_values = true)]
     pub spec: String,
-    /// Draw the spec's reward map with the agent's and the optimal policy into this folder.
+    /// Draw the spec's reward map with the agent's and the optimal policy into this folder (a
+    /// port: the agent's most likely path on the port's map).
     #[arg(long)]
     pub plot: Option<PathBuf>,
     /// Print one JSON object on stdout.
@@ -718,17 +719,24 @@ fn print_scores(spec: &Spec, ag: &LoadedAgent, world: &str, rec: &EvalRecord, ep
 /// the action, the reward vector).
 fn query_tabular(a: &QueryArgs, ag: &LoadedAgent, spec: &Spec, device: &Device) -> CmdResult {
     let world = ag.env.name();
-    if a.plot.is_some() {
-        return Err(Failure::input(format!(
-            "error: --plot draws the navigation grid; this agent was trained in `{world}` (the \
-             text output shows its greedy policy's most likely path)"
-        )));
-    }
     let specs = std::slice::from_ref(spec);
     let (mut recs, policies) = agentfile::exact_scores(ag, specs, a.episodes, a.seed, device)?;
     let rec = recs.remove(0);
     let reached = policies[0].len();
     let path = morl_env::likely_path(&ag.env, |s| policies[0].action(s));
+    if let Some(dir) = &a.plot {
+        let title = format!(
+            "most likely path: {} steps, normalised {:.2}",
+            path.len(),
+            rec.normalised
+        );
+        let panel = paths::port_path(&ag.env, title, &path)
+            .ok_or_else(|| Failure::other("a port's path drawn on a navigation grid"))?;
+        let figure = format!("{world}: {spec}");
+        for f in plot::grid_panels(&dir.join("query"), &figure, &[panel], 1)? {
+            eprintln!("wrote {}", f.display());
+        }
+    }
     if a.json {
         let mut v = scores_json(spec, ag, &rec);
         v["env"] = json!(world);

@@ -183,37 +183,6 @@ pub struct WarmStartArgs {
     pub env: Option<String>,
 }
 
-/// The configuration of `warm-start` from its flags, every input checked (nothing written), and
-/// the starting agent when `from` names one.
-fn warm_config(a: &WarmStartArgs) -> Result<(WarmStartConfig, Option<LoadedAgent>), Failure> {
-    let c: WarmStartConfig = settings::resolve_with(&a.common, |c: &mut WarmStartConfig| {
-        if a.from.is_some() {
-            c.from.clone_from(&a.from);
-        }
-        if let Some(s) = a.specs {
-            c.specs = s;
-        }
-        if let Some(s) = a.seeds {
-            c.seeds = s;
-        }
-        if a.env.is_some() {
-            c.pretrain.env = a.env.clone();
-        }
-    })?;
-    // The starting agent, when given, is read before the run folder is written.
-    let given = match &c.from {
-        Some(p) => Some(agentfile::load(
-            p,
-            &backend::device().map_err(Failure::other)?.0,
-        )?),
-        None => {
-            c.pretrain.check_inputs()?;
-            None
-        }
-    };
-    Ok((c, given))
-}
-
 /// Baselines per batched network in `warm-start`.
 const WARM_BASELINE_CHUNK: usize = 25;
 
@@ -315,7 +284,32 @@ impl Experiment for WarmStart {
     }
 
     fn config(a: &WarmStartArgs) -> Result<(WarmStartConfig, Option<LoadedAgent>), Failure> {
-        warm_config(a)
+        let c: WarmStartConfig = settings::resolve_with(&a.common, |c: &mut WarmStartConfig| {
+            if a.from.is_some() {
+                c.from.clone_from(&a.from);
+            }
+            if let Some(s) = a.specs {
+                c.specs = s;
+            }
+            if let Some(s) = a.seeds {
+                c.seeds = s;
+            }
+            if a.env.is_some() {
+                c.pretrain.env = a.env.clone();
+            }
+        })?;
+        // The starting agent, when given, is read before the run folder is written.
+        let given = match &c.from {
+            Some(p) => Some(agentfile::load(
+                p,
+                &backend::device().map_err(Failure::other)?.0,
+            )?),
+            None => {
+                c.pretrain.check_inputs()?;
+                None
+            }
+        };
+        Ok((c, given))
     }
 
     fn before_plan(
@@ -350,7 +344,126 @@ impl Experiment for WarmStart {
         given: Option<LoadedAgent>,
         only: Option<usize>,
     ) -> CmdResult {
-        warm_run(c, dir, device, threads, given, only)
+        let start = Instant::now();
+        let bars = Bars::new().in_folder(dir.root(), c);
+        let agents = warm_agents(c, dir, device, threads, &bars, given)?;
+        let env = agents[0].env.clone();
+        let scorer = Scorer::new(env.clone())?;
+        let specs = warm_specs(c, &agents[0])?;
+        let per_seed: Vec<WarmSeed<'_>> = run_seeds(c)
+            .into_iter()
+            .enumerate()
+            .map(|(s, seed)| {
+                let ag = start_of(&agents, s);
+                let mut fine = c.train.clone();
+                fine.seed = seed;
+                fine.total_steps = c.steps;
+                fine.obs = ag.config.obs;
+                fine.learning_starts = fine.learning_starts.min(c.steps / 10);
+                let mut warm_cfg = fine.clone();
+                warm_cfg.eps_start = c.warm_eps_start;
+                warm_cfg.eps_end = warm_cfg.eps_end.min(c.warm_eps_start);
+                // The warm agent keeps the pretrained architecture.
+                warm_cfg.enc_hidden = ag.config.enc_hidden;
+                warm_cfg.enc_layers = ag.config.enc_layers;
+                warm_cfg.q_hidden = ag.config.q_hidden;
+                warm_cfg.q_layers = ag.config.q_layers;
+                let plan = EvalPlan {
+                    scorer: &scorer,
+                    test: &specs,
+                    every: c.eval_every,
+                    episodes: c.episodes,
+                    seed: seeds::EVAL_EPISODES.seed(seed, 0),
+                };
+                WarmSeed {
+                    seed,
+                    ag,
+                    warm_cfg,
+                    fine,
+                    plan,
+                }
+            })
+            .collect();
+        let (env_ref, scorer_ref, device_ref, bars_ref) = (&env, &scorer, device, &bars);
+        let mut jobs: Vec<Job<'_, Vec<Row>>> = Vec::new();
+        for ws in &per_seed {
+            let seed = ws.seed;
+            for (i, spec) in specs.iter().enumerate() {
+                jobs.push(Box::new(move || {
+                    let plan = EvalPlan {
+                        scorer: scorer_ref,
+                        test: std::slice::from_ref(spec),
+                        every: c.eval_every,
+                        episodes: c.episodes,
+                        seed: seeds::EVAL_EPISODES.seed(seed, 0),
+                    };
+                    let cfg = TrainConfig {
+                        seed: seeds::WARM_START.seed(seed, i),
+                        eval_every: c.eval_every,
+                        ..ws.warm_cfg.clone()
+                    };
+                    let mut t = Trainer::warm_start(
+                        ws.ag.model.clone(),
+                        env_ref,
+                        spec,
+                        &ws.ag.meta.vocab,
+                        &cfg,
+                        device_ref,
+                    )?;
+                    let name = warm_label(c, i, seed);
+                    let pb = bars_ref.bar(c.steps as u64, &name);
+                    let out = bars_ref.outputs(&name, ws.warm_cfg.checkpoint_every);
+                    let recs = training::logic_run(
+                        &mut t,
+                        &plan,
+                        &ws.ag.meta.vocab,
+                        device_ref,
+                        c.steps,
+                        &pb,
+                        out,
+                        None,
+                        &[],
+                    )?;
+                    Ok(rows_of("warm start", seed, recs))
+                }));
+            }
+            for job in training::baseline_jobs(
+                &env,
+                &ws.plan,
+                &specs,
+                &ws.fine,
+                WARM_BASELINE_CHUNK,
+                c.steps,
+                device,
+                &bars,
+            ) {
+                jobs.push(Box::new(move || Ok(rows_of("baseline", seed, job()?))));
+            }
+        }
+        let labels = warm_labels(c, specs.len());
+        let Some(done) = pool::run_named(threads, jobs, &labels, only, "warm-start")? else {
+            return Ok(());
+        };
+        let rows: Vec<Row> = done.into_iter().flatten().collect();
+        let from: Vec<PathBuf> = run_seeds(c)
+            .into_iter()
+            .map(|seed| start_agent_path(c, dir, seed))
+            .collect();
+        finish(
+            dir,
+            "warm-start",
+            &format!(
+                "Warm start from the curriculum agent at {} steps vs baselines ({} specs)",
+                agents[0].meta.step,
+                specs.len()
+            ),
+            &rows,
+            start,
+            json!({
+                "from": if c.from.is_some() || c.seeds == 1 { json!(from[0]) } else { json!(from) },
+                "from_step": agents[0].meta.step,
+            }),
+        )
     }
 }
 
@@ -362,137 +475,6 @@ struct WarmSeed<'a> {
     warm_cfg: TrainConfig,
     fine: TrainConfig,
     plan: EvalPlan<'a>,
-}
-
-/// The run (or with `only`, its one job) into a folder whose `config.json` is written.
-fn warm_run(
-    c: &WarmStartConfig,
-    dir: &RunDir,
-    device: &Device,
-    threads: usize,
-    given: Option<LoadedAgent>,
-    only: Option<usize>,
-) -> CmdResult {
-    let start = Instant::now();
-    let bars = Bars::new().in_folder(dir.root(), c);
-    let agents = warm_agents(c, dir, device, threads, &bars, given)?;
-    let env = agents[0].env.clone();
-    let scorer = Scorer::new(env.clone())?;
-    let specs = warm_specs(c, &agents[0])?;
-    let per_seed: Vec<WarmSeed<'_>> = run_seeds(c)
-        .into_iter()
-        .enumerate()
-        .map(|(s, seed)| {
-            let ag = start_of(&agents, s);
-            let mut fine = c.train.clone();
-            fine.seed = seed;
-            fine.total_steps = c.steps;
-            fine.obs = ag.config.obs;
-            fine.learning_starts = fine.learning_starts.min(c.steps / 10);
-            let mut warm_cfg = fine.clone();
-            warm_cfg.eps_start = c.warm_eps_start;
-            warm_cfg.eps_end = warm_cfg.eps_end.min(c.warm_eps_start);
-            // The warm agent keeps the pretrained architecture.
-            warm_cfg.enc_hidden = ag.config.enc_hidden;
-            warm_cfg.enc_layers = ag.config.enc_layers;
-            warm_cfg.q_hidden = ag.config.q_hidden;
-            warm_cfg.q_layers = ag.config.q_layers;
-            let plan = EvalPlan {
-                scorer: &scorer,
-                test: &specs,
-                every: c.eval_every,
-                episodes: c.episodes,
-                seed: seeds::EVAL_EPISODES.seed(seed, 0),
-            };
-            WarmSeed {
-                seed,
-                ag,
-                warm_cfg,
-                fine,
-                plan,
-            }
-        })
-        .collect();
-    let (env_ref, scorer_ref, device_ref, bars_ref) = (&env, &scorer, device, &bars);
-    let mut jobs: Vec<Job<'_, Vec<Row>>> = Vec::new();
-    for ws in &per_seed {
-        let seed = ws.seed;
-        for (i, spec) in specs.iter().enumerate() {
-            jobs.push(Box::new(move || {
-                let plan = EvalPlan {
-                    scorer: scorer_ref,
-                    test: std::slice::from_ref(spec),
-                    every: c.eval_every,
-                    episodes: c.episodes,
-                    seed: seeds::EVAL_EPISODES.seed(seed, 0),
-                };
-                let cfg = TrainConfig {
-                    seed: seeds::WARM_START.seed(seed, i),
-                    eval_every: c.eval_every,
-                    ..ws.warm_cfg.clone()
-                };
-                let mut t = Trainer::warm_start(
-                    ws.ag.model.clone(),
-                    env_ref,
-                    spec,
-                    &ws.ag.meta.vocab,
-                    &cfg,
-                    device_ref,
-                )?;
-                let name = warm_label(c, i, seed);
-                let pb = bars_ref.bar(c.steps as u64, &name);
-                let out = bars_ref.outputs(&name, ws.warm_cfg.checkpoint_every);
-                let recs = training::logic_run(
-                    &mut t,
-                    &plan,
-                    &ws.ag.meta.vocab,
-                    device_ref,
-                    c.steps,
-                    &pb,
-                    out,
-                    None,
-                    &[],
-                )?;
-                Ok(rows_of("warm start", seed, recs))
-            }));
-        }
-        for job in training::baseline_jobs(
-            &env,
-            &ws.plan,
-            &specs,
-            &ws.fine,
-            WARM_BASELINE_CHUNK,
-            c.steps,
-            device,
-            &bars,
-        ) {
-            jobs.push(Box::new(move || Ok(rows_of("baseline", seed, job()?))));
-        }
-    }
-    let labels = warm_labels(c, specs.len());
-    let Some(done) = pool::run_named(threads, jobs, &labels, only, "warm-start")? else {
-        return Ok(());
-    };
-    let rows: Vec<Row> = done.into_iter().flatten().collect();
-    let from: Vec<PathBuf> = run_seeds(c)
-        .into_iter()
-        .map(|seed| start_agent_path(c, dir, seed))
-        .collect();
-    finish(
-        dir,
-        "warm-start",
-        &format!(
-            "Warm start from the curriculum agent at {} steps vs baselines ({} specs)",
-            agents[0].meta.step,
-            specs.len()
-        ),
-        &rows,
-        start,
-        json!({
-            "from": if c.from.is_some() || c.seeds == 1 { json!(from[0]) } else { json!(from) },
-            "from_step": agents[0].meta.step,
-        }),
-    )
 }
 
 // ------------------------------------------------------------------------------------------------
@@ -597,20 +579,6 @@ fn score_both(
     Ok(rows)
 }
 
-/// The configuration of `linear` from its flags, every input checked (nothing written).
-fn linear_config(a: &LinearArgs) -> Result<LinearConfig, Failure> {
-    let c: LinearConfig = settings::resolve_with(&a.common, |c: &mut LinearConfig| {
-        if a.env.is_some() {
-            c.run.env.clone_from(&a.env);
-        }
-        if let Some(s) = a.seeds {
-            c.run.seeds = s;
-        }
-    })?;
-    c.run.check_inputs()?;
-    Ok(c)
-}
-
 /// The two agents of `linear`.
 const LINEAR_JOBS: [&str; 2] = ["logic", "linear"];
 
@@ -643,7 +611,16 @@ impl Experiment for Linear {
     }
 
     fn config(a: &LinearArgs) -> Result<(LinearConfig, ()), Failure> {
-        Ok((linear_config(a)?, ()))
+        let c: LinearConfig = settings::resolve_with(&a.common, |c: &mut LinearConfig| {
+            if a.env.is_some() {
+                c.run.env.clone_from(&a.env);
+            }
+            if let Some(s) = a.seeds {
+                c.run.seeds = s;
+            }
+        })?;
+        c.run.check_inputs()?;
+        Ok((c, ()))
     }
 
     fn jobs(c: &LinearConfig, _: &RunDir, _: &Device) -> Result<Vec<PlannedJob>, Failure> {
@@ -658,108 +635,98 @@ impl Experiment for Linear {
         (): (),
         only: Option<usize>,
     ) -> CmdResult {
-        linear_run(c, dir, device, threads, only)
+        let start = Instant::now();
+        let bars = Bars::new().in_folder(dir.root(), c);
+        let run = &c.run;
+        let world = World::load(run)?;
+        let combos = conjunctions(world.env.n_objectives());
+        let labels = linear_labels(run);
+        // Per seed: its training settings and where its logic agent is saved. Only the logic agent
+        // is saved: an agent file holds a logic agent (`query`, `policies`, `encodings` and
+        // `warm-start` take one); the linear agent's scores are in metrics.csv.
+        let per_seed: Vec<(u64, TrainConfig, PathBuf)> = (0..run.seeds)
+            .map(|s| {
+                let seed = run.seed + s as u64;
+                let mut t = run.train.clone();
+                t.seed = seed;
+                t.total_steps = run.steps;
+                let file = if s == 0 {
+                    dir.path("checkpoints/logic.ckpt")
+                } else {
+                    dir.path(&format!("checkpoints/logic-seed{seed}.ckpt"))
+                };
+                (seed, t, file)
+            })
+            .collect();
+        let (w, combos_ref, device_ref, bars_ref) = (&world, &combos, device, &bars);
+        let env = &world.env;
+        let scorer = &world.scorer;
+        let mut jobs: Vec<Job<'_, Vec<Row>>> = Vec::new();
+        for (s, (seed, t_ref, logic_ck)) in per_seed.iter().enumerate() {
+            let seed = *seed;
+            let (logic_name, linear_name) = (&labels[2 * s], &labels[2 * s + 1]);
+            // Both agents' policies are scored the same way (by the specs and by the weights).
+            let at = move |step: usize| (seed, step, run.episodes);
+            jobs.push(Box::new(move || -> Result<Vec<Row>, Failure> {
+                let pb = bars_ref.bar(run.steps as u64, logic_name);
+                let out = bars_ref.outputs(logic_name, t_ref.checkpoint_every);
+                let t = training::evaluated(t_ref, run.eval_every);
+                let mut tr = Trainer::new(env, Logic::new(&w.train, &w.vocab)?, &t, device_ref)?;
+                let specs: Vec<Spec> = combos_ref.iter().map(|c| c.0.clone()).collect();
+                let meta = AgentMeta::logic("logic", &w.env, &w.vocab);
+                training::train_run(
+                    &mut tr,
+                    run.steps,
+                    &pb,
+                    out,
+                    Some((logic_ck.as_path(), meta)),
+                    &[],
+                    &mut |tr: &LogicTrainer<morl_env::World>| {
+                        let pol =
+                            scorer.logic_policies(&tr.model(), &w.vocab, &specs, device_ref)?;
+                        score_both(scorer, combos_ref, &pol, "logic", at(tr.step()))
+                    },
+                )
+            }));
+            jobs.push(Box::new(move || -> Result<Vec<Row>, Failure> {
+                let pb = bars_ref.bar(run.steps as u64, linear_name);
+                let out = bars_ref.outputs(linear_name, t_ref.checkpoint_every);
+                let t = training::evaluated(t_ref, run.eval_every);
+                let k = env.n_objectives();
+                let mut tr = Trainer::new(env, train::Linear::new(k), &t, device_ref)?;
+                let weights: Vec<Vec<f32>> = combos_ref.iter().map(|c| c.1.clone()).collect();
+                training::train_run(
+                    &mut tr,
+                    run.steps,
+                    &pb,
+                    out,
+                    None,
+                    &[],
+                    &mut |tr: &LinearTrainer<morl_env::World>| {
+                        let pol = scorer.weight_policies(&tr.model(), &weights, device_ref)?;
+                        score_both(scorer, combos_ref, &pol, "linear", at(tr.step()))
+                    },
+                )
+            }));
+        }
+        let Some(done) = pool::run_named(threads, jobs, &labels, only, "linear")? else {
+            return Ok(());
+        };
+        let rows: Vec<Row> = done.into_iter().flatten().collect();
+        finish(
+            dir,
+            "linear",
+            &format!(
+                "Logic vs linear agent on the {} conjunctions of soft objectives",
+                combos.len()
+            ),
+            &rows,
+            start,
+            json!({
+                "combinations": combos.iter().map(|(s, w)| json!({"spec": s.to_string(), "weights": w})).collect::<Vec<_>>(),
+            }),
+        )
     }
-}
-
-/// The run (or with `only`, its one job) into a folder whose `config.json` is written.
-fn linear_run(
-    c: &LinearConfig,
-    dir: &RunDir,
-    device: &Device,
-    threads: usize,
-    only: Option<usize>,
-) -> CmdResult {
-    let start = Instant::now();
-    let bars = Bars::new().in_folder(dir.root(), c);
-    let run = &c.run;
-    let world = World::load(run)?;
-    let combos = conjunctions(world.env.n_objectives());
-    let labels = linear_labels(run);
-    // Per seed: its training settings and where its logic agent is saved. Only the logic agent
-    // is saved: an agent file holds a logic agent (`query`, `policies`, `encodings` and
-    // `warm-start` take one); the linear agent's scores are in metrics.csv.
-    let per_seed: Vec<(u64, TrainConfig, PathBuf)> = (0..run.seeds)
-        .map(|s| {
-            let seed = run.seed + s as u64;
-            let mut t = run.train.clone();
-            t.seed = seed;
-            t.total_steps = run.steps;
-            let file = if s == 0 {
-                dir.path("checkpoints/logic.ckpt")
-            } else {
-                dir.path(&format!("checkpoints/logic-seed{seed}.ckpt"))
-            };
-            (seed, t, file)
-        })
-        .collect();
-    let (w, combos_ref, device_ref, bars_ref) = (&world, &combos, device, &bars);
-    let env = &world.env;
-    let scorer = &world.scorer;
-    let mut jobs: Vec<Job<'_, Vec<Row>>> = Vec::new();
-    for (s, (seed, t_ref, logic_ck)) in per_seed.iter().enumerate() {
-        let seed = *seed;
-        let (logic_name, linear_name) = (&labels[2 * s], &labels[2 * s + 1]);
-        // Both agents' policies are scored the same way (by the specs and by the weights).
-        let at = move |step: usize| (seed, step, run.episodes);
-        jobs.push(Box::new(move || -> Result<Vec<Row>, Failure> {
-            let pb = bars_ref.bar(run.steps as u64, logic_name);
-            let out = bars_ref.outputs(logic_name, t_ref.checkpoint_every);
-            let t = training::evaluated(t_ref, run.eval_every);
-            let mut tr = Trainer::new(env, Logic::new(&w.train, &w.vocab)?, &t, device_ref)?;
-            let specs: Vec<Spec> = combos_ref.iter().map(|c| c.0.clone()).collect();
-            let meta = AgentMeta::logic("logic", &w.env, &w.vocab);
-            training::train_run(
-                &mut tr,
-                run.steps,
-                &pb,
-                out,
-                Some((logic_ck.as_path(), meta)),
-                &[],
-                &mut |tr: &LogicTrainer<morl_env::World>| {
-                    let pol = scorer.logic_policies(&tr.model(), &w.vocab, &specs, device_ref)?;
-                    score_both(scorer, combos_ref, &pol, "logic", at(tr.step()))
-                },
-            )
-        }));
-        jobs.push(Box::new(move || -> Result<Vec<Row>, Failure> {
-            let pb = bars_ref.bar(run.steps as u64, linear_name);
-            let out = bars_ref.outputs(linear_name, t_ref.checkpoint_every);
-            let t = training::evaluated(t_ref, run.eval_every);
-            let k = env.n_objectives();
-            let mut tr = Trainer::new(env, train::Linear::new(k), &t, device_ref)?;
-            let weights: Vec<Vec<f32>> = combos_ref.iter().map(|c| c.1.clone()).collect();
-            training::train_run(
-                &mut tr,
-                run.steps,
-                &pb,
-                out,
-                None,
-                &[],
-                &mut |tr: &LinearTrainer<morl_env::World>| {
-                    let pol = scorer.weight_policies(&tr.model(), &weights, device_ref)?;
-                    score_both(scorer, combos_ref, &pol, "linear", at(tr.step()))
-                },
-            )
-        }));
-    }
-    let Some(done) = pool::run_named(threads, jobs, &labels, only, "linear")? else {
-        return Ok(());
-    };
-    let rows: Vec<Row> = done.into_iter().flatten().collect();
-    finish(
-        dir,
-        "linear",
-        &format!(
-            "Logic vs linear agent on the {} conjunctions of soft objectives",
-            combos.len()
-        ),
-        &rows,
-        start,
-        json!({
-            "combinations": combos.iter().map(|(s, w)| json!({"spec": s.to_string(), "weights": w})).collect::<Vec<_>>(),
-        }),
-    )
 }
 
 #[cfg(test)]

@@ -56,29 +56,6 @@ struct ZeroShotSummary<'a> {
     differences: &'a [Difference],
 }
 
-/// The configuration of `zero-shot` from its flags, every input checked (nothing written).
-fn zero_shot_config(a: &ZeroShotArgs) -> Result<ZeroShotConfig, Failure> {
-    let c: ZeroShotConfig = settings::resolve_with(&a.common, |c: &mut ZeroShotConfig| {
-        if let Some(b) = a.baselines {
-            c.baselines = b;
-        }
-        if let Some(s) = a.seeds {
-            c.seeds = s;
-        }
-        if let Some(t) = a.test_specs {
-            c.test_specs = t;
-        }
-        if let Some(n) = a.constant_steps {
-            c.constant_steps = n;
-        }
-        if a.env.is_some() {
-            c.env.clone_from(&a.env);
-        }
-    })?;
-    c.check_inputs()?;
-    Ok(c)
-}
-
 /// `zero-shot`: the logic agents and the baselines of each seed, each one job.
 pub struct ZeroShot;
 
@@ -92,7 +69,25 @@ impl Experiment for ZeroShot {
     }
 
     fn config(a: &ZeroShotArgs) -> Result<(ZeroShotConfig, ()), Failure> {
-        Ok((zero_shot_config(a)?, ()))
+        let c: ZeroShotConfig = settings::resolve_with(&a.common, |c: &mut ZeroShotConfig| {
+            if let Some(b) = a.baselines {
+                c.baselines = b;
+            }
+            if let Some(s) = a.seeds {
+                c.seeds = s;
+            }
+            if let Some(t) = a.test_specs {
+                c.test_specs = t;
+            }
+            if let Some(n) = a.constant_steps {
+                c.constant_steps = n;
+            }
+            if a.env.is_some() {
+                c.env.clone_from(&a.env);
+            }
+        })?;
+        c.check_inputs()?;
+        Ok((c, ()))
     }
 
     fn jobs(c: &ZeroShotConfig, _: &RunDir, _: &Device) -> Result<Vec<PlannedJob>, Failure> {
@@ -107,44 +102,33 @@ impl Experiment for ZeroShot {
         (): (),
         only: Option<usize>,
     ) -> CmdResult {
-        zero_shot_run(c, dir, device, threads, only)
+        let start = Instant::now();
+        let bars = Bars::new();
+        let Some(res) = run_config_only(c, dir.root(), device, threads, &bars, "", only)? else {
+            return Ok(());
+        };
+        metrics::write_metrics(&dir.path(folder::METRICS), &res.rows)?;
+        let title = zero_shot_title(c);
+        let files = runs::zero_shot_figures(dir.root(), c, &res.rows)?;
+        let wall = start.elapsed().as_secs_f64();
+        let differences = stats::differences(&res.rows);
+        dir.write_json(
+            folder::SUMMARY,
+            &ZeroShotSummary {
+                experiment: "zero-shot",
+                wall_seconds: wall,
+                agents: &res.summary,
+                differences: &differences,
+            },
+        )?;
+        print_summary(&format!("{title} (wall time {wall:.0} s)"), &res.summary);
+        stats::print_differences(&differences);
+        for f in files {
+            println!("wrote {}", f.display());
+        }
+        println!("run folder: {}", dir.root().display());
+        Ok(())
     }
-}
-
-/// The run (or with `only`, its one job) into a folder whose `config.json` is written.
-fn zero_shot_run(
-    c: &ZeroShotConfig,
-    dir: &RunDir,
-    device: &Device,
-    threads: usize,
-    only: Option<usize>,
-) -> CmdResult {
-    let start = Instant::now();
-    let bars = Bars::new();
-    let Some(res) = run_config_only(c, dir.root(), device, threads, &bars, "", only)? else {
-        return Ok(());
-    };
-    metrics::write_metrics(&dir.path(folder::METRICS), &res.rows)?;
-    let title = zero_shot_title(c);
-    let files = runs::zero_shot_figures(dir.root(), c, &res.rows)?;
-    let wall = start.elapsed().as_secs_f64();
-    let differences = stats::differences(&res.rows);
-    dir.write_json(
-        folder::SUMMARY,
-        &ZeroShotSummary {
-            experiment: "zero-shot",
-            wall_seconds: wall,
-            agents: &res.summary,
-            differences: &differences,
-        },
-    )?;
-    print_summary(&format!("{title} (wall time {wall:.0} s)"), &res.summary);
-    stats::print_differences(&differences);
-    for f in files {
-        println!("wrote {}", f.display());
-    }
-    println!("run folder: {}", dir.root().display());
-    Ok(())
 }
 
 /// `grid`: the 3×3 grid of sizes × objective counts.
@@ -167,22 +151,6 @@ struct GridPanelSummary {
     agents: Vec<AgentSummary>,
     /// Curriculum − no curriculum and baseline − curriculum in this panel, with their intervals.
     differences: Vec<Difference>,
-}
-
-/// The configuration of `grid` from its flags, every input checked (nothing written).
-fn grid_config(a: &GridArgs) -> Result<GridConfig, Failure> {
-    let c: GridConfig = settings::resolve_with(&a.common, |c: &mut GridConfig| {
-        if let Some(s) = &a.sizes {
-            c.sizes.clone_from(s);
-        }
-        if let Some(o) = &a.objectives {
-            c.objectives.clone_from(o);
-        }
-    })?;
-    for pc in panels(&c) {
-        pc.config.check_inputs()?;
-    }
-    Ok(c)
 }
 
 /// One panel of a grid: its configuration, sub-folder and job-name prefix.
@@ -239,7 +207,18 @@ impl Experiment for Grid {
     }
 
     fn config(a: &GridArgs) -> Result<(GridConfig, ()), Failure> {
-        Ok((grid_config(a)?, ()))
+        let c: GridConfig = settings::resolve_with(&a.common, |c: &mut GridConfig| {
+            if let Some(s) = &a.sizes {
+                c.sizes.clone_from(s);
+            }
+            if let Some(o) = &a.objectives {
+                c.objectives.clone_from(o);
+            }
+        })?;
+        for pc in panels(&c) {
+            pc.config.check_inputs()?;
+        }
+        Ok((c, ()))
     }
 
     fn jobs(c: &GridConfig, _: &RunDir, _: &Device) -> Result<Vec<PlannedJob>, Failure> {
@@ -264,102 +243,90 @@ impl Experiment for Grid {
         (): (),
         only: Option<usize>,
     ) -> CmdResult {
-        grid_run(c, dir, device, threads, only)
-    }
-}
-
-/// The grid (or with `only`, its one job: job numbers run over the panels in order) into a
-/// folder whose `config.json` is written.
-fn grid_run(
-    c: &GridConfig,
-    dir: &RunDir,
-    device: &Device,
-    threads: usize,
-    only: Option<usize>,
-) -> CmdResult {
-    let start = Instant::now();
-    let bars = Bars::new();
-    let panels = panels(c);
-    if let Some(only) = only {
-        // One job of a planned run: only its panel's world is loaded.
-        let mut first = 0;
-        for p in &panels {
-            let n_jobs = zero_shot::job_labels(&p.config, &p.prefix()).len();
-            if (first..first + n_jobs).contains(&only) {
-                let sub = dir.root().join(p.folder());
-                let local = Some(only - first);
-                run_config_only(&p.config, &sub, device, threads, &bars, &p.prefix(), local)?;
-                return Ok(());
+        let start = Instant::now();
+        let bars = Bars::new();
+        let panels = panels(c);
+        if let Some(only) = only {
+            // One job of a planned run: only its panel's world is loaded.
+            let mut first = 0;
+            for p in &panels {
+                let n_jobs = zero_shot::job_labels(&p.config, &p.prefix()).len();
+                if (first..first + n_jobs).contains(&only) {
+                    let sub = dir.root().join(p.folder());
+                    let local = Some(only - first);
+                    run_config_only(&p.config, &sub, device, threads, &bars, &p.prefix(), local)?;
+                    return Ok(());
+                }
+                first += n_jobs;
             }
-            first += n_jobs;
+            return Err(Failure::other(
+                "the job number is past the grid's last panel",
+            ));
         }
-        return Err(Failure::other(
-            "the job number is past the grid's last panel",
-        ));
+        // Every panel's jobs in one pool, in panel order, so that no core idles while a panel's
+        // last job runs (the results do not depend on how the jobs are scheduled).
+        let worlds = panels
+            .iter()
+            .map(|p| World::load(&p.config))
+            .collect::<Result<Vec<_>, _>>()?;
+        let plans: Vec<_> = panels
+            .iter()
+            .zip(&worlds)
+            .map(|(p, w)| zero_shot::eval_plan(&p.config, w))
+            .collect();
+        let setups: Vec<_> = panels
+            .iter()
+            .map(|p| Setup::new(&p.config, &dir.root().join(p.folder()), &bars, &p.prefix()))
+            .collect();
+        let mut jobs = Vec::new();
+        let mut labels = Vec::new();
+        let mut counts = Vec::new();
+        for (((p, w), plan), setup) in panels.iter().zip(&worlds).zip(&plans).zip(&setups) {
+            let panel_jobs = setup.jobs(w, plan, device);
+            counts.push(panel_jobs.len());
+            jobs.extend(panel_jobs);
+            labels.extend(zero_shot::job_labels(&p.config, &p.prefix()));
+        }
+        let Some(done) = pool::run_named(threads, jobs, &labels, None, "the grid")? else {
+            return Ok(());
+        };
+        let mut done = done.into_iter();
+        let mut all_rows = Vec::new();
+        let mut summaries = Vec::new();
+        for (p, n_jobs) in panels.iter().zip(counts) {
+            let res = zero_shot::result(done.by_ref().take(n_jobs).collect());
+            let (n, k) = (p.size, p.objectives);
+            let title = format!("{n}x{n}, {k} objectives");
+            print_summary(&title, &res.summary);
+            let differences = stats::differences(&res.rows);
+            stats::print_differences(&differences);
+            summaries.push(GridPanelSummary {
+                size: n,
+                objectives: k,
+                agents: res.summary,
+                differences,
+            });
+            all_rows.extend(res.rows.into_iter().map(|mut r| {
+                r.agent = format!("{n}x{n}/{k}obj/{}", r.agent);
+                r
+            }));
+        }
+        metrics::write_metrics(&dir.path(folder::METRICS), &all_rows)?;
+        let files = runs::grid_figures(dir.root(), &all_rows, c)?;
+        let wall = start.elapsed().as_secs_f64();
+        dir.write_json(
+            folder::SUMMARY,
+            &serde_json::json!({ "experiment": "grid", "wall_seconds": wall, "panels": summaries }),
+        )?;
+        for f in files {
+            println!("wrote {}", f.display());
+        }
+        println!(
+            "run folder: {} (wall time {wall:.0} s)",
+            dir.root().display()
+        );
+        Ok(())
     }
-    // Every panel's jobs in one pool, in panel order, so that no core idles while a panel's
-    // last job runs (the results do not depend on how the jobs are scheduled).
-    let worlds = panels
-        .iter()
-        .map(|p| World::load(&p.config))
-        .collect::<Result<Vec<_>, _>>()?;
-    let plans: Vec<_> = panels
-        .iter()
-        .zip(&worlds)
-        .map(|(p, w)| zero_shot::eval_plan(&p.config, w))
-        .collect();
-    let setups: Vec<_> = panels
-        .iter()
-        .map(|p| Setup::new(&p.config, &dir.root().join(p.folder()), &bars, &p.prefix()))
-        .collect();
-    let mut jobs = Vec::new();
-    let mut labels = Vec::new();
-    let mut counts = Vec::new();
-    for (((p, w), plan), setup) in panels.iter().zip(&worlds).zip(&plans).zip(&setups) {
-        let panel_jobs = setup.jobs(w, plan, device);
-        counts.push(panel_jobs.len());
-        jobs.extend(panel_jobs);
-        labels.extend(zero_shot::job_labels(&p.config, &p.prefix()));
-    }
-    let Some(done) = pool::run_named(threads, jobs, &labels, None, "the grid")? else {
-        return Ok(());
-    };
-    let mut done = done.into_iter();
-    let mut all_rows = Vec::new();
-    let mut summaries = Vec::new();
-    for (p, n_jobs) in panels.iter().zip(counts) {
-        let res = zero_shot::result(done.by_ref().take(n_jobs).collect());
-        let (n, k) = (p.size, p.objectives);
-        let title = format!("{n}x{n}, {k} objectives");
-        print_summary(&title, &res.summary);
-        let differences = stats::differences(&res.rows);
-        stats::print_differences(&differences);
-        summaries.push(GridPanelSummary {
-            size: n,
-            objectives: k,
-            agents: res.summary,
-            differences,
-        });
-        all_rows.extend(res.rows.into_iter().map(|mut r| {
-            r.agent = format!("{n}x{n}/{k}obj/{}", r.agent);
-            r
-        }));
-    }
-    metrics::write_metrics(&dir.path(folder::METRICS), &all_rows)?;
-    let files = runs::grid_figures(dir.root(), &all_rows, c)?;
-    let wall = start.elapsed().as_secs_f64();
-    dir.write_json(
-        folder::SUMMARY,
-        &serde_json::json!({ "experiment": "grid", "wall_seconds": wall, "panels": summaries }),
-    )?;
-    for f in files {
-        println!("wrote {}", f.display());
-    }
-    println!(
-        "run folder: {} (wall time {wall:.0} s)",
-        dir.root().display()
-    );
-    Ok(())
 }
 
 #[cfg(test)]

@@ -3,6 +3,7 @@
 
 pub mod curves;
 pub mod heatmaps;
+pub mod paths;
 pub mod plot;
 pub mod runs;
 pub mod tsne;

@@ -108,7 +108,14 @@ pub enum Mark {
     Road,
     /// A hazard cell (a cross).
     Hazard,
+    /// A wall (filled grey).
+    Wall,
+    /// Something to collect or reach (a green outline).
+    Item,
 }
+
+/// An entry of [`GridPanel::arrows`] that draws no arrow (a cell the policy was not seen in).
+pub const NO_ARROW: usize = usize::MAX;
 
 /// One square grid panel: values per cell (row-major, row 0 at the top), darker is higher.
 #[derive(Clone, Debug)]
@@ -119,7 +126,7 @@ pub struct GridPanel {
     pub size: usize,
     /// One value per cell.
     pub values: Vec<f64>,
-    /// Optional policy: one action per cell (0 up, 1 down, 2 left, 3 right).
+    /// Optional policy: one action per cell (0 up, 1 down, 2 left, 3 right; [`NO_ARROW`]: none).
     pub arrows: Option<Vec<usize>>,
     /// Optional marks per cell.
     pub marks: Option<Vec<Mark>>,
@@ -259,6 +266,22 @@ fn draw_grid_panels<DB: DrawingBackend>(
                             ])
                             .map_err(e)?;
                     }
+                    Mark::Wall => {
+                        chart
+                            .draw_series(std::iter::once(Rectangle::new(
+                                [(c, y), (c + 1, y + 1)],
+                                RGBColor(90, 90, 90).filled(),
+                            )))
+                            .map_err(e)?;
+                    }
+                    Mark::Item => {
+                        chart
+                            .draw_series(std::iter::once(Rectangle::new(
+                                [(c, y), (c + 1, y + 1)],
+                                RGBColor(20, 150, 60).stroke_width(3),
+                            )))
+                            .map_err(e)?;
+                    }
                 }
             }
         }
@@ -268,6 +291,9 @@ fn draw_grid_panels<DB: DrawingBackend>(
             let cell = (area_px.0.min(area_px.1) as f64 / n as f64).max(1.0);
             let len = (cell * 0.32) as i32;
             for (i, &a) in arrows.iter().enumerate() {
+                if a == NO_ARROW {
+                    continue;
+                }
                 let (r, c) = ((i as i32) / n, (i as i32) % n);
                 let y = n - 1 - r;
                 let centre = chart.backend_coord(&(c, y + 1));
