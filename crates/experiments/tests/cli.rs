@@ -559,8 +559,8 @@ fn the_mo_gymnasium_worlds_run_by_name() {
         ws.to_str().unwrap(),
     ]);
     assert_run_folder(&ws);
-    // `query --plot` draws the agent's path on the port's map; the commands that draw the
-    // navigation grid cell by cell refuse it by name.
+    // `query --plot` and `policies` draw the agent's path on the port's map; `encodings`, which
+    // draws the navigation grid cell by cell, refuses it by name.
     let drawn = tmp.path().join("drawn");
     ok(&[
         "query",
@@ -571,16 +571,40 @@ fn the_mo_gymnasium_worlds_run_by_name() {
         drawn.to_str().unwrap(),
     ]);
     assert!(drawn.join("query.png").is_file());
-    for args in [&["policies", "--agent", c, "--spec", "o1", "--out"][..]] {
-        let mut args = args.to_vec();
-        let o = tmp.path().join("refused");
-        args.push(o.to_str().unwrap());
-        let out = run(&args);
-        assert_eq!(out.status.code(), Some(2), "{args:?}");
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert!(err.contains("resource-gathering"), "{args:?}: {err}");
-        assert!(!o.exists(), "{args:?} wrote {}", o.display());
-    }
+    let pol = tmp.path().join("pol-rg");
+    ok(&[
+        "policies",
+        "--agent",
+        c,
+        "--spec",
+        "o1",
+        "--spec",
+        "o2 & o3",
+        "--out",
+        pol.to_str().unwrap(),
+    ]);
+    assert!(pol.join("policies.png").is_file() && pol.join("metrics.csv").is_file());
+    let drawn: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(pol.join("policies.json")).unwrap()).unwrap();
+    assert_eq!(drawn.as_array().unwrap().len(), 2);
+    assert!(
+        !drawn[0]["likely_path"].as_array().unwrap().is_empty(),
+        "{drawn}"
+    );
+    let o = tmp.path().join("refused");
+    let args = [
+        "encodings",
+        "--agent",
+        c,
+        "--quick",
+        "--out",
+        o.to_str().unwrap(),
+    ];
+    let out = run(&args);
+    assert_eq!(out.status.code(), Some(2), "{args:?}");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("resource-gathering"), "{args:?}: {err}");
+    assert!(!o.exists(), "{args:?} wrote {}", o.display());
     // The linear agent against the logic agent, both scored exactly by the tabular oracle.
     let lin = tmp.path().join("lin-rg");
     ok(&[

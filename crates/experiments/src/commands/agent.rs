@@ -231,7 +231,8 @@ struct Study {
     dir: RunDir,
     device: Device,
     ag: LoadedAgent,
-    nav: NavEnv,
+    /// The agent's navigation world (`None`: a port, which `policies` draws as paths).
+    nav: Option<NavEnv>,
     specs: Vec<Spec>,
     /// Whether the specs were given (`--spec` or the configuration), not the paper's defaults.
     specs_given: bool,
@@ -240,7 +241,7 @@ struct Study {
 /// A study's configuration, agent, specs and run folder. Every input (flags, configuration,
 /// agent file, specs, world) is checked before the run folder is touched; the agent is trained
 /// afterwards when none is given.
-fn study_setup(a: &StudyArgs, name: &str) -> Result<Study, Failure> {
+fn study_setup(a: &StudyArgs, name: &str, ports: bool) -> Result<Study, Failure> {
     let mut c: AgentStudyConfig = settings::resolve_with(&a.common, |c: &mut AgentStudyConfig| {
         if a.agent.is_some() {
             c.agent = a.agent.clone();
@@ -257,10 +258,11 @@ fn study_setup(a: &StudyArgs, name: &str) -> Result<Study, Failure> {
         .as_ref()
         .map(|p| {
             let ag = agentfile::load(p, &device)?;
-            if ag.env.as_nav().is_none() {
+            if !ports && ag.env.as_nav().is_none() {
                 return Err(Failure::input(format!(
                     "error: {}: an agent trained in `{}`; {name} draws the navigation grid, so it \
-                     takes navigation-grid agents only (`query` scores this one)",
+                     takes navigation-grid agents only (`query` and `policies` draw this one's \
+                     paths)",
                     p.display(),
                     ag.env.name()
                 )));
@@ -320,11 +322,7 @@ fn study_setup(a: &StudyArgs, name: &str) -> Result<Study, Failure> {
         Some(ag) => ag,
         None => train_agent(&c, &dir, &device)?,
     };
-    let nav = ag
-        .env
-        .as_nav()
-        .cloned()
-        .ok_or_else(|| Failure::other("the study's agent is not a navigation-grid agent"))?;
+    let nav = ag.env.as_nav().cloned();
     Ok(Study {
         c,
         dir,
@@ -363,42 +361,70 @@ pub fn run_policies(a: StudyArgs) -> CmdResult {
         nav,
         specs,
         ..
-    } = study_setup(&a, "policies")?;
-    let oracle = Oracle::new(&nav);
-    let ev = LogicEval::new(ag.model.clone(), &nav, &ag.meta.vocab, &device)?;
-    let records = ev.evaluate(&specs, &oracle, ag.meta.step, c.episodes, c.seed)?;
-    let policies = ev.policies(&specs)?;
+    } = study_setup(&a, "policies", true)?;
     let mut panels = Vec::new();
     let mut out_json = Vec::new();
-    for ((spec, policy), rec) in specs.iter().zip(&policies).zip(&records) {
-        let rewards = oracle.spec_rewards(spec);
-        let opt = oracle.optimum(&rewards);
-        panels.push(heatmaps::panel(
-            format!("{spec}: agent (normalised {:.2})", rec.normalised),
-            nav.map(),
-            &rewards,
-            Some(policy.clone()),
-        ));
-        panels.push(heatmaps::panel(
-            format!("{spec}: oracle's optimal policy"),
-            nav.map(),
-            &rewards,
-            Some(opt.policy.clone()),
-        ));
-        out_json.push(json!({
-            "spec": spec.to_string(),
-            "scores": rec,
-            "policy": policy,
-            "optimal_policy": opt.policy,
-            "policy_arrows": nav.map().render_policy(policy).map_err(Failure::other)?.lines().collect::<Vec<_>>(),
-        }));
-    }
-    let files = plot::grid_panels(
-        &dir.path("policies"),
-        "Agent policy (left), optimal policy (right)",
-        &panels,
-        2,
-    )?;
+    let (records, title) = match &nav {
+        Some(nav) => {
+            let oracle = Oracle::new(nav);
+            let ev = LogicEval::new(ag.model.clone(), nav, &ag.meta.vocab, &device)?;
+            let records = ev.evaluate(&specs, &oracle, ag.meta.step, c.episodes, c.seed)?;
+            let policies = ev.policies(&specs)?;
+            for ((spec, policy), rec) in specs.iter().zip(&policies).zip(&records) {
+                let rewards = oracle.spec_rewards(spec);
+                let opt = oracle.optimum(&rewards);
+                panels.push(heatmaps::panel(
+                    format!("{spec}: agent (normalised {:.2})", rec.normalised),
+                    nav.map(),
+                    &rewards,
+                    Some(policy.clone()),
+                ));
+                panels.push(heatmaps::panel(
+                    format!("{spec}: oracle's optimal policy"),
+                    nav.map(),
+                    &rewards,
+                    Some(opt.policy.clone()),
+                ));
+                out_json.push(json!({
+                    "spec": spec.to_string(),
+                    "scores": rec,
+                    "policy": policy,
+                    "optimal_policy": opt.policy,
+                    "policy_arrows": nav.map().render_policy(policy).map_err(Failure::other)?.lines().collect::<Vec<_>>(),
+                }));
+            }
+            (
+                records,
+                "Agent policy (left), optimal policy (right)".to_string(),
+            )
+        }
+        // A port: the agent's most likely path for each spec on the port's map, scored exactly.
+        None => {
+            let (records, policies) =
+                agentfile::exact_scores(&ag, &specs, c.episodes, c.seed, &device)?;
+            for ((spec, policy), rec) in specs.iter().zip(&policies).zip(&records) {
+                let path = morl_env::likely_path(&ag.env, |s| policy.action(s));
+                let title = format!("{spec}: normalised {:.2}", rec.normalised);
+                panels.extend(paths::port_path(&ag.env, title, &path));
+                out_json.push(json!({
+                    "spec": spec.to_string(),
+                    "scores": rec,
+                    "likely_path": path_json(&ag.env, &path),
+                }));
+            }
+            let world = ag.env.name();
+            (
+                records,
+                format!("{world}: the agent's most likely path per spec"),
+            )
+        }
+    };
+    let cols = if nav.is_some() {
+        2
+    } else {
+        panels.len().min(3)
+    };
+    let files = plot::grid_panels(&dir.path("policies"), &title, &panels, cols)?;
     let rows = rows_of(&ag.meta.label, ag.config.seed, records.clone());
     metrics::write_metrics(&dir.path(folder::METRICS), &rows)?;
     dir.write_json("policies.json", &out_json)?;
@@ -423,6 +449,21 @@ pub fn run_policies(a: StudyArgs) -> CmdResult {
     Ok(())
 }
 
+/// A most likely path as JSON: each step's observation (as MO-Gymnasium's), action, reward
+/// vector and whether it ended the episode.
+fn path_json(world: &morl_env::World, path: &[morl_env::PathStep]) -> serde_json::Value {
+    json!(
+        path.iter()
+            .map(|p| json!({
+                "observation": world.describe_state(p.state),
+                "action": p.action,
+                "reward": p.reward,
+                "terminated": p.terminated,
+            }))
+            .collect::<Vec<_>>()
+    )
+}
+
 /// Runs `encodings`.
 pub fn run_encodings(a: StudyArgs) -> CmdResult {
     let start = Instant::now();
@@ -434,7 +475,8 @@ pub fn run_encodings(a: StudyArgs) -> CmdResult {
         nav,
         specs_given,
         ..
-    } = study_setup(&a, "encodings")?;
+    } = study_setup(&a, "encodings", false)?;
+    let nav = nav.ok_or_else(|| Failure::other("encodings takes navigation-grid agents only"))?;
     let k_obj = ag.meta.objectives;
     let on_world = |t: &str| for_objectives(t, k_obj);
     let ev = LogicEval::new(ag.model.clone(), &nav, &ag.meta.vocab, &device)?;
@@ -741,16 +783,7 @@ fn query_tabular(a: &QueryArgs, ag: &LoadedAgent, spec: &Spec, device: &Device) 
         let mut v = scores_json(spec, ag, &rec);
         v["env"] = json!(world);
         v["reached_states"] = json!(reached);
-        v["likely_path"] = json!(
-            path.iter()
-                .map(|p| json!({
-                    "observation": ag.env.describe_state(p.state),
-                    "action": p.action,
-                    "reward": p.reward,
-                    "terminated": p.terminated,
-                }))
-                .collect::<Vec<_>>()
-        );
+        v["likely_path"] = path_json(&ag.env, &path);
         println!("{v}");
     } else {
         print_scores(spec, ag, &world, &rec, a.episodes);
