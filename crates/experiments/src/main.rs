@@ -146,7 +146,27 @@ struct PlanArgs {
     engines: run::plan::EngineArgs,
 }
 
+/// A reader that closed our stdout early (`experiments env dump | head`) ends the command
+/// quietly, as for other Unix tools (exit 141, the code of death by SIGPIPE), instead of the
+/// panic `println!` raises on a broken pipe.
+fn quiet_on_broken_pipe() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let text = info
+            .payload()
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| info.payload().downcast_ref::<&str>().copied())
+            .unwrap_or_default();
+        if text.starts_with("failed printing to stdout") && text.contains("Broken pipe") {
+            std::process::exit(141);
+        }
+        default(info);
+    }));
+}
+
 fn main() -> ExitCode {
+    quiet_on_broken_pipe();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Spec(c) => commands::spec::run_spec(c),

@@ -605,3 +605,40 @@ fn query_on_a_port_agent_shows_its_greedy_path() {
         assert!(plot_dir.join(f).is_file(), "{f}");
     }
 }
+
+#[test]
+fn a_reader_that_stops_early_ends_the_command_quietly() {
+    use std::io::{BufRead, BufReader};
+    // A 256x256 map dumps 65,536 lines, far more than a pipe holds.
+    let tmp = tempfile::tempdir().unwrap();
+    let map = tmp.path().join("big.txt");
+    let mut text = String::new();
+    for r in 0..256 {
+        let row: String = (0..256)
+            .map(|c| match (r, c) {
+                (0, 0) => '#',
+                (255, 255) => 'H',
+                _ => '.',
+            })
+            .collect();
+        text.push_str(&row);
+        text.push('\n');
+    }
+    std::fs::write(&map, text).unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_experiments"))
+        .args(["env", "dump", "--map", s(&map)])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut first)
+        .unwrap();
+    assert!(!first.is_empty());
+    // stdout is closed here; the command must notice and stop without a panic.
+    let out = child.wait_with_output().unwrap();
+    let err = stderr(&out);
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(out.status.code(), Some(141), "{err}");
+}
