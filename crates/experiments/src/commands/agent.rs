@@ -188,7 +188,7 @@ fn train_agent(
     t.seed = run.seed;
     t.total_steps = run.steps;
     t.curriculum.enabled = run.curriculum;
-    let path = dir.path("checkpoints/agent.ckpt");
+    let path = dir.path(folder::CHECKPOINTS).join("agent.ckpt");
     world.nav()?;
     let meta = AgentMeta::logic("curriculum", &world.env, &world.vocab);
     let plan = EvalPlan {
@@ -424,10 +424,10 @@ pub fn run_policies(a: StudyArgs) -> CmdResult {
     } else {
         panels.len().min(3)
     };
-    let files = plot::grid_panels(&dir.path("policies"), &title, &panels, cols)?;
+    let files = plot::grid_panels(&dir.path(folder::figure::POLICIES), &title, &panels, cols)?;
     let rows = rows_of(&ag.meta.label, ag.config.seed, records.clone());
     metrics::write_metrics(&dir.path(folder::METRICS), &rows)?;
-    dir.write_json("policies.json", &out_json)?;
+    dir.write_json(folder::POLICIES_JSON, &out_json)?;
     dir.write_json(
         folder::SUMMARY,
         &json!({
@@ -502,7 +502,7 @@ pub fn run_encodings(a: StudyArgs) -> CmdResult {
         ));
     }
     files.extend(plot::grid_panels(
-        &dir.path("interpolation"),
+        &dir.path(folder::figure::INTERPOLATION),
         &format!("Predicted state values along the encodings from {neg} to {pos}"),
         &panels,
         k.min(7),
@@ -536,7 +536,7 @@ pub fn run_encodings(a: StudyArgs) -> CmdResult {
         })
         .collect();
     files.extend(plot::scatter(
-        &dir.path("tsne"),
+        &dir.path(folder::figure::TSNE),
         &format!(
             "t-SNE of {} spec encodings: {} buckets of equivalent specs",
             texts.len(),
@@ -555,7 +555,7 @@ pub fn run_encodings(a: StudyArgs) -> CmdResult {
             ]);
         }
     }
-    csv.write(&dir.path("tsne.csv"))?;
+    csv.write(&dir.path(folder::TSNE_CSV))?;
     let cohesion = bucket_cohesion(&encs, &groups);
 
     // 3. Value maps of four equivalent specs, or of the specs given with --spec.
@@ -580,7 +580,7 @@ pub fn run_encodings(a: StudyArgs) -> CmdResult {
         })
         .collect();
     files.extend(plot::grid_panels(
-        &dir.path("equivalent"),
+        &dir.path(folder::figure::EQUIVALENT),
         if specs_given {
             "Predicted state values of the given specs"
         } else {
@@ -775,7 +775,7 @@ fn query_tabular(a: &QueryArgs, ag: &LoadedAgent, spec: &Spec, device: &Device) 
         let panel = paths::port_path(&ag.env, title, &path)
             .ok_or_else(|| Failure::other("a port's path drawn on a navigation grid"))?;
         let figure = format!("{world}: {spec}");
-        for f in plot::grid_panels(&dir.join("query"), &figure, &[panel], 1)? {
+        for f in plot::grid_panels(&dir.join(folder::figure::QUERY), &figure, &[panel], 1)? {
             eprintln!("wrote {}", f.display());
         }
     }
@@ -849,7 +849,12 @@ fn plot_query(
         ),
         heatmaps::panel("agent's predicted state values", nav.map(), &values, None),
     ];
-    let files = plot::grid_panels(&dir.join("query"), &format!("{spec}"), &panels, 3)?;
+    let files = plot::grid_panels(
+        &dir.join(folder::figure::QUERY),
+        &format!("{spec}"),
+        &panels,
+        3,
+    )?;
     for f in files {
         eprintln!("wrote {}", f.display());
     }

@@ -217,9 +217,10 @@ fn warm_label(c: &WarmStartConfig, i: usize, seed: u64) -> String {
 fn start_agent_path(c: &WarmStartConfig, dir: &RunDir, seed: u64) -> PathBuf {
     c.from.clone().unwrap_or_else(|| {
         if seed == c.seed {
-            dir.path("checkpoints/curriculum.ckpt")
+            dir.path(folder::CHECKPOINTS).join("curriculum.ckpt")
         } else {
-            dir.path(&format!("checkpoints/curriculum-seed{seed}.ckpt"))
+            dir.path(folder::CHECKPOINTS)
+                .join(format!("curriculum-seed{seed}.ckpt"))
         }
     })
 }
@@ -651,9 +652,10 @@ impl Experiment for Linear {
                 t.seed = seed;
                 t.total_steps = run.steps;
                 let file = if s == 0 {
-                    dir.path("checkpoints/logic.ckpt")
+                    dir.path(folder::CHECKPOINTS).join("logic.ckpt")
                 } else {
-                    dir.path(&format!("checkpoints/logic-seed{seed}.ckpt"))
+                    dir.path(folder::CHECKPOINTS)
+                        .join(format!("logic-seed{seed}.ckpt"))
                 };
                 (seed, t, file)
             })

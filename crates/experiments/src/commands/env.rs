@@ -173,7 +173,12 @@ pub fn run_oracle(a: OracleArgs) -> CmdResult {
                 Some(solution.policy.clone()),
             )
         };
-        let files = plot::grid_panels(&dir.join("oracle"), "oracle", &[panel], 1)?;
+        let files = plot::grid_panels(
+            &dir.join(crate::run::folder::figure::ORACLE),
+            "oracle",
+            &[panel],
+            1,
+        )?;
         for f in files {
             eprintln!("wrote {}", f.display());
         }

@@ -35,7 +35,7 @@ pub fn run(a: ReportArgs) -> CmdResult {
         }
     }
     let text = render(&a.dir)?;
-    let path = a.dir.join("report.md");
+    let path = a.dir.join(folder::REPORT);
     files::write_file(&path, text.as_bytes())?;
     if !a.dir.join(folder::SUMMARY).is_file() {
         println!(

@@ -9,6 +9,7 @@ use crate::Failure;
 use crate::figures::plot::{self, LinePanel, RefLine, Series};
 use crate::results::metrics::Row;
 use crate::results::stats::{agents, mean, quantile};
+use crate::run::folder;
 
 /// Which score a figure shows.
 #[derive(Clone, Copy, Debug)]
@@ -135,11 +136,8 @@ pub fn curve_figures(
     rows: &[Row],
 ) -> Result<Vec<PathBuf>, Failure> {
     let mut files = Vec::new();
-    for (suffix, m) in [
-        ("sampled", Measure::Sampled),
-        ("exact", Measure::Exact),
-        ("normalised", Measure::Normalised),
-    ] {
+    let measures = [Measure::Sampled, Measure::Exact, Measure::Normalised];
+    for (suffix, m) in folder::CURVE_MEASURES.into_iter().zip(measures) {
         let panel = LinePanel {
             title: "band: interquartile range over specs (and seeds)".into(),
             x_label: "environment steps".into(),
@@ -148,7 +146,7 @@ pub fn curve_figures(
             refs: refs(rows, m),
         };
         files.extend(plot::line_panels(
-            &dir.join(format!("{stem}-{suffix}")),
+            &dir.join(folder::curve_figure(stem, suffix)),
             title,
             &[panel],
             1,

@@ -9,6 +9,7 @@ use crate::figures::plot::{self, BarChart, LinePanel};
 use crate::results::metrics::Row;
 use crate::results::stats;
 use crate::run::config::{GridConfig, ZeroShotConfig};
+use crate::run::folder;
 
 /// The title of `zero-shot`'s figures.
 pub fn zero_shot_title(c: &ZeroShotConfig) -> String {
@@ -38,13 +39,13 @@ pub fn grid_figures(dir: &Path, rows: &[Row], c: &GridConfig) -> Result<Vec<Path
     let mut files = Vec::new();
     for (stem, title, y_label, m) in [
         (
-            "grid-sampled",
+            folder::figure::GRID_SAMPLED,
             "Agents vs baselines: sizes (columns) x objectives (rows)",
             "mean sampled score",
             Measure::Sampled,
         ),
         (
-            "grid-normalised",
+            folder::figure::GRID_NORMALISED,
             "Normalised score: sizes (columns) x objectives (rows)",
             "normalised score",
             Measure::Normalised,
@@ -94,7 +95,7 @@ pub fn compare_figures(
     let mut files = curves::curve_figures(dir, name, title, rows)?;
     if name == "linear" {
         files.extend(plot::bars(
-            &dir.join("linear-final"),
+            &dir.join(folder::figure::LINEAR_FINAL),
             &final_bars(rows, title),
         )?);
     }

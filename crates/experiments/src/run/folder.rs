@@ -18,57 +18,106 @@ pub const SUMMARY: &str = "summary.json";
 /// `training-metrics.csv`: the evaluations of an agent a study trained first.
 pub const TRAINING_METRICS: &str = "training-metrics.csv";
 
-/// The files a run of some experiment writes at the top of its folder (besides figures): the
-/// records above, `report.md` (`report`), the studies' tables, and a planned run's job list and
-/// engine files.
+/// `report.md` (`report`).
+pub const REPORT: &str = "report.md";
+/// `policies.json` (`policies`: each spec's scores and policy).
+pub const POLICIES_JSON: &str = "policies.json";
+/// `tsne.csv` (`encodings`: the t-SNE points).
+pub const TSNE_CSV: &str = "tsne.csv";
+/// `jobs.jsonl` (a planned run: one job per line).
+pub const JOBS_JSONL: &str = "jobs.jsonl";
+/// `commands.txt` (a planned run: one command line per job, for GNU parallel).
+pub const COMMANDS: &str = "commands.txt";
+/// `slurm.sbatch` (a planned run's Slurm job array).
+pub const SLURM_SCRIPT: &str = "slurm.sbatch";
+/// `submit.sh` (submits the Slurm array, then the merge after it).
+pub const SLURM_SUBMIT: &str = "submit.sh";
+/// `job.yaml` (a planned run's Kubernetes indexed Job).
+pub const K8S_JOB: &str = "job.yaml";
+/// `merge.yaml` (the Kubernetes Job that merges).
+pub const K8S_MERGE: &str = "merge.yaml";
+
+/// `events/`: each job's TensorBoard event files.
+pub const EVENTS: &str = "events";
+/// `checkpoints/`: the run's agent files.
+pub const CHECKPOINTS: &str = "checkpoints";
+/// `logs/`: a planned run's job logs.
+pub const LOGS: &str = "logs";
+
+/// The files a run of some experiment writes at the top of its folder (besides figures).
 const RUN_FILES: [&str; 13] = [
     CONFIG,
     METRICS,
     SUMMARY,
     TRAINING_METRICS,
-    "report.md",
-    "policies.json",
-    "tsne.csv",
-    "jobs.jsonl",
-    "commands.txt",
-    "slurm.sbatch",
-    "submit.sh",
-    "job.yaml",
-    "merge.yaml",
+    REPORT,
+    POLICIES_JSON,
+    TSNE_CSV,
+    JOBS_JSONL,
+    COMMANDS,
+    SLURM_SCRIPT,
+    SLURM_SUBMIT,
+    K8S_JOB,
+    K8S_MERGE,
 ];
 
-/// The folders a run writes at the top of its folder: its jobs' states, their TensorBoard event
-/// files, its agent files, a planned run's logs (a grid's panel folders besides, see
+/// The folders a run writes at the top of its folder (a grid's panel folders besides, see
 /// [`is_panel_folder`]).
-const RUN_FOLDERS: [&str; 4] = [
-    crate::run::jobs::JOBS_FOLDER,
-    "events",
-    "checkpoints",
-    "logs",
-];
+const RUN_FOLDERS: [&str; 4] = [crate::run::jobs::JOBS_FOLDER, EVENTS, CHECKPOINTS, LOGS];
 
-/// The figures (each a `.png` and an `.svg`) a run draws at the top of its folder: the score
-/// curves of `zero-shot`, `warm-start` and `linear` (`<experiment>-<measure>`), `linear`'s final
-/// bars, `grid`'s two panels, and the studies' figures.
-const FIGURES: [&str; 17] = [
-    "zero-shot-sampled",
-    "zero-shot-exact",
-    "zero-shot-normalised",
-    "warm-start-sampled",
-    "warm-start-exact",
-    "warm-start-normalised",
-    "linear-sampled",
-    "linear-exact",
-    "linear-normalised",
-    "linear-final",
-    "grid-sampled",
-    "grid-normalised",
-    "policies",
-    "interpolation",
-    "tsne",
-    "equivalent",
-    "oracle",
-];
+/// The stems of the figures (each a `.png` and an `.svg`) a run draws at the top of its
+/// folder, besides the score curves ([`curve_figure`]).
+pub mod figure {
+    /// `linear`'s final scores as bars.
+    pub const LINEAR_FINAL: &str = "linear-final";
+    /// `grid`'s sampled scores, a panel per world.
+    pub const GRID_SAMPLED: &str = "grid-sampled";
+    /// `grid`'s normalised scores, a panel per world.
+    pub const GRID_NORMALISED: &str = "grid-normalised";
+    /// `policies`: each spec's policy beside the optimal one.
+    pub const POLICIES: &str = "policies";
+    /// `encodings`: value maps along an interpolation of encodings.
+    pub const INTERPOLATION: &str = "interpolation";
+    /// `encodings`: the t-SNE of equivalent specs.
+    pub const TSNE: &str = "tsne";
+    /// `encodings`: value maps of equivalent (or given) specs.
+    pub const EQUIVALENT: &str = "equivalent";
+    /// `oracle --plot` and `query --plot` (drawn into their own folders).
+    pub const ORACLE: &str = "oracle";
+    /// `query --plot`.
+    pub const QUERY: &str = "query";
+    /// All of them.
+    pub(super) const ALL: [&str; 9] = [
+        LINEAR_FINAL,
+        GRID_SAMPLED,
+        GRID_NORMALISED,
+        POLICIES,
+        INTERPOLATION,
+        TSNE,
+        EQUIVALENT,
+        ORACLE,
+        QUERY,
+    ];
+}
+
+/// The measures each run's score curves are drawn for, one figure each.
+pub const CURVE_MEASURES: [&str; 3] = ["sampled", "exact", "normalised"];
+
+/// The experiments that draw score curves (`<experiment>-<measure>`).
+const CURVE_EXPERIMENTS: [&str; 3] = ["zero-shot", "warm-start", "linear"];
+
+/// The stem of `experiment`'s score-curve figure of `measure` (one of [`CURVE_MEASURES`]).
+pub fn curve_figure(experiment: &str, measure: &str) -> String {
+    format!("{experiment}-{measure}")
+}
+
+/// Whether `stem` is the stem of a figure a run draws.
+fn is_figure(stem: &str) -> bool {
+    figure::ALL.contains(&stem)
+        || CURVE_EXPERIMENTS
+            .iter()
+            .any(|e| CURVE_MEASURES.iter().any(|m| stem == curve_figure(e, m)))
+}
 
 /// The sub-folder of a `grid` panel: `<n>x<n>-<k>obj`.
 pub fn panel_folder(size: usize, objectives: usize) -> String {
@@ -105,7 +154,7 @@ pub fn is_run_entry(name: &str, is_dir: bool) -> bool {
     let stem = name
         .strip_suffix(".png")
         .or_else(|| name.strip_suffix(".svg"));
-    stem.is_some_and(|s| FIGURES.contains(&s))
+    stem.is_some_and(is_figure)
 }
 
 /// A run folder: `config.json`, `metrics.csv`, `summary.json`, checkpoints and figures.

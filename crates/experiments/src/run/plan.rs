@@ -267,9 +267,9 @@ pub fn write_plan<C: Serialize>(
         commands.push_str(&l.command);
         commands.push('\n');
     }
-    let logs = root.join("logs");
+    let logs = root.join(folder::LOGS);
     std::fs::create_dir_all(&logs).map_err(|e| files::io_failure("create", &logs, &e))?;
-    let mut written = vec![root.join("jobs.jsonl"), root.join("commands.txt")];
+    let mut written = vec![root.join(folder::JOBS_JSONL), root.join(folder::COMMANDS)];
     write(&written[0], &jsonl)?;
     write(&written[1], &commands)?;
     let run_id = content_id(experiment, &config, None);
@@ -277,9 +277,9 @@ pub fn write_plan<C: Serialize>(
     let (bin_s, root_s) = (sh_quote(&text_of(&bin)), sh_quote(&text_of(&root)));
     if engines.slurm {
         let (sbatch, submit) = slurm_files(experiment, n, &text_of(&bin), &root, &engines.sbatch);
-        written.push(root.join("slurm.sbatch"));
-        write(&root.join("slurm.sbatch"), &sbatch)?;
-        let path = root.join("submit.sh");
+        written.push(root.join(folder::SLURM_SCRIPT));
+        write(&root.join(folder::SLURM_SCRIPT), &sbatch)?;
+        let path = root.join(folder::SLURM_SUBMIT);
         write(&path, &submit)?;
         make_executable(&path)?;
         written.push(path);
@@ -290,10 +290,10 @@ pub fn write_plan<C: Serialize>(
             .as_ref()
             .map_or_else(|| "experiments".to_string(), |b| text_of(b));
         let (job, merge) = k8s_files(experiment, &run_id, n, &k8s_bin, &root, engines)?;
-        written.push(root.join("job.yaml"));
-        write(&root.join("job.yaml"), &job)?;
-        written.push(root.join("merge.yaml"));
-        write(&root.join("merge.yaml"), &merge)?;
+        written.push(root.join(folder::K8S_JOB));
+        write(&root.join(folder::K8S_JOB), &job)?;
+        written.push(root.join(folder::K8S_MERGE));
+        write(&root.join(folder::K8S_MERGE), &merge)?;
     }
     let mut out = std::io::stdout().lock();
     let _ = writeln!(
@@ -307,14 +307,22 @@ pub fn write_plan<C: Serialize>(
     let _ = writeln!(
         out,
         "run the jobs (in any order, on any machines that share the folder), e.g. \
-         `parallel < {root_s}/commands.txt`{slurm}{k8s}, then `{bin_s} merge {root_s}`",
+         `parallel < {root_s}/{commands}`{slurm}{k8s}, then `{bin_s} merge {root_s}`",
+        commands = folder::COMMANDS,
         slurm = if engines.slurm {
-            format!(" or `{root_s}/submit.sh` (Slurm, merges too)")
+            format!(
+                " or `{root_s}/{}` (Slurm, merges too)",
+                folder::SLURM_SUBMIT
+            )
         } else {
             String::new()
         },
         k8s = if engines.k8s {
-            format!(" or `kubectl apply -f {root_s}/job.yaml` (then merge.yaml)")
+            format!(
+                " or `kubectl apply -f {root_s}/{}` (then {})",
+                folder::K8S_JOB,
+                folder::K8S_MERGE
+            )
         } else {
             String::new()
         },
@@ -343,7 +351,7 @@ fn slurm_files(
     extra: &[String],
 ) -> (String, String) {
     let root_s = sh_quote(&text_of(root));
-    let logs = text_of(&root.join("logs"));
+    let logs = text_of(&root.join(folder::LOGS));
     let bin_s = sh_quote(bin);
     let options: String = extra.iter().map(|o| format!("#SBATCH {o}\n")).collect();
     let flags: String = extra.iter().map(|o| format!("{} ", sh_quote(o))).collect();
@@ -366,7 +374,7 @@ exec {bin_s} job {root_s}
 # Submits the job array of a planned `{experiment}` run and a merge job that starts once every
 # task has succeeded (--dependency=afterok); written by `experiments plan --slurm`.
 set -euo pipefail
-array=$(sbatch --parsable {root_s}/slurm.sbatch)
+array=$(sbatch --parsable {root_s}/{script})
 array=${{array%%;*}}
 merge=$(sbatch --parsable --dependency=afterok:"$array" --kill-on-invalid-dep=yes \
   --job-name=morl-{experiment}-merge --output={logs_q} {flags}--wrap={wrap})
@@ -374,6 +382,7 @@ merge=${{merge%%;*}}
 echo "submitted job array $array ({n} tasks) and merge job $merge"
 "#,
         logs_q = sh_quote(&format!("{logs}/slurm-merge-%j.out")),
+        script = folder::SLURM_SCRIPT,
     );
     (sbatch, submit)
 }
@@ -511,7 +520,7 @@ fn read_plan<C: ExperimentConfig>(
     config: &C,
     jobs: &[PlannedJob],
 ) -> Result<Vec<JobLine>, Failure> {
-    let path = dir.join("jobs.jsonl");
+    let path = dir.join(folder::JOBS_JSONL);
     if !path.is_file() {
         return Err(Failure::input(format!(
             "error: {} is not a planned run folder (no jobs.jsonl); write one with \

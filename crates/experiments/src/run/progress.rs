@@ -55,7 +55,7 @@ impl Bars {
     pub fn in_folder<C: serde::Serialize + ?Sized>(&self, folder: &Path, config: &C) -> Bars {
         Bars {
             multi: self.multi.clone(),
-            events: Some(folder.join("events")),
+            events: Some(folder.join(crate::run::folder::EVENTS)),
             jobs: Some(folder.join(JOBS_FOLDER)),
             config: serde_json::to_value(config).unwrap_or_default(),
         }

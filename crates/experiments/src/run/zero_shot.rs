@@ -158,7 +158,7 @@ impl<'c> Setup<'c> {
             c,
             bars: bars.in_folder(dir, c),
             label_prefix: label_prefix.to_string(),
-            ck_dir: dir.join("checkpoints"),
+            ck_dir: dir.join(crate::run::folder::CHECKPOINTS),
             agents,
             baselines,
         }
