@@ -24,6 +24,15 @@ impl Failure {
     pub fn other(msg: impl std::fmt::Display) -> Failure {
         Failure::Other(msg.to_string())
     }
+    /// The text, without the `error: ` its input errors start with.
+    pub fn message(&self) -> &str {
+        match self {
+            Failure::Input(m) | Failure::Other(m) | Failure::Finished(m) => {
+                m.strip_prefix("error: ").unwrap_or(m)
+            }
+        }
+    }
+
     /// The process exit code: 2 for bad input, 0 for a run already finished, 1 otherwise.
     pub fn exit_code(&self) -> u8 {
         match self {

@@ -2,24 +2,11 @@
 //! (networks, updates per round, seeds, maps, specs) are refused with exit 2 naming the field and
 //! its limit, and a configuration file's mistakes name the field (and the file) they are in.
 
+mod common;
+
 use std::path::Path;
-use std::process::{Command, Output};
 
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_experiments"))
-        .args(args)
-        .output()
-        .expect("the experiments binary runs")
-}
-
-/// Runs `args`, expects exit code 2 without a panic, and returns stderr.
-fn input_error(args: &[&str]) -> String {
-    let out = run(args);
-    let err = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
-    assert!(!err.contains("panicked"), "{args:?}: {err}");
-    err
-}
+use common::{input_error, run};
 
 /// `zero-shot --quick` with the configuration file `text` (named `name`), into a fresh folder
 /// that must stay unwritten: exit 2, and stderr.

@@ -165,32 +165,22 @@ impl Default for TrainConfig {
     }
 }
 
-/// The largest values of the settings whose memory grows with them (far above any run here: the
-/// paper's networks are 64 wide and 3 deep in the encoder, 128 wide and 4 deep in the Q-network).
-pub const LIMITS: [(&str, usize); 8] = [
-    ("enc_hidden", 1024),
-    ("enc_layers", 8),
-    ("q_hidden", 4096),
-    ("q_layers", 16),
-    ("updates_per_round", 64),
-    ("batch_size", 65_536),
-    ("specs_per_batch", 65_536),
-    ("buffer_size", 10_000_000),
-];
+/// A setting's name, its largest value, and the field it is read from.
+pub type Limit = (&'static str, usize, fn(&TrainConfig) -> usize);
 
-/// Checks `value` of the setting `name` against its entry of [`LIMITS`].
-fn at_most(name: &str, value: usize) -> Result<()> {
-    let limit = LIMITS
-        .iter()
-        .find(|(n, _)| *n == name)
-        .map_or(usize::MAX, |&(_, l)| l);
-    if value > limit {
-        return Err(Error::Config(format!(
-            "{name} = {value} is more than the {limit} allowed"
-        )));
-    }
-    Ok(())
-}
+/// The largest values of the settings whose memory grows with them (far above any run here: the
+/// paper's networks are 64 wide and 3 deep in the encoder, 128 wide and 4 deep in the Q-network),
+/// each with the field it bounds.
+pub const LIMITS: [Limit; 8] = [
+    ("enc_hidden", 1024, |c| c.enc_hidden),
+    ("enc_layers", 8, |c| c.enc_layers),
+    ("q_hidden", 4096, |c| c.q_hidden),
+    ("q_layers", 16, |c| c.q_layers),
+    ("updates_per_round", 64, |c| c.updates_per_round),
+    ("batch_size", 65_536, |c| c.batch_size),
+    ("specs_per_batch", 65_536, |c| c.specs_per_batch),
+    ("buffer_size", 10_000_000, |c| c.buffer_size),
+];
 
 fn check(ok: bool, what: &str) -> Result<()> {
     if ok {
@@ -203,17 +193,13 @@ fn check(ok: bool, what: &str) -> Result<()> {
 impl TrainConfig {
     /// Checks every value's range; every trainer calls this when it is built.
     pub fn validate(&self) -> Result<()> {
-        for (name, value) in [
-            ("enc_hidden", self.enc_hidden),
-            ("enc_layers", self.enc_layers),
-            ("q_hidden", self.q_hidden),
-            ("q_layers", self.q_layers),
-            ("updates_per_round", self.updates_per_round),
-            ("batch_size", self.batch_size),
-            ("specs_per_batch", self.specs_per_batch),
-            ("buffer_size", self.buffer_size),
-        ] {
-            at_most(name, value)?;
+        for (name, limit, value) in LIMITS {
+            let value = value(self);
+            if value > limit {
+                return Err(Error::Config(format!(
+                    "{name} = {value} is more than the {limit} allowed"
+                )));
+            }
         }
         check(
             self.gamma.is_finite() && self.gamma > 0.0 && self.gamma < 1.0,
@@ -344,7 +330,7 @@ mod tests {
 
     #[test]
     fn every_limit_is_checked_and_named() {
-        for (name, limit) in LIMITS {
+        for (name, limit, _) in LIMITS {
             let mut v = serde_json::to_value(TrainConfig::default()).unwrap();
             v[name] = serde_json::json!(limit);
             if name == "batch_size" || name == "specs_per_batch" {

@@ -370,10 +370,7 @@ fn check(dir: &Path) -> CmdResult {
         let scored = match scored {
             Ok(s) => s,
             Err(f) => {
-                let why = match f {
-                    Failure::Input(m) | Failure::Other(m) | Failure::Finished(m) => m,
-                };
-                let why = why.trim().trim_start_matches("error: ").to_string();
+                let why = f.message().trim().to_string();
                 println!("{:<14} cannot be checked: {why}", e.name);
                 unreadable.push(format!("{}: {why}", e.name));
                 continue;

@@ -82,12 +82,12 @@ pub mod figure {
     pub const TSNE: &str = "tsne";
     /// `encodings`: value maps of equivalent (or given) specs.
     pub const EQUIVALENT: &str = "equivalent";
-    /// `oracle --plot` and `query --plot` (drawn into their own folders).
+    /// `oracle --plot` (drawn into its own folder, not a run's).
     pub const ORACLE: &str = "oracle";
-    /// `query --plot`.
+    /// `query --plot` (drawn into its own folder, not a run's).
     pub const QUERY: &str = "query";
-    /// All of them.
-    pub(super) const ALL: [&str; 9] = [
+    /// Those a run draws into its folder.
+    pub(super) const IN_RUN: [&str; 7] = [
         LINEAR_FINAL,
         GRID_SAMPLED,
         GRID_NORMALISED,
@@ -95,8 +95,6 @@ pub mod figure {
         INTERPOLATION,
         TSNE,
         EQUIVALENT,
-        ORACLE,
-        QUERY,
     ];
 }
 
@@ -111,12 +109,12 @@ pub fn curve_figure(experiment: &str, measure: &str) -> String {
     format!("{experiment}-{measure}")
 }
 
-/// Whether `stem` is the stem of a figure a run draws.
+/// Whether `stem` is the stem of a figure a run draws into its folder.
 fn is_figure(stem: &str) -> bool {
-    figure::ALL.contains(&stem)
-        || CURVE_EXPERIMENTS
-            .iter()
-            .any(|e| CURVE_MEASURES.iter().any(|m| stem == curve_figure(e, m)))
+    figure::IN_RUN.contains(&stem)
+        || stem
+            .rsplit_once('-')
+            .is_some_and(|(e, m)| CURVE_EXPERIMENTS.contains(&e) && CURVE_MEASURES.contains(&m))
 }
 
 /// The sub-folder of a `grid` panel: `<n>x<n>-<k>obj`.

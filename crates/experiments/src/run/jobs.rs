@@ -108,12 +108,11 @@ pub struct JobIdentity {
 }
 
 impl JobIdentity {
-    /// The job `name` of a run configured by `config` (its JSON's CRC-32C, in hex).
-    pub fn new<C: serde::Serialize + ?Sized>(name: &str, config: &C) -> JobIdentity {
-        let json = serde_json::to_vec(config).unwrap_or_default();
+    /// The job `name` of a run whose configuration has the digest `config` ([`config_digest`]).
+    pub fn new(name: &str, config: &str) -> JobIdentity {
         JobIdentity {
             name: name.to_string(),
-            config: format!("{:08x}", crc32c::crc32c(&json)),
+            config: config.to_string(),
         }
     }
 
@@ -158,6 +157,13 @@ impl JobIdentity {
         }
         Ok(())
     }
+}
+
+/// The digest that names a run's configuration in its jobs' files: the CRC-32C of its JSON, in
+/// hex.
+pub fn config_digest<C: serde::Serialize + ?Sized>(config: &C) -> String {
+    let json = serde_json::to_vec(config).unwrap_or_default();
+    format!("{:08x}", crc32c::crc32c(&json))
 }
 
 /// Where one job keeps its state, and how often.
@@ -411,7 +417,7 @@ mod tests {
     #[test]
     fn rows_round_trip_bit_for_bit() {
         let rows = vec![rec(0, 0.1), rec(5000, 2.0 / 7.0)];
-        let id = JobIdentity::new("curriculum s0", &[1, 2]);
+        let id = JobIdentity::new("curriculum s0", &config_digest(&[1, 2]));
         let bytes = pack(&id, &rows, b"tail");
         let (back, rest): (Vec<Row>, _) = unpack(Path::new("x"), &bytes, Some(&id)).unwrap();
         assert_eq!(rest, b"tail");
@@ -479,13 +485,19 @@ mod tests {
     #[test]
     fn a_file_of_another_job_or_configuration_is_refused_and_the_first_format_read() {
         let tmp = tempfile::tempdir().unwrap();
-        let ours = JobIdentity::new("baselines 1 s0", &serde_json::json!({"steps": 400}));
+        let ours = JobIdentity::new(
+            "baselines 1 s0",
+            &config_digest(&serde_json::json!({"steps": 400})),
+        );
         let j = JobDir::new(tmp.path(), ours.clone(), 0);
         j.finish(&[rec(0, 0.5)]).unwrap();
         let marker = std::fs::read(j.done_path()).unwrap();
         let other_job = JobDir::new(
             tmp.path(),
-            JobIdentity::new("baselines 2 s0", &serde_json::json!({"steps": 400})),
+            JobIdentity::new(
+                "baselines 2 s0",
+                &config_digest(&serde_json::json!({"steps": 400})),
+            ),
             0,
         );
         std::fs::create_dir_all(&other_job.dir).unwrap();
@@ -493,7 +505,10 @@ mod tests {
         assert!(
             matches!(other_job.done::<Row>(), Err(Failure::Input(m)) if m.contains("another job (`baselines 1 s0`"))
         );
-        let other_run = JobIdentity::new("baselines 1 s0", &serde_json::json!({"steps": 600}));
+        let other_run = JobIdentity::new(
+            "baselines 1 s0",
+            &config_digest(&serde_json::json!({"steps": 600})),
+        );
         assert_ne!(other_run, ours);
         let moved = JobDir::new(tmp.path(), other_run, 0);
         assert!(

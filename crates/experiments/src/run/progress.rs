@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::Failure;
-use crate::run::jobs::{JOBS_FOLDER, JobDir, JobIdentity, safe_name};
+use crate::run::jobs::{JOBS_FOLDER, JobDir, JobIdentity, config_digest, safe_name};
 use crate::run::tensorboard::EventWriter;
 
 /// Where one job of a run writes besides its results.
@@ -33,8 +33,8 @@ pub struct Bars {
     multi: MultiProgress,
     events: Option<PathBuf>,
     jobs: Option<PathBuf>,
-    /// The configuration the jobs run under, as JSON (their state files name it).
-    config: serde_json::Value,
+    /// The digest of the configuration the jobs run under (their state files name it).
+    config: String,
 }
 
 impl Bars {
@@ -44,7 +44,7 @@ impl Bars {
             multi: MultiProgress::with_draw_target(ProgressDrawTarget::stderr()),
             events: None,
             jobs: None,
-            config: serde_json::Value::Null,
+            config: String::new(),
         }
     }
 
@@ -57,7 +57,7 @@ impl Bars {
             multi: self.multi.clone(),
             events: Some(folder.join(crate::run::folder::EVENTS)),
             jobs: Some(folder.join(JOBS_FOLDER)),
-            config: serde_json::to_value(config).unwrap_or_default(),
+            config: config_digest(config),
         }
     }
 
