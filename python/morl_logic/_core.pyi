@@ -106,7 +106,7 @@ class Agent:
         """Environment steps trained."""
     @property
     def world(self) -> str:
-        """The world it was trained in (``nav-12x12``, …)."""
+        """The world it was trained in (``nav-12x12``, ``four-room``, ``resource-gathering``)."""
     @property
     def objectives(self) -> int: ...
     @property
@@ -114,24 +114,31 @@ class Agent:
     @property
     def obs_dim(self) -> int: ...
     @property
+    def n_states(self) -> int:
+        """The number of states of its world's exact model (the length of ``policy``)."""
+    @property
     def n_cells(self) -> int:
-        """The number of cells of its map (the length of ``policy``)."""
+        """The number of cells of a navigation grid's map (``ValueError`` in a port)."""
     @property
     def obs(self) -> str:
         """Its observation kind, ``one-hot`` or ``coords`` (the ``obs=`` of its environment)."""
     @property
     def map_rows(self) -> list[str]:
-        """The navigation map it was trained on."""
-    def observation(self, cell: int) -> npt.NDArray[np.float32]:
-        """The observation of a cell, as the agent's environment gives it."""
+        """The navigation map it was trained on (``ValueError`` in a port)."""
+    def observation(self, state: int) -> npt.NDArray[np.float32]:
+        """The observation of a state (a grid's cell), as the agent's environment gives it."""
     def q_values(self, observation: Union[int, npt.ArrayLike], spec: Union[Spec, str]) -> npt.NDArray[np.float32]:
-        """Q-values of every action (``float32``, shape ``(n_actions,)``) at an observation (or cell)."""
+        """Q-values of every action (``float32``, shape ``(n_actions,)``) at an observation (or state)."""
     def act(self, observation: Union[int, npt.ArrayLike], spec: Union[Spec, str]) -> int:
-        """The greedy action at an observation (or cell) under ``spec``."""
+        """The greedy action at an observation (or state) under ``spec``."""
     def policy(self, spec: Union[Spec, str]) -> npt.NDArray[np.int64]:
-        """The greedy action of every cell (``int64``, shape ``(n_cells,)``)."""
+        """The greedy action of every state it reaches (``int64``, shape ``(n_states,)``, -1
+        where it never is; on a navigation grid every cell)."""
     def policy_arrows(self, spec: Union[Spec, str]) -> str:
-        """The greedy policy drawn on the map as arrows (as ``experiments query`` prints it)."""
+        """The greedy policy drawn on a navigation map as arrows (as ``experiments query``
+        prints it; ``ValueError`` in a port)."""
     def score(self, spec: Union[Spec, str], episodes: int = 100, seed: int = 0) -> dict[str, Any]:
         """Exact figures of the greedy policy, as ``experiments query --json`` prints them:
-        ``spec``, ``agent_step``, ``exact``, ``normalised``, ``sampled``, ``optimum``, ``random``."""
+        ``spec``, ``agent_step``, ``exact``, ``normalised``, ``sampled``, ``optimum``, ``random``,
+        then on a navigation grid ``policy`` and ``policy_arrows``, in a port ``env``,
+        ``reached_states`` and ``likely_path``."""

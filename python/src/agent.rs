@@ -1,41 +1,32 @@
-//! `morl_logic.Agent`: a trained logic agent loaded from an agent file (`agent::agentfile`), asked
-//! for actions, Q-values, policies and the exact scores that `experiments query` prints.
+//! `morl_logic.Agent`: a trained logic agent loaded from an agent file (`agent::agentfile`), in
+//! any world (a navigation grid or a port), asked for actions, Q-values, policies and the exact
+//! scores that `experiments query` prints (both through `agent::query`).
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
 use std::sync::{Mutex, MutexGuard};
 
-use agent::agentfile::{self, LoadedAgent};
+use agent::agentfile::{self, shipped};
 use agent::nets::host::argmax_rows;
-use agent::score::eval::LogicEval;
-use burn::tensor::{Device, Tensor, TensorData};
-use morl_env::{MoEnv, NavEnv, Oracle};
+use agent::query::QueryAgent;
+use burn::tensor::Device;
+use morl_env::{MoEnv, NavEnv, TabularModel};
 use numpy::{AllowTypeChange, PyArray1, PyArrayLike1};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
 use spec_lang::Spec;
 
 use crate::spec::{PySpec, spec_error};
-
-/// What a loaded agent needs to answer queries.
-struct Inner {
-    agent: LoadedAgent,
-    /// Its navigation world (the Python `Agent` takes navigation-grid agents).
-    nav: NavEnv,
-    eval: LogicEval,
-    oracle: Oracle,
-    device: Device,
-}
 
 /// A trained logic agent: `Agent.load("runs/zs/checkpoints/curriculum.ckpt")`.
 ///
 /// Specs are given as `Spec` or text; each must parse for the agent's objective count and fit
 /// its encoder's vocabulary (else `SpecError`). Observations are `float32` vectors as the
-/// agent's environment gives them (`observation(cell)`), or a cell index `row * N + col`.
+/// agent's environment gives them (`observation(state)`), or a state index (a navigation grid's
+/// cell `row * N + col`; a port's model state, its environment's `info["state"]`).
 #[pyclass(frozen, module = "morl_logic", name = "Agent")]
 pub struct PyAgent {
-    inner: Mutex<Inner>,
+    inner: Mutex<QueryAgent>,
     path: PathBuf,
 }
 
@@ -59,44 +50,12 @@ fn shipped_dir() -> PathBuf {
         .join("agents")
 }
 
-/// The shipped agents' names (`<name>.ckpt` in [`shipped_dir`]), sorted.
-fn shipped_names() -> Vec<String> {
-    let mut names: Vec<String> = std::fs::read_dir(shipped_dir())
-        .into_iter()
-        .flatten()
-        .flatten()
-        .filter_map(|e| {
-            e.file_name()
-                .into_string()
-                .ok()?
-                .strip_suffix(".ckpt")
-                .map(str::to_string)
-        })
-        .collect();
-    names.sort();
-    names
-}
-
-/// `path` itself, or for a bare name that is not a file (`"12x12-o3"`) the shipped agent of
-/// that name; an error lists the shipped agents.
-fn resolve(path: &Path) -> Result<PathBuf, String> {
-    let bare = path.components().count() == 1 && path.extension().is_none();
-    if path.exists() || !bare {
-        return Ok(path.to_path_buf());
-    }
-    let shipped = shipped_dir().join(format!("{}.ckpt", path.display()));
-    if shipped.is_file() {
-        return Ok(shipped);
-    }
-    Err(format!(
-        "`{}` is neither an agent file nor a shipped agent (shipped: {})",
-        path.display(),
-        shipped_names().join(", ")
-    ))
+fn value_error(e: impl std::fmt::Display) -> PyErr {
+    PyValueError::new_err(e.to_string())
 }
 
 impl PyAgent {
-    fn lock(&self) -> PyResult<MutexGuard<'_, Inner>> {
+    fn lock(&self) -> PyResult<MutexGuard<'_, QueryAgent>> {
         self.inner
             .lock()
             .map_err(|_| PyRuntimeError::new_err("the agent is unusable after an earlier error"))
@@ -106,7 +65,7 @@ impl PyAgent {
     fn spec_for(&self, py: Python<'_>, spec: &Bound<'_, PyAny>) -> PyResult<Spec> {
         let (objectives, vocab) = {
             let g = self.lock()?;
-            (g.agent.meta.objectives, g.agent.meta.vocab.clone())
+            (g.agent().meta.objectives, g.agent().meta.vocab.clone())
         };
         let s = PySpec::from_any(py, spec, Some(objectives))?;
         vocab
@@ -115,35 +74,39 @@ impl PyAgent {
         Ok(s.spec().clone())
     }
 
-    /// The observation vector of `observation` (an int cell or a float vector).
-    fn observation_of(&self, g: &Inner, observation: &Bound<'_, PyAny>) -> PyResult<Vec<f32>> {
-        let env = g.eval.env();
-        let d = env.obs_size();
-        if let Ok(cell) = observation.extract::<i64>() {
-            let n = env.n_cells();
-            let c = usize::try_from(cell)
+    /// The observation vector of `observation` (an int state or a float vector).
+    fn observation_of(&self, g: &QueryAgent, observation: &Bound<'_, PyAny>) -> PyResult<Vec<f32>> {
+        if let Ok(state) = observation.extract::<i64>() {
+            let n = g.agent().env.n_states();
+            let s = usize::try_from(state)
                 .ok()
-                .filter(|&c| c < n)
+                .filter(|&s| s < n)
                 .ok_or_else(|| {
-                    PyValueError::new_err(format!("cell {cell} is outside the map's {n} cells"))
+                    PyValueError::new_err(format!(
+                        "{} {state} is outside the world's {n} {}s",
+                        self.state_word(g),
+                        self.state_word(g)
+                    ))
                 })?;
-            let mut v = vec![0.0; d];
-            env.observe_cell(c, &mut v);
-            return Ok(v);
+            return g.observation(s).map_err(value_error);
         }
+        let d = g.agent().env.obs_dim();
         let arr: PyArrayLike1<'_, f32, AllowTypeChange> = observation.extract().map_err(|_| {
             PyValueError::new_err(format!(
-                "an observation is a cell index or a float vector of {d} values"
+                "an observation is a {} index or a float vector of {d} values",
+                self.state_word(g)
             ))
         })?;
-        let v = arr.as_array().to_vec();
-        if v.len() != d {
-            return Err(PyValueError::new_err(format!(
-                "the observation has {} values; this agent's observations have {d}",
-                v.len()
-            )));
+        Ok(arr.as_array().to_vec())
+    }
+
+    /// What a state index means: a navigation grid's `cell`, a port's `state`.
+    fn state_word(&self, g: &QueryAgent) -> &'static str {
+        if g.agent().env.as_nav().is_some() {
+            "cell"
+        } else {
+            "state"
         }
-        Ok(v)
     }
 
     fn q_of(
@@ -155,16 +118,18 @@ impl PyAgent {
         let spec = self.spec_for(py, spec)?;
         let g = self.lock()?;
         let obs = self.observation_of(&g, observation)?;
-        let tokens = g
-            .agent
-            .meta
-            .vocab
-            .encode_spec(&spec)
-            .map_err(|e| spec_error(py, &spec.to_string(), &e))?;
-        let d = obs.len();
-        let state = Tensor::<2>::from_data(TensorData::new(obs, [1, d]), &g.device);
-        let enc = g.agent.model.encode_specs(&[tokens], &g.device);
-        Ok(g.agent.model.q_values_pairs(state, enc))
+        g.q_values(&obs, &spec).map_err(value_error)
+    }
+
+    /// The navigation world, or a ValueError saying that `what` needs one.
+    fn nav<'a>(&self, g: &'a QueryAgent, what: &str) -> PyResult<&'a NavEnv> {
+        g.agent().env.as_nav().ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "{what} needs a navigation grid; this agent's world, `{}`, is a port whose \
+                 states are not cells (see `n_states`, and `score(spec)[\"likely_path\"]`)",
+                g.agent().env.name()
+            ))
+        })
     }
 }
 
@@ -175,31 +140,14 @@ impl PyAgent {
     /// corrupt or foreign file raises ValueError naming the path and the problem.
     #[staticmethod]
     fn load(py: Python<'_>, path: PathBuf) -> PyResult<PyAgent> {
-        let path = resolve(&path).map_err(PyValueError::new_err)?;
+        let path = shipped::resolve(&path, &shipped_dir()).map_err(PyValueError::new_err)?;
         let p = path.clone();
         let loaded = py.detach(move || {
             catch_unwind(AssertUnwindSafe(|| {
                 let device = Device::flex();
                 let agent = agentfile::load_read(&p, std::fs::read(&p), &device)
                     .map_err(|e| e.to_string())?;
-                let nav = agent.env.as_nav().cloned().ok_or_else(|| {
-                    format!(
-                        "{}: an agent trained in `{}`; Agent loads navigation-grid agents \
-                         (`experiments query` scores this one)",
-                        p.display(),
-                        agent.env.name()
-                    )
-                })?;
-                let eval = LogicEval::new(agent.model.clone(), &nav, &agent.meta.vocab, &device)
-                    .map_err(|e| format!("{}: {e}", p.display()))?;
-                let oracle = Oracle::new(&nav);
-                Ok::<_, String>(Inner {
-                    agent,
-                    nav,
-                    eval,
-                    oracle,
-                    device,
-                })
+                QueryAgent::new(agent, device).map_err(|e| format!("{}: {e}", p.display()))
             }))
         });
         match loaded {
@@ -219,76 +167,86 @@ impl PyAgent {
     /// describes them).
     #[staticmethod]
     fn shipped() -> Vec<String> {
-        shipped_names()
+        shipped::names(&shipped_dir())
     }
 
     /// The agent's label (`curriculum`, `no-curriculum`, …).
     #[getter]
     fn label(&self) -> PyResult<String> {
-        Ok(self.lock()?.agent.meta.label.clone())
+        Ok(self.lock()?.agent().meta.label.clone())
     }
 
     /// Environment steps trained.
     #[getter]
     fn step(&self) -> PyResult<usize> {
-        Ok(self.lock()?.agent.meta.step)
+        Ok(self.lock()?.agent().meta.step)
     }
 
-    /// The world it was trained in, `nav-NxN`.
+    /// The world it was trained in: `nav-NxN`, `four-room` or `resource-gathering` (its
+    /// Gymnasium id is `morl_logic/<world>-v0`).
     #[getter]
     fn world(&self) -> PyResult<String> {
-        let n = self.lock()?.nav.size();
-        Ok(format!("nav-{n}x{n}"))
+        Ok(self.lock()?.agent().env.name())
     }
 
     /// Number of objectives.
     #[getter]
     fn objectives(&self) -> PyResult<usize> {
-        Ok(self.lock()?.agent.meta.objectives)
+        Ok(self.lock()?.agent().meta.objectives)
     }
 
-    /// Number of actions (0 up, 1 down, 2 left, 3 right).
+    /// Number of actions (a navigation grid's: 0 up, 1 down, 2 left, 3 right).
     #[getter]
     fn n_actions(&self) -> PyResult<usize> {
-        Ok(self.lock()?.nav.n_actions())
+        Ok(self.lock()?.agent().env.n_actions())
     }
 
-    /// Number of cells of the map (the length of `policy`).
+    /// Number of states of its world's exact model (the length of `policy`; a navigation
+    /// grid's cells).
+    #[getter]
+    fn n_states(&self) -> PyResult<usize> {
+        Ok(self.lock()?.agent().env.n_states())
+    }
+
+    /// Number of cells of the map of a navigation grid (ValueError in a port).
     #[getter]
     fn n_cells(&self) -> PyResult<usize> {
-        Ok(self.lock()?.nav.n_cells())
+        let g = self.lock()?;
+        Ok(self.nav(&g, "n_cells")?.n_cells())
     }
 
     /// Length of an observation vector.
     #[getter]
     fn obs_dim(&self) -> PyResult<usize> {
-        Ok(self.lock()?.eval.env().obs_size())
+        Ok(self.lock()?.agent().env.obs_dim())
     }
 
     /// The kind of its observations (`one-hot`, `coords` or `one-hot+coords`): make its world with
     /// `gymnasium.make(f"morl_logic/{agent.world}-v0", objectives=agent.objectives, obs=agent.obs)`.
     #[getter]
     fn obs(&self) -> PyResult<String> {
-        Ok(self.lock()?.eval.env().obs_kind().to_string())
+        Ok(self.lock()?.agent().config.obs.to_string())
     }
 
-    /// The map rows it was trained on (`.` plain, `#` road, `H` hazard).
+    /// The map rows of a navigation grid (`.` plain, `#` road, `H` hazard; ValueError in a port).
     #[getter]
     fn map_rows(&self) -> PyResult<Vec<String>> {
-        Ok(self.lock()?.nav.map().rows())
+        let g = self.lock()?;
+        Ok(self.nav(&g, "map_rows")?.map().rows())
     }
 
-    /// The observation of `cell` (`row * N + col`) as the agent's environment gives it.
-    fn observation<'py>(&self, py: Python<'py>, cell: i64) -> PyResult<Bound<'py, PyArray1<f32>>> {
+    /// The observation of `state` (a navigation grid's cell `row * N + col`, a port's model
+    /// state) as the agent's environment gives it.
+    fn observation<'py>(&self, py: Python<'py>, state: i64) -> PyResult<Bound<'py, PyArray1<f32>>> {
         let g = self.lock()?;
-        let cell = cell.into_pyobject(py)?;
+        let state = state.into_pyobject(py)?;
         Ok(PyArray1::from_vec(
             py,
-            self.observation_of(&g, cell.as_any())?,
+            self.observation_of(&g, state.as_any())?,
         ))
     }
 
-    /// Q-values of every action at `observation` (a float vector or a cell index) under `spec`:
+    /// Q-values of every action at `observation` (a float vector or a state index) under `spec`:
     /// `float32`, shape `(n_actions,)`.
     fn q_values<'py>(
         &self,
@@ -299,7 +257,7 @@ impl PyAgent {
         Ok(PyArray1::from_vec(py, self.q_of(py, observation, spec)?))
     }
 
-    /// The greedy action at `observation` (a float vector or a cell index) under `spec` (the
+    /// The greedy action at `observation` (a float vector or a state index) under `spec` (the
     /// first of equal Q-values, as in `policy`).
     fn act(
         &self,
@@ -311,8 +269,9 @@ impl PyAgent {
         Ok(argmax_rows(&q, q.len())[0])
     }
 
-    /// The greedy policy under `spec`: the action of every cell (`int64`, shape `(n_cells,)`;
-    /// 0 up, 1 down, 2 left, 3 right), as `experiments query` computes it.
+    /// The greedy policy under `spec`: the action of every state it reaches from the start
+    /// (`int64`, shape `(n_states,)`, -1 where it never is; a navigation grid starts anywhere,
+    /// so there every cell has its action), as `experiments query` computes it.
     fn policy<'py>(
         &self,
         py: Python<'py>,
@@ -321,36 +280,38 @@ impl PyAgent {
         let spec = self.spec_for(py, spec)?;
         let g = self.lock()?;
         let p = g
-            .eval
             .policies(std::slice::from_ref(&spec))
-            .map_err(|e| PyValueError::new_err(e.to_string()))?
+            .map_err(value_error)?
             .remove(0);
-        Ok(PyArray1::from_vec(
-            py,
-            p.into_iter().map(|a| a as i64).collect(),
-        ))
+        let mut table = vec![-1i64; g.agent().env.n_states()];
+        for (s, a) in p.iter() {
+            table[s] = a as i64;
+        }
+        Ok(PyArray1::from_vec(py, table))
     }
 
-    /// The greedy policy under `spec` drawn on the map with arrows, one line per row (as
-    /// `experiments query` prints it).
+    /// The greedy policy under `spec` drawn on a navigation grid's map with arrows, one line per
+    /// row (as `experiments query` prints it; ValueError in a port).
     fn policy_arrows(&self, py: Python<'_>, spec: &Bound<'_, PyAny>) -> PyResult<String> {
         let spec = self.spec_for(py, spec)?;
         let g = self.lock()?;
+        let nav = self.nav(&g, "policy_arrows")?;
         let p = g
-            .eval
             .policies(std::slice::from_ref(&spec))
-            .map_err(|e| PyValueError::new_err(e.to_string()))?
+            .map_err(value_error)?
             .remove(0);
-        g.nav
-            .map()
-            .render_policy(&p)
-            .map_err(|e| PyValueError::new_err(e.to_string()))
+        let cells: Vec<usize> = (0..nav.n_cells())
+            .map(|c| p.action(c).unwrap_or(0))
+            .collect();
+        nav.map().render_policy(&cells).map_err(value_error)
     }
 
-    /// The greedy policy's scores under `spec`, as `experiments query --json` prints them: `spec`
-    /// (canonical), `agent_step`, `exact` (expected episode score, from the exact model),
+    /// The greedy policy's scores under `spec`, the object `experiments query --json` prints:
+    /// `spec` (canonical), `agent_step`, `exact` (expected episode score, from the exact model),
     /// `normalised` (`(exact - random) / (optimum - random)`: 1 optimal, 0 random), `sampled`
-    /// (mean of `episodes` seeded episodes), `optimum`, `random`, `policy`, `policy_arrows`.
+    /// (mean of `episodes` seeded episodes), `optimum`, `random`; then on a navigation grid
+    /// `policy` and `policy_arrows`, in a port `env`, `reached_states` and `likely_path` (each
+    /// step's `observation`, `action`, `reward`, `terminated`).
     #[pyo3(signature = (spec, episodes = 100, seed = 0))]
     fn score<'py>(
         &self,
@@ -358,47 +319,28 @@ impl PyAgent {
         spec: &Bound<'py, PyAny>,
         episodes: usize,
         seed: u64,
-    ) -> PyResult<Bound<'py, PyDict>> {
+    ) -> PyResult<Bound<'py, PyAny>> {
         let spec = self.spec_for(py, spec)?;
-        let g = self.lock()?;
-        let one = std::slice::from_ref(&spec);
-        let rec = g
-            .eval
-            .evaluate(one, &g.oracle, g.agent.meta.step, episodes, seed)
-            .map_err(|e| PyValueError::new_err(e.to_string()))?
-            .remove(0);
-        let policy = g
-            .eval
-            .policies(one)
-            .map_err(|e| PyValueError::new_err(e.to_string()))?
-            .remove(0);
-        let arrows = g
-            .nav
-            .map()
-            .render_policy(&policy)
-            .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        let d = PyDict::new(py);
-        d.set_item("spec", spec.to_string())?;
-        d.set_item("agent_step", g.agent.meta.step)?;
-        d.set_item("exact", rec.exact)?;
-        d.set_item("normalised", rec.normalised)?;
-        d.set_item("sampled", rec.sampled)?;
-        d.set_item("optimum", rec.optimum)?;
-        d.set_item("random", rec.random)?;
-        d.set_item("policy", policy)?;
-        d.set_item("policy_arrows", arrows.lines().collect::<Vec<_>>())?;
-        Ok(d)
+        let json = {
+            let g = self.lock()?;
+            let ans = g.answer(&spec, episodes, seed).map_err(value_error)?;
+            g.answer_json(&spec, &ans).map_err(value_error)?
+        };
+        // Through JSON text, so that the numbers are those `query --json` prints, to the bit.
+        py.import("json")?
+            .call_method1("loads", (json.to_string(),))
     }
 
     fn __repr__(&self) -> PyResult<String> {
         let g = self.lock()?;
-        let n = g.nav.size();
+        let ag = g.agent();
         Ok(format!(
-            "Agent({:?}: {} after {} steps, nav-{n}x{n} with {} objectives)",
+            "Agent({:?}: {} after {} steps, {} with {} objectives)",
             self.path.display().to_string(),
-            g.agent.meta.label,
-            g.agent.meta.step,
-            g.agent.meta.objectives
+            ag.meta.label,
+            ag.meta.step,
+            ag.env.name(),
+            ag.meta.objectives
         ))
     }
 }

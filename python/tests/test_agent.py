@@ -19,7 +19,7 @@ def test_loaded_agent_describes_itself(agent):
     assert agent.world == "nav-5x5"
     assert agent.objectives == 3
     assert agent.n_actions == 4
-    assert agent.n_cells == 25
+    assert agent.n_cells == 25 == agent.n_states
     assert len(agent.map_rows) == 5
     assert agent.step > 0
 
@@ -106,13 +106,50 @@ def test_agent_acts_in_its_gymnasium_world(agent):
         done = terminated or truncated
 
 
-def test_an_agent_of_a_port_is_refused_by_name(tmp_path):
+@pytest.fixture(scope="module")
+def port_agent_file(tmp_path_factory):
+    """The curriculum agent of `zero-shot --quick --env resource-gathering`."""
     from conftest import run_cli
 
-    out = tmp_path / "zs-rg"
+    out = tmp_path_factory.mktemp("zs-rg")
     run_cli("zero-shot", "--quick", "--env", "resource-gathering", "--out", str(out))
-    with pytest.raises(ValueError, match="resource-gathering"):
-        Agent.load(out / "checkpoints" / "curriculum.ckpt")
+    return out / "checkpoints" / "curriculum.ckpt"
+
+
+def test_an_agent_of_a_port_answers_as_the_cli(port_agent_file):
+    import gymnasium as gym
+
+    import morl_logic  # noqa: F401
+
+    agent = Agent.load(port_agent_file)
+    assert agent.world == "resource-gathering" and agent.objectives == 3
+    assert "resource-gathering" in repr(agent)
+    spec = "o1 & !o3"
+    ours = agent.score(spec, episodes=5, seed=2)
+    assert ours == query_json(port_agent_file, spec, episodes=5, seed=2)
+    assert ours["env"] == "resource-gathering" and ours["reached_states"] >= 1
+    assert all(set(s) == {"observation", "action", "reward", "terminated"} for s in ours["likely_path"])
+    # The policy has an action on each state it reaches (-1 elsewhere); acting in the world's
+    # Gymnasium environment from its start follows it.
+    policy = agent.policy(spec)
+    assert policy.shape == (agent.n_states,) and policy.dtype == np.int64
+    assert (policy >= 0).sum() == ours["reached_states"]
+    env = gym.make(f"morl_logic/{agent.world}-v0", obs=agent.obs)
+    obs, info = env.reset(seed=0)
+    done = False
+    while not done:
+        action = agent.act(obs, spec)
+        assert action == policy[info["state"]] == agent.act(info["state"], spec)
+        obs, _, terminated, truncated, info = env.step(action)
+        done = terminated or truncated
+    # What only a map of cells has is refused by name.
+    for what in ("n_cells", "map_rows"):
+        with pytest.raises(ValueError, match="resource-gathering"):
+            getattr(agent, what)
+    with pytest.raises(ValueError, match="port"):
+        agent.policy_arrows(spec)
+    with pytest.raises(ValueError, match="outside"):
+        agent.act(agent.n_states, spec)
 
 
 def test_shipped_agents_load_by_name():

@@ -16,7 +16,7 @@ use std::time::Instant;
 
 use agent::learn::config::{CurriculumConfig, TrainConfig};
 use agent::learn::train::{Logic, Trainer};
-use agent::score::eval::summarise;
+use agent::score::record::summarise;
 use agent::score::scoring::Scorer;
 use burn::tensor::Device;
 use morl_env::{MoEnv, Outcome, TabularModel};
@@ -110,11 +110,7 @@ impl TabularModel for Corridor {
         rewards: &mut Vec<f32>,
     ) {
         let (next, r, terminated) = Self::transition(state, action);
-        out.push(Outcome {
-            next,
-            prob: 1.0,
-            terminated,
-        });
+        out.push(Outcome::certain(next, terminated));
         rewards.extend_from_slice(&r);
     }
     fn observe_state(&self, state: usize, obs: &mut [f32]) {

@@ -14,7 +14,8 @@ use std::time::Instant;
 
 use agent::learn::config::TrainConfig;
 use agent::learn::train::{Logic, Trainer};
-use agent::score::eval::{LogicEval, summarise};
+use agent::score::record::summarise;
+use agent::score::scoring::Scorer;
 use burn::tensor::Device;
 use morl_env::{GridMap, NavEnv, Oracle};
 use spec_lang::Vocab;
@@ -96,6 +97,7 @@ fn main() {
     let vocab = Vocab::new(k);
     let logic = Logic::new(&set.train, &vocab).expect("specs");
     let mut trainer = Trainer::new(&env, logic, &cfg, &device).expect("trainer");
+    let scorer = Scorer::new(env.clone()).expect("scorer");
     let start = Instant::now();
     let mut done = 0;
     while done < cfg.total_steps {
@@ -103,8 +105,12 @@ fn main() {
         trainer.run(chunk, &mut |_| {}).expect("training");
         done += chunk;
         let train_s = start.elapsed().as_secs_f64();
-        let ev = LogicEval::new(trainer.model(), &env, &vocab, &device).expect("evaluator");
-        let recs = ev.evaluate(&test, &oracle, done, 0, 0).expect("evaluation");
+        let policies = scorer
+            .logic_policies(&trainer.model(), &vocab, &test, &device)
+            .expect("policies");
+        let recs = scorer
+            .score(&test, &policies, done, 0, 0)
+            .expect("evaluation");
         let s = summarise(&recs);
         let p = trainer.progress();
         println!(

@@ -273,6 +273,55 @@ pub fn load_read(
     load_bytes(&bytes, device).map_err(named)
 }
 
+/// The shipped agents: the `<name>.ckpt` files of one folder, found by name. The only place this
+/// crate touches the file system (it lists and probes that folder, read-only), so that the CLI and
+/// the Python package find shipped agents the same way.
+pub mod shipped {
+    use std::path::{Path, PathBuf};
+
+    /// The names of the agents in `dir` (`<name>.ckpt`), sorted; none if it cannot be read.
+    pub fn names(dir: &Path) -> Vec<String> {
+        let mut names: Vec<String> = std::fs::read_dir(dir)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .filter_map(|e| {
+                let name = e.file_name().into_string().ok()?;
+                name.strip_suffix(".ckpt").map(str::to_string)
+            })
+            .collect();
+        names.sort();
+        names
+    }
+
+    /// The file an agent argument names: `arg` itself when it exists or is not a bare name (one
+    /// path component, no extension: the loader then names a missing file), else the shipped
+    /// agent `dir/<arg>.ckpt`.
+    ///
+    /// # Errors
+    /// A bare name that is no shipped agent, in words that list those that are.
+    pub fn resolve(arg: &Path, dir: &Path) -> Result<PathBuf, String> {
+        let bare = arg.components().count() == 1 && arg.extension().is_none();
+        if arg.exists() || !bare {
+            return Ok(arg.to_path_buf());
+        }
+        let shipped = dir.join(format!("{}.ckpt", arg.display()));
+        if shipped.is_file() {
+            return Ok(shipped);
+        }
+        let names = names(dir);
+        Err(format!(
+            "`{}` is neither an agent file nor a shipped agent (shipped: {})",
+            arg.display(),
+            if names.is_empty() {
+                "none".to_string()
+            } else {
+                names.join(", ")
+            }
+        ))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -7,14 +7,16 @@
 //!   the schedules and the length curriculum, the host Adam, one DQN step ([`learn::update`]),
 //!   THE training loop ([`learn::train`], over any `morl_env::MoEnv` and any conditioning) and
 //!   its checkpoints.
-//! - [`score`]: greedy policies and exact scores — in the navigation worlds ([`score::eval`])
-//!   and in any tabular world ([`score::scoring`]).
+//! - [`score`]: greedy policies and their exact scores in any tabular world
+//!   ([`score::scoring`]; the records in [`score::record`]).
 //! - [`agentfile`]: trained-agent files (metadata + checkpoint), shared by the CLI and Python.
+//! - [`query`]: a loaded agent asked about any spec: scores, greedy policy, most likely path.
 
 pub mod agentfile;
 pub mod error;
 pub mod learn;
 pub mod nets;
+pub mod query;
 pub mod score;
 
 pub use error::{Error, Result};

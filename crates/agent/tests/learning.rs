@@ -2,9 +2,10 @@
 
 use agent::learn::config::{CurriculumConfig, TrainConfig};
 use agent::learn::train::{Baselines, Logic, LogicTrainer, SingleSpec, Trainer};
-use agent::score::eval::{LogicEval, evaluate_baselines, plain_policy, summarise};
+use agent::score::record::summarise;
+use agent::score::scoring::Scorer;
 use burn::tensor::Device;
-use morl_env::{GridMap, NavEnv, ObsKind, Oracle};
+use morl_env::{GridMap, NavEnv, ObsKind};
 use spec_lang::{Vocab, parse};
 
 fn env5() -> NavEnv {
@@ -30,7 +31,7 @@ fn cfg5(seed: u64, steps: usize) -> TrainConfig {
 #[test]
 fn single_spec_dqn_reaches_09_on_5x5() {
     let env = env5();
-    let oracle = Oracle::new(&env);
+    let scorer = Scorer::new(env.clone()).unwrap();
     let dev = Device::flex();
     let texts = ["o1", "o2", "o1 >= .5 & o2", "!o1 | o2 <= .5"];
     let specs: Vec<_> = texts.iter().map(|t| parse(t).unwrap()).collect();
@@ -39,7 +40,8 @@ fn single_spec_dqn_reaches_09_on_5x5() {
     // Several baselines trained together (one batched network).
     let mut b = Trainer::new(&env, Baselines::new(&specs).unwrap(), &cfg, &dev).unwrap();
     b.run(cfg.total_steps, &mut |_| {}).unwrap();
-    let recs = evaluate_baselines(&b, &oracle, 50, 1).unwrap();
+    let policies = scorer.batched_policies(&b.model(), &dev).unwrap();
+    let recs = scorer.score(&specs, &policies, b.step(), 50, 1).unwrap();
     for r in &recs {
         eprintln!(
             "baseline {:<20} normalised {:.3} (exact {:.2}, opt {:.2})",
@@ -51,8 +53,10 @@ fn single_spec_dqn_reaches_09_on_5x5() {
     // The plain single-spec trainer on its own.
     let mut t = Trainer::new(&env, SingleSpec::new(&specs[2]), &cfg, &dev).unwrap();
     t.run(cfg.total_steps, &mut |_| {}).unwrap();
-    let policy = plain_policy(&t.model(), &env, &dev).unwrap();
-    let s = oracle.scores(&specs[2], &policy);
+    let policy = scorer.plain_policy(&t.model(), &dev).unwrap();
+    let s = &scorer
+        .score(&specs[2..3], &[policy], t.step(), 0, 0)
+        .unwrap()[0];
     eprintln!("dqn {} normalised {:.3}", specs[2], s.normalised);
     assert!(s.normalised >= 0.9, "{s:?}");
 }
@@ -60,7 +64,7 @@ fn single_spec_dqn_reaches_09_on_5x5() {
 #[test]
 fn logic_agent_generalises_to_unseen_specs_on_5x5() {
     let env = env5();
-    let oracle = Oracle::new(&env);
+    let scorer = Scorer::new(env.clone()).unwrap();
     let dev = Device::flex();
     let vocab = Vocab::new(2);
     let set = spec_lang::spec_set(2, 5_000, 3);
@@ -85,8 +89,10 @@ fn logic_agent_generalises_to_unseen_specs_on_5x5() {
     let logic = Logic::new(&set.train, &vocab).unwrap();
     let mut t = Trainer::new(&env, logic, &cfg, &dev).unwrap();
     t.run(cfg.total_steps, &mut |_| {}).unwrap();
-    let ev = LogicEval::new(t.model(), &env, &vocab, &dev).unwrap();
-    let recs = ev.evaluate(&test, &oracle, t.step(), 20, 9).unwrap();
+    let policies = scorer
+        .logic_policies(&t.model(), &vocab, &test, &dev)
+        .unwrap();
+    let recs = scorer.score(&test, &policies, t.step(), 20, 9).unwrap();
     let s = summarise(&recs);
     eprintln!(
         "logic agent on {} unseen specs: mean {:.3} median {:.3} min {:.3}",
@@ -105,11 +111,11 @@ fn logic_agent_generalises_to_unseen_specs_on_5x5() {
     };
     let mut w = LogicTrainer::warm_start(t.model(), &env, spec, &vocab, &wcfg, &dev).unwrap();
     w.run(2_000, &mut |_| {}).unwrap();
-    let ev = LogicEval::new(w.model(), &env, &vocab, &dev).unwrap();
-    let after = ev
-        .evaluate(std::slice::from_ref(spec), &oracle, w.step(), 0, 0)
-        .unwrap()[0]
-        .normalised;
+    let one = std::slice::from_ref(spec);
+    let policies = scorer
+        .logic_policies(&w.model(), &vocab, one, &dev)
+        .unwrap();
+    let after = scorer.score(one, &policies, w.step(), 0, 0).unwrap()[0].normalised;
     eprintln!("warm start on {spec}: {before:.3} -> {after:.3}");
     assert!(after >= 0.9_f64.min(before) - 0.05, "{before} -> {after}");
 }

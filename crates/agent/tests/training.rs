@@ -7,7 +7,6 @@ use agent::learn::train::{
     BaselineTrainer, Baselines, Linear, Logic, LogicTrainer, SingleSpec, Trainer,
 };
 use agent::nets::model::LogicQ;
-use agent::score::eval::{LogicEval, observation_table};
 use burn::tensor::Device;
 use burn::tensor::{Tensor, TensorData};
 use morl_env::{GridMap, MoEnv, NavEnv, ObsKind};
@@ -41,10 +40,25 @@ fn small_cfg(seed: u64) -> TrainConfig {
     }
 }
 
+/// The observation of every cell, row-major `[n_cells × obs_size]`.
+fn observation_table(env: &NavEnv) -> Vec<f32> {
+    let s = env.obs_size();
+    let mut obs = vec![0.0f32; env.n_cells() * s];
+    for (c, row) in obs.chunks_exact_mut(s).enumerate() {
+        env.observe_cell(c, row);
+    }
+    obs
+}
+
 /// Q-values of every cell under a few specs: equal weights give equal values, bit for bit.
 fn fingerprint(m: LogicQ) -> Vec<f32> {
-    let ev = LogicEval::new(m, &env(), &Vocab::new(2), &Device::flex()).unwrap();
-    ev.q_tables(&specs()[..5]).unwrap().concat()
+    let dev = Device::flex();
+    let vocab = Vocab::new(2);
+    let tokens: Vec<Vec<u32>> = specs()[..5]
+        .iter()
+        .map(|s| vocab.encode_spec(s).unwrap())
+        .collect();
+    m.q_values_pairs(states(&dev), m.encode_specs(&tokens, &dev))
 }
 
 fn states(dev: &Device) -> Tensor<2> {

@@ -30,9 +30,20 @@ pub fn cause(e: &io::Error) -> String {
 /// The text of a file the user pointed at; a failure is an input error naming the path and the
 /// cause.
 pub fn read_text(path: &Path) -> Result<String, Failure> {
+    read_text_of("", path)
+}
+
+/// [`read_text`] of a file the error calls `what` (`cannot read config <path>`; `""`: the path
+/// alone).
+pub fn read_text_of(what: &str, path: &Path) -> Result<String, Failure> {
     fs::read_to_string(path).map_err(|e| {
+        let what = if what.is_empty() {
+            String::new()
+        } else {
+            format!("{what} ")
+        };
         Failure::input(format!(
-            "error: cannot read {}: {}",
+            "error: cannot read {what}{}: {}",
             path.display(),
             cause(&e)
         ))

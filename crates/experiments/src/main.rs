@@ -18,6 +18,7 @@ mod files;
 mod inputs;
 mod results;
 mod run;
+mod server;
 
 use std::process::ExitCode;
 
@@ -45,7 +46,7 @@ macro_rules! experiments {
         /// The experiments of the paper, each run directly or split into jobs by `plan`.
         #[derive(Subcommand, Debug)]
         enum Experiments {
-            $($(#[doc = $doc])* $variant(<$exp as Experiment>::Args),)*
+            $($(#[doc = $doc])* $variant(experiment::ExperimentArgs<<$exp as Experiment>::Args>),)*
         }
 
         impl Experiments {
@@ -62,6 +63,22 @@ macro_rules! experiments {
                     $(Experiments::$variant(a) => experiment::plan::<$exp>(a, engines),)*
                 }
             }
+        }
+
+        /// The experiments' names, as their config.json records them.
+        const EXPERIMENT_NAMES: &[&str] = &[$(<<$exp as Experiment>::Config as ExperimentConfig>::NAME,)*];
+
+        /// Redraws the figures of the run in `dir` of the experiment `name` (its config.json's
+        /// `config` is `config`); `None` if no experiment has that name.
+        fn replot(
+            name: &str,
+            dir: &std::path::Path,
+            config: serde_json::Value,
+        ) -> Option<Result<Vec<std::path::PathBuf>, Failure>> {
+            $(if name == <<$exp as Experiment>::Config as ExperimentConfig>::NAME {
+                return Some(experiment::replot::<$exp>(dir, config));
+            })*
+            None
         }
 
         /// Runs a stage of the planned run in `dir`, by the experiment its config.json records.
@@ -122,6 +139,9 @@ enum Command {
     Report(commands::report::ReportArgs),
     /// Throughput figures: environment steps, oracle solves, spec evaluations, training.
     Bench(commands::bench::BenchArgs),
+    /// The playground: a web page to type a spec and see the agent's policy beside the optimal
+    /// one, with exact scores, and its JSON API (`--port 0`: any free port).
+    Serve(commands::serve::ServeArgs),
     /// Split a run into independent jobs for a cluster: `plan <experiment> [its flags] --out DIR`
     /// writes the run folder's config.json, DIR/jobs.jsonl (one job per line: id, name, command
     /// line) and DIR/commands.txt (for GNU parallel), and with --slurm / --k8s the files of those
@@ -178,8 +198,15 @@ fn main() -> ExitCode {
         Command::Encodings(a) => commands::agent::run_encodings(a),
         Command::Query(a) => commands::agent::run_query(a),
         Command::Agents(c) => commands::agents::run_agents(c),
-        Command::Report(a) => commands::report::run(a),
+        Command::Report(a) => commands::report::run(
+            a,
+            &commands::report::Experiments {
+                names: EXPERIMENT_NAMES,
+                replot,
+            },
+        ),
         Command::Bench(a) => commands::bench::run(a),
+        Command::Serve(a) => commands::serve::run(a),
         Command::Plan(p) => p
             .engines
             .check()

@@ -2,34 +2,20 @@
 //! test of every subcommand at `--quick` scale (checking the files each promises), and
 //! reproducibility of a run from its seed.
 
+mod common;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_experiments"))
-}
-
-fn run(args: &[&str]) -> Output {
-    bin()
-        .args(args)
-        .output()
-        .expect("the experiments binary runs")
-}
-
-fn ok(args: &[&str]) -> String {
-    let out = run(args);
-    assert!(
-        out.status.success(),
-        "{args:?} failed: {}\n{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout).unwrap()
-}
+use common::{input_error, ok, quick_with_config, run};
 
 fn json(args: &[&str]) -> serde_json::Value {
     let text = ok(args);
     serde_json::from_str(text.trim()).unwrap_or_else(|e| panic!("{args:?}: {e}: {text}"))
+}
+
+/// `query --agent AGENT SPEC --json`.
+fn query(agent: &str, spec: &str) -> serde_json::Value {
+    json(&["query", "--agent", agent, spec, "--json"])
 }
 
 #[test]
@@ -81,14 +67,11 @@ fn bad_specs_exit_2_with_a_caret_and_distinct_messages() {
     ];
     let mut first_lines = Vec::new();
     for args in cases {
-        let out = run(args);
-        assert_eq!(out.status.code(), Some(2), "{args:?}");
-        let err = String::from_utf8_lossy(&out.stderr).into_owned();
+        let err = input_error(args);
         assert!(
             err.contains('^') || err.contains('|'),
             "{args:?}: no caret in\n{err}"
         );
-        assert!(!err.contains("panicked"), "{err}");
         first_lines.push(err.lines().next().unwrap_or_default().to_string());
     }
     let mut unique = first_lines.clone();
@@ -115,22 +98,12 @@ fn huge_and_deep_inputs_do_not_crash() {
 
 #[test]
 fn bad_rewards_and_maps_are_input_errors() {
-    let out = run(&["spec", "eval", "o1", "--reward", "1.5"]);
-    assert_eq!(out.status.code(), Some(2));
+    input_error(&["spec", "eval", "o1", "--reward", "1.5"]);
     let dir = tempfile::tempdir().unwrap();
     let map = dir.path().join("bad.txt");
     std::fs::write(&map, "...\n.x.\n..H\n").unwrap();
-    let out = run(&[
-        "oracle",
-        "--map",
-        map.to_str().unwrap(),
-        "--objectives",
-        "2",
-        "--spec",
-        "o1",
-    ]);
-    assert_eq!(out.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&out.stderr);
+    let map = map.to_str().unwrap();
+    let err = input_error(&["oracle", "--map", map, "--objectives", "2", "--spec", "o1"]);
     assert!(err.contains("line 2") && err.contains("column 2"), "{err}");
 }
 
@@ -248,21 +221,13 @@ fn every_experiment_runs_at_quick_scale() {
     assert!(q["optimum"].as_f64().unwrap() > q["random"].as_f64().unwrap());
     assert_figure(&p("q"), "query");
     // Any constant in [0, 1] is read by value, off the tenths grid too.
-    let q = json(&[
-        "query",
-        "--agent",
-        ckpt.to_str().unwrap(),
-        "o1 >= .55",
-        "--json",
-    ]);
+    let q = query(ckpt.to_str().unwrap(), "o1 >= .55");
     assert_eq!(q["spec"], "o1 >= .55");
     assert!(q["normalised"].as_f64().unwrap().is_finite());
     // A spec the agent cannot take: the spec-lang error with a caret, exit code 2.
-    let bad = run(&["query", "--agent", ckpt.to_str().unwrap(), "o1 >= 1.5"]);
-    assert_eq!(bad.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&bad.stderr).contains('^'));
-    let bad = run(&["query", "--agent", s("zs/config.json").as_str(), "o1"]);
-    assert_eq!(bad.status.code(), Some(2));
+    let err = input_error(&["query", "--agent", ckpt.to_str().unwrap(), "o1 >= 1.5"]);
+    assert!(err.contains('^'));
+    input_error(&["query", "--agent", s("zs/config.json").as_str(), "o1"]);
     // A corrupt agent file (cut short, 16 bytes of 0xFF in the middle, one bit flipped in the
     // weights, a trailing byte, an edited step count) is bad input: exit code 2 with a message
     // naming the file and the problem, never a panic.
@@ -295,12 +260,9 @@ fn every_experiment_runs_at_quick_scale() {
     ] {
         let path = p("zs").join(name);
         std::fs::write(&path, body).unwrap();
-        let bad = run(&["query", "--agent", path.to_str().unwrap(), "o1"]);
-        let err = String::from_utf8_lossy(&bad.stderr);
-        assert_eq!(bad.status.code(), Some(2), "{name}: {err}");
+        let err = input_error(&["query", "--agent", path.to_str().unwrap(), "o1"]);
         assert!(err.contains(path.to_str().unwrap()), "{name}: {err}");
         assert!(err.contains(why), "{name}: {err}");
-        assert!(!err.contains("panicked"), "{name}: {err}");
     }
     // An agent file of another kind, well formed, is refused by name.
     meta.kind = "linear".into();
@@ -310,19 +272,15 @@ fn every_experiment_runs_at_quick_scale() {
         agent::agentfile::to_bytes(&meta, &ck).unwrap(),
     )
     .unwrap();
-    let bad = run(&["query", "--agent", foreign_ckpt.to_str().unwrap(), "o1"]);
-    let err = String::from_utf8_lossy(&bad.stderr);
-    assert_eq!(bad.status.code(), Some(2), "{err}");
+    let err = input_error(&["query", "--agent", foreign_ckpt.to_str().unwrap(), "o1"]);
     assert!(err.contains("not a logic agent"), "{err}");
+    // The commands that read the agent file: `CMD --quick FLAG <agent file> --out <folder OUT>`.
+    let agent_file = ckpt.to_str().unwrap();
+    let with_agent = |cmd: &str, flag: &str, out: &str| {
+        ok(&[cmd, "--quick", flag, agent_file, "--out", &s(out)]);
+    };
 
-    ok(&[
-        "warm-start",
-        "--quick",
-        "--from",
-        ckpt.to_str().unwrap(),
-        "--out",
-        &s("ws"),
-    ]);
+    with_agent("warm-start", "--from", "ws");
     assert_run_folder(&p("ws"));
     assert_figure(&p("ws"), "warm-start-normalised");
 
@@ -349,14 +307,7 @@ fn every_experiment_runs_at_quick_scale() {
     assert_figure(&p("grid"), "grid-sampled");
     assert_figure(&p("grid"), "grid-normalised");
 
-    ok(&[
-        "policies",
-        "--quick",
-        "--agent",
-        ckpt.to_str().unwrap(),
-        "--out",
-        &s("pol"),
-    ]);
+    with_agent("policies", "--agent", "pol");
     assert_run_folder(&p("pol"));
     assert_figure(&p("pol"), "policies");
     let pol: serde_json::Value =
@@ -368,14 +319,7 @@ fn every_experiment_runs_at_quick_scale() {
         "the paper's three specs by default"
     );
 
-    ok(&[
-        "encodings",
-        "--quick",
-        "--agent",
-        ckpt.to_str().unwrap(),
-        "--out",
-        &s("enc"),
-    ]);
+    with_agent("encodings", "--agent", "enc");
     for f in ["interpolation", "tsne", "equivalent"] {
         assert_figure(&p("enc"), f);
     }
@@ -421,9 +365,7 @@ fn every_experiment_runs_at_quick_scale() {
         }
     }
     // A run whose figures do not come from metrics.csv is refused by name, nothing written.
-    let bad = run(&["report", "--replot", &s("pol")]);
-    let err = String::from_utf8_lossy(&bad.stderr);
-    assert_eq!(bad.status.code(), Some(2), "{err}");
+    let err = input_error(&["report", "--replot", &s("pol")]);
     assert!(err.contains("not `policies`"), "{err}");
     assert!(!p("pol").join("report.md").exists());
 
@@ -480,29 +422,14 @@ fn a_config_file_sets_fields_and_typos_are_errors() {
     )
     .unwrap();
     let out = dir.path().join("run");
-    ok(&[
-        "zero-shot",
-        "--quick",
-        "--config",
-        cfg.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    ok(&quick_with_config(&cfg, &out));
     let rec: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap()).unwrap();
     assert_eq!(rec["config"]["test_specs"], 2);
     assert_eq!(rec["config"]["train"]["gamma"], 0.9);
     std::fs::write(&cfg, "tset_specs = 2\n").unwrap();
-    let bad = run(&[
-        "zero-shot",
-        "--quick",
-        "--config",
-        cfg.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert_eq!(bad.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&bad.stderr).contains("tset_specs"));
+    let err = input_error(&quick_with_config(&cfg, &out));
+    assert!(err.contains("tset_specs"));
 }
 
 #[test]
@@ -544,7 +471,7 @@ fn the_mo_gymnasium_worlds_run_by_name() {
     // Its agent answers `query` with exact scores, and warm-starts in its own world.
     let ckpt = dir.join("checkpoints/curriculum.ckpt");
     let c = ckpt.to_str().unwrap();
-    let q = json(&["query", "--agent", c, "o2 & -o3", "--json"]);
+    let q = query(c, "o2 & -o3");
     assert_eq!(q["env"], "resource-gathering", "{q}");
     let norm = q["normalised"].as_f64().unwrap();
     assert!(norm.is_finite() && norm <= 1.0 + 1e-9, "{q}");
@@ -559,8 +486,8 @@ fn the_mo_gymnasium_worlds_run_by_name() {
         ws.to_str().unwrap(),
     ]);
     assert_run_folder(&ws);
-    // `query --plot` and `policies` draw the agent's path on the port's map; `encodings`, which
-    // draws the navigation grid cell by cell, refuses it by name.
+    // `query --plot`, `policies` and `encodings` draw the agent's most likely paths on the
+    // port's map.
     let drawn = tmp.path().join("drawn");
     ok(&[
         "query",
@@ -591,20 +518,33 @@ fn the_mo_gymnasium_worlds_run_by_name() {
         !drawn[0]["likely_path"].as_array().unwrap().is_empty(),
         "{drawn}"
     );
-    let o = tmp.path().join("refused");
-    let args = [
+    let enc = tmp.path().join("enc-rg");
+    ok(&[
         "encodings",
         "--agent",
         c,
         "--quick",
         "--out",
-        o.to_str().unwrap(),
-    ];
-    let out = run(&args);
-    assert_eq!(out.status.code(), Some(2), "{args:?}");
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("resource-gathering"), "{args:?}: {err}");
-    assert!(!o.exists(), "{args:?} wrote {}", o.display());
+        enc.to_str().unwrap(),
+    ]);
+    for figure in ["interpolation.png", "tsne.png", "equivalent.png"] {
+        assert!(enc.join(figure).is_file(), "encodings drew no {figure}");
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(enc.join("summary.json")).unwrap()).unwrap();
+    let diff = summary["equivalent_value_max_abs_diff"].as_f64().unwrap();
+    assert!(diff.is_finite() && diff >= 0.0, "{summary}");
+    // `env show` draws a port's map, one panel per objective.
+    let shown = tmp.path().join("shown");
+    ok(&[
+        "env",
+        "show",
+        "--env",
+        "four-room",
+        "--out",
+        shown.to_str().unwrap(),
+    ]);
+    assert!(shown.join("env-four-room.png").is_file() && shown.join("env-four-room.svg").is_file());
     // The linear agent against the logic agent, both scored exactly by the tabular oracle.
     let lin = tmp.path().join("lin-rg");
     ok(&[
@@ -619,10 +559,9 @@ fn the_mo_gymnasium_worlds_run_by_name() {
     let rows = std::fs::read_to_string(lin.join("metrics.csv")).unwrap();
     assert!(rows.contains("linear (scored by weights)"), "{rows}");
     assert!(rows.contains("logic (scored by logic)"), "{rows}");
-    // Bad names and commands that only draw grids are input errors naming the problem.
+    // Bad names and missing files are input errors naming the problem.
     for args in [
         &["oracle", "--env", "mars", "--spec", "o1"][..],
-        &["env", "show", "--env", "four-room"],
         &[
             "zero-shot",
             "--quick",
@@ -632,9 +571,7 @@ fn the_mo_gymnasium_worlds_run_by_name() {
             "/nonexistent",
         ],
     ] {
-        let out = run(args);
-        assert_eq!(out.status.code(), Some(2), "{args:?}");
-        let err = String::from_utf8_lossy(&out.stderr);
+        let err = input_error(args);
         assert!(err.contains("error"), "{args:?}: {err}");
     }
     let out = run(&["oracle", "--env", "mars", "--spec", "o1"]);
@@ -668,17 +605,11 @@ fn shipped_agents_answer_by_name_with_their_recorded_scores() {
             );
         }
     }
-    // `query` by short name, through the navigation grid's own oracle.
+    // `query` by short name, scored by the world's scorer.
     for a in agents.iter().filter(|a| a["env"] == "nav-12x12") {
         let name = a["name"].as_str().unwrap();
         for s in a["test_specs"].as_array().unwrap().iter().take(2) {
-            let q = json(&[
-                "query",
-                "--agent",
-                name,
-                s["spec"].as_str().unwrap(),
-                "--json",
-            ]);
+            let q = query(name, s["spec"].as_str().unwrap());
             let (now, was) = (
                 q["normalised"].as_f64().unwrap(),
                 s["normalised"].as_f64().unwrap(),
@@ -686,9 +617,8 @@ fn shipped_agents_answer_by_name_with_their_recorded_scores() {
             assert!((now - was).abs() < 1e-6, "{name} {s}: {now} vs {was}");
         }
     }
-    let out = run(&["query", "--agent", "no-such-agent", "o1"]);
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("12x12-o3"));
+    let err = input_error(&["query", "--agent", "no-such-agent", "o1"]);
+    assert!(err.contains("12x12-o3"));
     // `agents score`: exact scores on the first specs of a shipped test split, any constants;
     // the same spec scores as `query` scores it.
     let sc = json(&[
@@ -704,13 +634,7 @@ fn shipped_agents_answer_by_name_with_their_recorded_scores() {
     assert_eq!(sc["count"], 3);
     assert_eq!(sc["specs"], "o3-50000-c100.test.txt");
     let first = &sc["scores"][0];
-    let q = json(&[
-        "query",
-        "--agent",
-        "12x12-o3",
-        first["spec"].as_str().unwrap(),
-        "--json",
-    ]);
+    let q = query("12x12-o3", first["spec"].as_str().unwrap());
     assert!(
         (q["normalised"].as_f64().unwrap() - first["normalised"].as_f64().unwrap()).abs() < 1e-9
     );
@@ -720,19 +644,19 @@ fn shipped_agents_answer_by_name_with_their_recorded_scores() {
         .sum::<f64>()
         / 3.0;
     assert!((mean - by_hand).abs() < 1e-12);
-    let out = run(&["agents", "score", "12x12-o3", "--constant-steps", "7"]);
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("constants k/7"));
-    let out = run(&[
-        "zero-shot",
-        "--quick",
-        "--constant-steps",
-        "7",
-        "--out",
-        "/nonexistent/x",
-    ]);
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("constants k/7"));
+    for args in [
+        &["agents", "score", "12x12-o3", "--constant-steps", "7"][..],
+        &[
+            "zero-shot",
+            "--quick",
+            "--constant-steps",
+            "7",
+            "--out",
+            "/nonexistent/x",
+        ],
+    ] {
+        assert!(input_error(args).contains("constants k/7"));
+    }
 }
 
 #[test]

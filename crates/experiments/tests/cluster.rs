@@ -5,36 +5,12 @@
 //! figures); and the refusals: a job index out of range or missing, a merge with unfinished jobs,
 //! a plan into a non-empty folder.
 
+mod common;
+
 use std::path::Path;
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Child, Command, Stdio};
 
-fn bin() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_experiments"));
-    c.env_remove("SLURM_ARRAY_TASK_ID")
-        .env_remove("JOB_COMPLETION_INDEX");
-    c
-}
-
-fn ok(out: Output, what: &str) -> String {
-    assert!(
-        out.status.success(),
-        "{what}: {}\n{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
-/// The exit code 2 and the stderr of a refused command.
-fn refused(out: Output, what: &str) -> String {
-    assert_eq!(
-        out.status.code(),
-        Some(2),
-        "{what}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
+use common::{bin, refused, run, succeeded};
 
 fn summary_without_wall(dir: &Path) -> serde_json::Value {
     let mut v: serde_json::Value =
@@ -62,20 +38,36 @@ fn figures(dir: &Path) -> Vec<String> {
     names
 }
 
-fn job(dir: &Path, index: usize) -> Child {
-    bin()
-        .args(["job", dir.to_str().unwrap(), "--index", &index.to_string()])
+/// Starts `command` with its output captured.
+fn started(command: &mut Command) -> Child {
+    command
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap()
 }
 
+/// Starts job `index` of the planned run in `dir`, the index given by the flag.
+fn job(dir: &Path, index: usize) -> Child {
+    started(bin().args(["job", dir.to_str().unwrap(), "--index", &index.to_string()]))
+}
+
+/// Starts job `index` of the planned run in `dir`, the index given by the scheduler's
+/// variable `var`.
+fn job_by_variable(dir: &Path, var: &str, index: usize) -> Child {
+    started(
+        bin()
+            .args(["job", dir.to_str().unwrap()])
+            .env(var, index.to_string()),
+    )
+}
+
 /// Plans `experiment --quick` (with `extra` flags) into `planned`, runs its jobs, merges, and
-/// compares with the single-process run in `whole`.
-fn plan_run_merge(tmp: &Path, experiment: &str, extra: &[&str]) {
-    let whole = tmp.join(format!("{experiment}-whole"));
-    let planned = tmp.join(format!("{experiment}-planned"));
+/// compares with the single-process run in `whole`; both are in the temporary folder returned.
+fn plan_run_merge(experiment: &str, extra: &[&str]) -> tempfile::TempDir {
+    let tmp = tempfile::tempdir().unwrap();
+    let whole = tmp.path().join(format!("{experiment}-whole"));
+    let planned = tmp.path().join(format!("{experiment}-planned"));
     let flags = |out: &Path| {
         let mut v = vec![experiment, "--quick", "--threads", "1"];
         v.extend_from_slice(extra);
@@ -83,11 +75,11 @@ fn plan_run_merge(tmp: &Path, experiment: &str, extra: &[&str]) {
         v.push(out.to_str().unwrap());
         v.into_iter().map(String::from).collect::<Vec<_>>()
     };
-    ok(
+    succeeded(
         bin().args(flags(&whole)).output().unwrap(),
         "single-process run",
     );
-    let said = ok(
+    let said = succeeded(
         bin()
             .arg("plan")
             .args(flags(&planned))
@@ -144,7 +136,7 @@ fn plan_run_merge(tmp: &Path, experiment: &str, extra: &[&str]) {
 
     // Refusals before any job ran.
     let dir = planned.to_str().unwrap();
-    let err = refused(bin().args(["merge", dir]).output().unwrap(), "early merge");
+    let err = refused(run(&["merge", dir]), "early merge");
     assert!(
         err.contains(&format!("{n} of {n} jobs have not finished")),
         "{err}"
@@ -153,18 +145,12 @@ fn plan_run_merge(tmp: &Path, experiment: &str, extra: &[&str]) {
         err.contains(lines[0]["name"].as_str().unwrap()),
         "the missing jobs are named: {err}"
     );
-    let err = refused(
-        bin()
-            .args(["job", dir, "--index", &n.to_string()])
-            .output()
-            .unwrap(),
-        "index n",
-    );
+    let err = refused(run(&["job", dir, "--index", &n.to_string()]), "index n");
     assert!(
         err.contains("out of range") && err.contains(&format!("{n} jobs")),
         "{err}"
     );
-    let err = refused(bin().args(["job", dir]).output().unwrap(), "no index");
+    let err = refused(run(&["job", dir]), "no index");
     assert!(err.contains("no job index"), "{err}");
     let err = refused(
         bin()
@@ -185,7 +171,7 @@ fn plan_run_merge(tmp: &Path, experiment: &str, extra: &[&str]) {
     // index from the Slurm and the Kubernetes variable.
     let (first, second) = (job(&planned, 0), job(&planned, 0));
     for c in [first, second] {
-        ok(c.wait_with_output().unwrap(), "job 0 (twice at once)");
+        succeeded(c.wait_with_output().unwrap(), "job 0 (twice at once)");
     }
     let rest: Vec<usize> = (1..n).collect();
     for pair in rest.chunks(2) {
@@ -193,36 +179,24 @@ fn plan_run_merge(tmp: &Path, experiment: &str, extra: &[&str]) {
             .iter()
             .map(|&i| {
                 if i == n - 1 && n > 2 {
-                    bin()
-                        .args(["job", dir])
-                        .env("SLURM_ARRAY_TASK_ID", i.to_string())
-                        .stdout(Stdio::piped())
-                        .stderr(Stdio::piped())
-                        .spawn()
-                        .unwrap()
+                    job_by_variable(&planned, "SLURM_ARRAY_TASK_ID", i)
                 } else if i == n - 2 && n > 3 {
-                    bin()
-                        .args(["job", dir])
-                        .env("JOB_COMPLETION_INDEX", i.to_string())
-                        .stdout(Stdio::piped())
-                        .stderr(Stdio::piped())
-                        .spawn()
-                        .unwrap()
+                    job_by_variable(&planned, "JOB_COMPLETION_INDEX", i)
                 } else {
                     job(&planned, i)
                 }
             })
             .collect();
         for (c, &i) in children.into_iter().zip(pair) {
-            let said = ok(c.wait_with_output().unwrap(), &format!("job {i}"));
+            let said = succeeded(c.wait_with_output().unwrap(), &format!("job {i}"));
             assert!(said.contains(&format!("job {i} (")), "{said}");
         }
     }
     // A finished job run again does nothing.
-    let said = ok(job(&planned, 0).wait_with_output().unwrap(), "job 0 again");
+    let said = succeeded(job(&planned, 0).wait_with_output().unwrap(), "job 0 again");
     assert!(said.contains("done already"), "{said}");
 
-    ok(bin().args(["merge", dir]).output().unwrap(), "merge");
+    succeeded(run(&["merge", dir]), "merge");
     let a = std::fs::read(whole.join("metrics.csv")).unwrap();
     let b = std::fs::read(planned.join("metrics.csv")).unwrap();
     assert!(!a.is_empty() && a == b, "metrics.csv differs after merging");
@@ -231,20 +205,19 @@ fn plan_run_merge(tmp: &Path, experiment: &str, extra: &[&str]) {
     assert!(!figs.is_empty());
     assert_eq!(figs, figures(&planned));
     // The merged run is a finished run: `report` reads it.
-    ok(bin().args(["report", dir]).output().unwrap(), "report");
+    succeeded(run(&["report", dir]), "report");
+    tmp
 }
 
 #[test]
 fn a_planned_grid_merges_to_the_single_process_run() {
-    let tmp = tempfile::tempdir().unwrap();
-    plan_run_merge(tmp.path(), "grid", &[]);
+    plan_run_merge("grid", &[]);
 }
 
 /// Two seeds: each seed's agents and baseline chunks are jobs of their own.
 #[test]
 fn a_planned_zero_shot_run_of_two_seeds_merges_to_the_single_process_run() {
-    let tmp = tempfile::tempdir().unwrap();
-    plan_run_merge(tmp.path(), "zero-shot", &["--seeds", "2"]);
+    let tmp = plan_run_merge("zero-shot", &["--seeds", "2"]);
     // The summary gives each seed's score, the IQM and bootstrap intervals around the mean.
     let summary: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(tmp.path().join("zero-shot-whole/summary.json")).unwrap(),
@@ -266,47 +239,39 @@ fn a_planned_zero_shot_run_of_two_seeds_merges_to_the_single_process_run() {
 
 #[test]
 fn a_planned_linear_run_merges_to_the_single_process_run() {
-    let tmp = tempfile::tempdir().unwrap();
-    plan_run_merge(tmp.path(), "linear", &[]);
+    plan_run_merge("linear", &[]);
 }
 
 /// Its pretraining runs inside `plan`; the fine-tuned agents and the baselines are the jobs.
 #[test]
 fn a_planned_warm_start_merges_to_the_single_process_run() {
-    let tmp = tempfile::tempdir().unwrap();
-    plan_run_merge(tmp.path(), "warm-start", &[]);
+    plan_run_merge("warm-start", &[]);
 }
 
 #[test]
 fn a_folder_that_is_not_planned_is_refused() {
     let tmp = tempfile::tempdir().unwrap();
-    let run = tmp.path().join("run");
-    ok(
+    let unplanned = tmp.path().join("run");
+    succeeded(
         bin()
             .args(["zero-shot", "--quick", "--steps", "200", "--baselines", "0"])
-            .args(["--out", run.to_str().unwrap()])
+            .args(["--out", unplanned.to_str().unwrap()])
             .output()
             .unwrap(),
         "zero-shot",
     );
     let err = refused(
-        bin()
-            .args(["merge", run.to_str().unwrap()])
-            .output()
-            .unwrap(),
+        run(&["merge", unplanned.to_str().unwrap()]),
         "merge of an unplanned run",
     );
     assert!(err.contains("no jobs.jsonl"), "{err}");
     let err = refused(
-        bin()
-            .args([
-                "job",
-                tmp.path().join("none").to_str().unwrap(),
-                "--index",
-                "0",
-            ])
-            .output()
-            .unwrap(),
+        run(&[
+            "job",
+            tmp.path().join("none").to_str().unwrap(),
+            "--index",
+            "0",
+        ]),
         "job of no folder",
     );
     assert!(err.contains("no config.json"), "{err}");
@@ -319,10 +284,7 @@ fn a_folder_that_is_not_planned_is_refused() {
     )
     .unwrap();
     let err = refused(
-        bin()
-            .args(["merge", other.to_str().unwrap()])
-            .output()
-            .unwrap(),
+        run(&["merge", other.to_str().unwrap()]),
         "merge of a policies run",
     );
     assert!(err.contains("not split into jobs"), "{err}");

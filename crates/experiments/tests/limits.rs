@@ -6,7 +6,7 @@ mod common;
 
 use std::path::Path;
 
-use common::{input_error, run};
+use common::{input_error, quick_with_config, run};
 
 /// `zero-shot --quick` with the configuration file `text` (named `name`), into a fresh folder
 /// that must stay unwritten: exit 2, and stderr.
@@ -14,14 +14,7 @@ fn refused_config(tmp: &Path, name: &str, text: &str) -> String {
     let cfg = tmp.join(name);
     std::fs::write(&cfg, text).unwrap();
     let out = tmp.join(format!("out-{name}"));
-    let err = input_error(&[
-        "zero-shot",
-        "--quick",
-        "--config",
-        cfg.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let err = input_error(&quick_with_config(&cfg, &out));
     assert!(!out.exists(), "{name}: nothing is written: {err}");
     err
 }

@@ -3,13 +3,13 @@
 //! `metrics.csv` (byte for byte) and `summary.json` (but for its wall time) as an uninterrupted
 //! run; `--resume` refuses a folder of another configuration, naming the differing field.
 
-use std::path::Path;
-use std::process::{Command, Stdio};
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_experiments"))
-}
+use common::{bin, refused, succeeded};
 
 /// A `--quick` zero-shot run (two logic agents, two baseline chunks) that saves its state every
 /// 50 steps, one job at a time, into `out`.
@@ -33,45 +33,91 @@ fn summary_without_wall(dir: &Path) -> serde_json::Value {
     v
 }
 
-/// The configuration file (600 steps, state saved every 50) in `tmp`, and the uninterrupted run
-/// of it in `tmp/whole` with its wall time.
-fn uninterrupted(tmp: &Path) -> (String, std::path::PathBuf, Duration) {
-    let config = tmp.join("c.toml");
-    std::fs::write(&config, "steps = 600\n[train]\ncheckpoint_every = 50\n").unwrap();
-    let config = config.to_str().unwrap().to_string();
-    let whole = tmp.join("whole");
-    let t0 = Instant::now();
-    let out = bin()
-        .args(args(whole.to_str().unwrap(), &config))
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    (config, whole, t0.elapsed())
+/// A run to cut: in a temporary folder, the configuration file (600 steps, state saved every
+/// 50), the uninterrupted run of it in `whole` with its wall time, and the folder `cut` of the
+/// same run, to be killed and resumed.
+struct Cut {
+    tmp: tempfile::TempDir,
+    config: String,
+    whole: PathBuf,
+    wall: Duration,
+    cut: PathBuf,
+}
+
+impl Cut {
+    /// Writes the configuration and runs it uninterrupted.
+    fn new() -> Cut {
+        let tmp = tempfile::tempdir().unwrap();
+        let config = tmp.path().join("c.toml");
+        std::fs::write(&config, "steps = 600\n[train]\ncheckpoint_every = 50\n").unwrap();
+        let config = config.to_str().unwrap().to_string();
+        let whole = tmp.path().join("whole");
+        let t0 = Instant::now();
+        let out = bin()
+            .args(args(whole.to_str().unwrap(), &config))
+            .output()
+            .unwrap();
+        succeeded(out, "the uninterrupted run");
+        let cut = tmp.path().join("cut");
+        Cut {
+            tmp,
+            config,
+            whole,
+            wall: t0.elapsed(),
+            cut,
+        }
+    }
+
+    /// The run into `cut` with the configuration file `config`, resumed.
+    fn resume(&self, config: &str) -> Command {
+        let mut c = bin();
+        c.args(args(self.cut.to_str().unwrap(), config))
+            .arg("--resume");
+        c
+    }
+
+    /// Starts the resumed run as a child, its output discarded.
+    fn spawn(&self) -> Child {
+        self.resume(&self.config)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap()
+    }
+
+    /// Resumes the run to its end, which must succeed.
+    fn finish(&self) {
+        succeeded(
+            self.resume(&self.config).output().unwrap(),
+            "the resumed run",
+        );
+    }
+
+    /// Checks that the cut run ended as the uninterrupted one did (`metrics.csv` byte for byte,
+    /// `summary.json` but for its wall time), and returns its `metrics.csv`.
+    fn assert_identical(&self) -> Vec<u8> {
+        let a = std::fs::read(self.whole.join("metrics.csv")).unwrap();
+        let b = std::fs::read(self.cut.join("metrics.csv")).unwrap();
+        assert!(a == b, "metrics.csv differs after resuming");
+        assert_eq!(
+            summary_without_wall(&self.whole),
+            summary_without_wall(&self.cut)
+        );
+        a
+    }
 }
 
 #[test]
 fn a_run_killed_at_any_moment_resumes_to_the_identical_result() {
-    let tmp = tempfile::tempdir().unwrap();
-    let (config, whole, wall) = uninterrupted(tmp.path());
-    let config = config.as_str();
+    let run = Cut::new();
+    let wall = run.wall;
 
     // The same run, killed at several moments and resumed each time.
-    let cut = tmp.path().join("cut");
-    let cut_s = cut.to_str().unwrap();
+    let cut = &run.cut;
     let mut kills = 0;
     let mut saw_saved_state = false;
     for fraction in [0.15, 0.3, 0.45, 0.6, 0.75, 0.9] {
-        let mut child = bin()
-            .args(args(cut_s, config))
-            .arg("--resume")
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap();
+        let mut child = run.spawn();
         std::thread::sleep(wall.mul_f64(fraction));
         if child.try_wait().unwrap().is_none() {
             child.kill().unwrap(); // SIGKILL
@@ -86,45 +132,23 @@ fn a_run_killed_at_any_moment_resumes_to_the_identical_result() {
             }
         }
     }
-    let out = bin()
-        .args(args(cut_s, config))
-        .arg("--resume")
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    run.finish();
     assert!(kills >= 2, "only {kills} runs were killed before finishing");
     assert!(saw_saved_state, "no job state was ever saved before a kill");
-
-    let a = std::fs::read(whole.join("metrics.csv")).unwrap();
-    let b = std::fs::read(cut.join("metrics.csv")).unwrap();
-    assert!(a == b, "metrics.csv differs after resuming");
-    assert_eq!(summary_without_wall(&whole), summary_without_wall(&cut));
+    let a = run.assert_identical();
 
     // Resuming a finished run redoes nothing and changes nothing.
     let t1 = Instant::now();
-    let out = bin()
-        .args(args(cut_s, config))
-        .arg("--resume")
-        .output()
-        .unwrap();
+    let out = run.resume(&run.config).output().unwrap();
     assert!(out.status.success());
     assert!(t1.elapsed() < wall.max(Duration::from_secs(1)) * 2);
     assert_eq!(std::fs::read(cut.join("metrics.csv")).unwrap(), a);
 
     // Another configuration is refused, naming the field.
-    let other = tmp.path().join("other.toml");
+    let other = run.tmp.path().join("other.toml");
     std::fs::write(&other, "steps = 900\n[train]\ncheckpoint_every = 50\n").unwrap();
-    let out = bin()
-        .args(args(cut_s, other.to_str().unwrap()))
-        .arg("--resume")
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&out.stderr);
+    let out = run.resume(other.to_str().unwrap()).output().unwrap();
+    let err = refused(out, "another configuration");
     assert!(err.contains("steps"), "{err}");
     assert_eq!(std::fs::read(cut.join("metrics.csv")).unwrap(), a);
 }
@@ -154,25 +178,15 @@ fn job_files(jobs: &Path) -> Vec<(String, u64, std::time::SystemTime)> {
 
 #[test]
 fn a_run_killed_while_writing_its_checkpoints_resumes_to_the_identical_result() {
-    let tmp = tempfile::tempdir().unwrap();
-    let (config, whole, _) = uninterrupted(tmp.path());
-    let config = config.as_str();
+    let run = Cut::new();
 
     // Each time, the child is killed the moment a job's files change: while a checkpoint's
     // temporary file exists (a write in progress) or just after one was renamed into place.
-    let cut = tmp.path().join("cut");
-    let cut_s = cut.to_str().unwrap();
-    let jobs = cut.join("jobs");
+    let jobs = run.cut.join("jobs");
     let (mut kills, mut mid_write) = (0, 0);
     for round in 0..8 {
         let before = job_files(&jobs);
-        let mut child = bin()
-            .args(args(cut_s, config))
-            .arg("--resume")
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap();
+        let mut child = run.spawn();
         let deadline = Instant::now() + Duration::from_secs(120);
         loop {
             if child.try_wait().unwrap().is_some() || Instant::now() > deadline {
@@ -200,23 +214,11 @@ fn a_run_killed_while_writing_its_checkpoints_resumes_to_the_identical_result() 
             std::fs::write(job.join(format!(".state.bin.{round}.tmp")), b"cut short").unwrap();
         }
     }
-    let out = bin()
-        .args(args(cut_s, config))
-        .arg("--resume")
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    run.finish();
     assert!(
         kills >= 4,
         "only {kills} runs were killed at a checkpoint write"
     );
     eprintln!("{kills} kills at a checkpoint write, {mid_write} with the write in progress");
-    let a = std::fs::read(whole.join("metrics.csv")).unwrap();
-    let b = std::fs::read(cut.join("metrics.csv")).unwrap();
-    assert!(a == b, "metrics.csv differs after resuming");
-    assert_eq!(summary_without_wall(&whole), summary_without_wall(&cut));
+    run.assert_identical();
 }

@@ -2,40 +2,12 @@
 //! run, commands that fail on their inputs, cut or empty `metrics.csv` files, absurd counts, a
 //! run's own `config.json` fed back, specs that start with `-`, and the wording of errors.
 
+mod common;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 use std::sync::OnceLock;
 
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_experiments"))
-        .args(args)
-        .output()
-        .expect("the experiments binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn ok(args: &[&str]) -> String {
-    let out = run(args);
-    assert!(
-        out.status.success(),
-        "{args:?} failed: {}\n{}",
-        String::from_utf8_lossy(&out.stdout),
-        stderr(&out)
-    );
-    String::from_utf8(out.stdout).unwrap()
-}
-
-/// Runs `args`, expects exit code 2 without a panic, and returns stderr.
-fn input_error(args: &[&str]) -> String {
-    let out = run(args);
-    let err = stderr(&out);
-    assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
-    assert!(!err.contains("panicked"), "{args:?}: {err}");
-    err
-}
+use common::{bin, input_error, ok, quick_with_config, run, stderr};
 
 /// One `zero-shot --quick` run shared by the tests (in cargo's per-target scratch folder); tests
 /// copy it before changing anything.
@@ -52,6 +24,15 @@ fn base_run() -> &'static Path {
         ]);
         dir
     })
+}
+
+/// A copy of the base run in a fresh temporary folder: the folder (removed when dropped) and
+/// the copy in it.
+fn base_copy() -> (tempfile::TempDir, PathBuf) {
+    let tmp = tempfile::tempdir().unwrap();
+    let zs = tmp.path().join("zs");
+    copy_dir(base_run(), &zs);
+    (tmp, zs)
 }
 
 fn copy_dir(from: &Path, to: &Path) {
@@ -92,9 +73,7 @@ fn s(p: &Path) -> &str {
 
 #[test]
 fn a_failing_command_never_touches_an_existing_run() {
-    let tmp = tempfile::tempdir().unwrap();
-    let zs = tmp.path().join("zs");
-    copy_dir(base_run(), &zs);
+    let (tmp, zs) = base_copy();
     let before = snapshot(&zs);
     let agent = zs.join("checkpoints/curriculum.ckpt");
     // A bad spec, with and without --force: refused before anything is written or deleted.
@@ -167,9 +146,7 @@ fn a_failing_command_never_touches_an_existing_run() {
 
 #[test]
 fn a_non_empty_out_is_refused_without_force() {
-    let tmp = tempfile::tempdir().unwrap();
-    let zs = tmp.path().join("zs");
-    copy_dir(base_run(), &zs);
+    let (tmp, zs) = base_copy();
     let before = snapshot(&zs);
     // Another experiment into a zero-shot run, and the same experiment twice.
     let err = input_error(&["linear", "--quick", "--out", s(&zs)]);
@@ -204,9 +181,7 @@ fn a_non_empty_out_is_refused_without_force() {
 
 #[test]
 fn report_refuses_cut_and_empty_metrics() {
-    let tmp = tempfile::tempdir().unwrap();
-    let zs = tmp.path().join("zs");
-    copy_dir(base_run(), &zs);
+    let (_tmp, zs) = base_copy();
     let metrics = zs.join("metrics.csv");
     let good = std::fs::read_to_string(&metrics).unwrap();
     let figure = zs.join("zero-shot-normalised.png");
@@ -307,24 +282,10 @@ fn absurd_counts_are_refused_up_front() {
     let cfg = tmp.path().join("c.json");
     std::fs::write(&cfg, r#"{"episodes": 100000000000}"#).unwrap();
     let out = tmp.path().join("run");
-    let err = input_error(&[
-        "zero-shot",
-        "--quick",
-        "--config",
-        s(&cfg),
-        "--out",
-        s(&out),
-    ]);
+    let err = input_error(&quick_with_config(&cfg, &out));
     assert!(err.contains("episodes = 100000000000"), "{err}");
     std::fs::write(&cfg, r#"{"steps": 18446744073709551615}"#).unwrap();
-    let err = input_error(&[
-        "zero-shot",
-        "--quick",
-        "--config",
-        s(&cfg),
-        "--out",
-        s(&out),
-    ]);
+    let err = input_error(&quick_with_config(&cfg, &out));
     assert!(err.contains("steps = 18446744073709551615"), "{err}");
     assert!(!out.exists());
 }
@@ -454,11 +415,7 @@ fn agents_export_writes_where_told_and_never_replaces_silently() {
             "agents", "export", "5x5-o2", "--name", "mine", "--specs", "2",
         ];
         args.extend_from_slice(extra);
-        Command::new(env!("CARGO_BIN_EXE_experiments"))
-            .args(&args)
-            .current_dir(cwd)
-            .output()
-            .unwrap()
+        bin().args(&args).current_dir(cwd).output().unwrap()
     };
     let out = export(&["--to", s(&to)], dir.path());
     assert!(out.status.success(), "{}", stderr(&out));
@@ -625,7 +582,7 @@ fn a_reader_that_stops_early_ends_the_command_quietly() {
         text.push('\n');
     }
     std::fs::write(&map, text).unwrap();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_experiments"))
+    let mut child = bin()
         .args(["env", "dump", "--map", s(&map)])
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())

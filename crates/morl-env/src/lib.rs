@@ -111,6 +111,14 @@
 //! assert!(s.normalised > 0.9 && s.normalised <= 1.0);
 //! # Ok::<(), morl_env::Error>(())
 //! ```
+//!
+//! # Successor features and GPI
+//! The distinct reward vectors a world emits form its [`RewardAlphabet`]; a spec's values on
+//! them, its [`fingerprint`], make the spec a linear task over the one-hot of the alphabet index.
+//! [`DiscountedModel`] solves discounted problems on the reachable states exactly: value
+//! iteration for a weight vector, the [`SuccessorFeatures`] of a stationary policy, and the GPI
+//! policy of a set of them for any weights, which [`TabularOracle`] then scores. The example
+//! `gpi_ceiling` measures a world's exact GPI ceiling over its spec sets.
 
 pub mod error;
 pub mod grid;
@@ -119,6 +127,7 @@ pub mod model;
 pub mod ports;
 pub mod sampled;
 pub mod scores;
+pub mod successor;
 pub mod tabular;
 pub mod world;
 
@@ -142,5 +151,8 @@ pub use ports::four_room::FourRoom;
 pub use ports::resource_gathering::ResourceGathering;
 pub use sampled::{sample_env_score, sample_env_scores};
 pub use scores::{Scores, normalise};
+pub use successor::{
+    AlphabetFull, DiscountedModel, RewardAlphabet, SuccessorFeatures, Transition, fingerprint,
+};
 pub use tabular::{PROB_TOLERANCE, ReachedPolicy, Scalarisation, TabularOracle, Weighted};
 pub use world::{WORLD_NAMES, World};

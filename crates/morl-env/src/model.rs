@@ -14,6 +14,17 @@ pub struct Outcome {
     pub terminated: bool,
 }
 
+impl Outcome {
+    /// The one outcome of a deterministic step: `next`, with probability 1.
+    pub fn certain(next: usize, terminated: bool) -> Outcome {
+        Outcome {
+            next,
+            prob: 1.0,
+            terminated,
+        }
+    }
+}
+
 /// The exact model of a finite multi-objective MDP with a time limit: states `0..n_states()`, a
 /// start distribution, per state-action outcome distributions with a reward vector per outcome,
 /// terminal transitions, the horizon, and the observation of each state (the one its

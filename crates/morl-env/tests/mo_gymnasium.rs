@@ -54,53 +54,39 @@ trait Port: TabularModel {
     fn denormalise(normalised: [f32; 3]) -> [f32; 3];
 }
 
-impl Port for FourRoom {
-    fn gym_of(&self, state: usize) -> Vec<i64> {
-        self.gym_observation_of(state)
-    }
-    fn gym_now(&self) -> Vec<i64> {
-        self.gym_observation()
-    }
-    fn state_of_gym(&self, obs: &[i64]) -> Option<usize> {
-        self.state_from_gym_observation(obs)
-    }
-    fn set(&mut self, state: usize) {
-        self.set_state(state)
-    }
-    fn last_raw(&self) -> [f32; 3] {
-        self.last_raw_reward()
-    }
-    fn normalise(raw: [f32; 3]) -> [f32; 3] {
-        raw
-    }
-    fn denormalise(normalised: [f32; 3]) -> [f32; 3] {
-        normalised
-    }
+/// Implements [`Port`] for a port by the inherent methods of the same names both have, with the
+/// port's reward normalisation and its inverse.
+macro_rules! port {
+    ($env:ty, $normalise:path, $denormalise:path) => {
+        impl Port for $env {
+            fn gym_of(&self, state: usize) -> Vec<i64> {
+                self.gym_observation_of(state)
+            }
+            fn gym_now(&self) -> Vec<i64> {
+                self.gym_observation()
+            }
+            fn state_of_gym(&self, obs: &[i64]) -> Option<usize> {
+                self.state_from_gym_observation(obs)
+            }
+            fn set(&mut self, state: usize) {
+                self.set_state(state)
+            }
+            fn last_raw(&self) -> [f32; 3] {
+                self.last_raw_reward()
+            }
+            fn normalise(raw: [f32; 3]) -> [f32; 3] {
+                $normalise(raw)
+            }
+            fn denormalise(normalised: [f32; 3]) -> [f32; 3] {
+                $denormalise(normalised)
+            }
+        }
+    };
 }
 
-impl Port for ResourceGathering {
-    fn gym_of(&self, state: usize) -> Vec<i64> {
-        self.gym_observation_of(state)
-    }
-    fn gym_now(&self) -> Vec<i64> {
-        self.gym_observation()
-    }
-    fn state_of_gym(&self, obs: &[i64]) -> Option<usize> {
-        self.state_from_gym_observation(obs)
-    }
-    fn set(&mut self, state: usize) {
-        self.set_state(state)
-    }
-    fn last_raw(&self) -> [f32; 3] {
-        self.last_raw_reward()
-    }
-    fn normalise(raw: [f32; 3]) -> [f32; 3] {
-        normalise_reward(raw)
-    }
-    fn denormalise(normalised: [f32; 3]) -> [f32; 3] {
-        raw_reward(normalised)
-    }
-}
+// Four-room's rewards are already in `[0, 1]`.
+port!(FourRoom, std::convert::identity, std::convert::identity);
+port!(ResourceGathering, normalise_reward, raw_reward);
 
 /// Counts of what the replay saw.
 #[derive(Default, Debug)]

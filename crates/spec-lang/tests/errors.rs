@@ -115,95 +115,67 @@ fn labels_and_help() {
 
 #[test]
 fn more_mistakes() {
-    first("   ", None, "empty specification", 0..3);
-    first(
-        "o1 &",
-        None,
-        "missing specification after `&` at the end of the input",
-        3..4,
-    );
-    first(
-        "| o1",
-        None,
-        "the specification starts with the operator `|`",
-        0..1,
-    );
-    first("()", None, "empty parentheses", 0..2);
-    first("o1 | o2)", None, "unmatched `)`", 7..8);
-    first(
-        "(o1 &)",
-        None,
-        "missing specification between `&` and `)`",
-        4..5,
-    );
-    first(
-        "o1 >= .5 >= .2",
-        None,
-        "comparisons cannot be chained",
-        9..11,
-    );
-    first(
-        "(o1) >= .5",
-        None,
-        "a comparison needs an objective on its left, not `(o1)`",
-        0..7,
-    );
-    first(
-        "o1 .5",
-        None,
-        "missing `>=` or `<=` between `o1` and `.5`",
-        3..5,
-    );
-    first(".5", None, "a constant can only follow `>=` or `<=`", 0..2);
-    first("!!o1", None, "double negation is not in the grammar", 0..2);
-    first(
-        "!o1 >= .5",
-        None,
-        "a negated objective cannot be compared",
-        0..6,
-    );
-    first(
-        "o1 >= -0.5",
-        None,
-        "negative constant: constants are in [0, 1]",
-        6..10,
-    );
-    first(
-        "o1 >= o2",
-        None,
-        "expected a constant after `>=`, found objective `o2`",
-        6..8,
-    );
-    first(
-        "not",
-        None,
-        "missing objective after `not` at the end of the input",
-        0..3,
-    );
-    first(
-        "!&",
-        None,
-        "expected an objective after `!`, found `&`",
-        1..2,
-    );
-    first(
-        "o1 > .5",
-        None,
-        "strict comparison `>` is not in the language",
-        3..4,
-    );
-    first("o1 = .5", None, "`=` is not an operator", 3..4);
-    first("o1 >= 1.2.3", None, "malformed number `1.2.3`", 6..11);
-    first("o1 & foo", None, "unknown word `foo`", 5..8);
-    first("o1 & o", None, "objective without a number", 5..6);
-    first(
-        ">= .5",
-        None,
-        "comparison `>=` has no objective on its left",
-        0..2,
-    );
-    first("o1 | (o2 & (o3)", None, "unclosed parenthesis", 5..6);
-    first("o1 & ☃", None, "unexpected character `☃`", 5..8);
+    let cases = [
+        ("   ", "empty specification", 0..3),
+        (
+            "o1 &",
+            "missing specification after `&` at the end of the input",
+            3..4,
+        ),
+        (
+            "| o1",
+            "the specification starts with the operator `|`",
+            0..1,
+        ),
+        ("()", "empty parentheses", 0..2),
+        ("o1 | o2)", "unmatched `)`", 7..8),
+        ("(o1 &)", "missing specification between `&` and `)`", 4..5),
+        ("o1 >= .5 >= .2", "comparisons cannot be chained", 9..11),
+        (
+            "(o1) >= .5",
+            "a comparison needs an objective on its left, not `(o1)`",
+            0..7,
+        ),
+        ("o1 .5", "missing `>=` or `<=` between `o1` and `.5`", 3..5),
+        (".5", "a constant can only follow `>=` or `<=`", 0..2),
+        ("!!o1", "double negation is not in the grammar", 0..2),
+        ("!o1 >= .5", "a negated objective cannot be compared", 0..6),
+        (
+            "o1 >= -0.5",
+            "negative constant: constants are in [0, 1]",
+            6..10,
+        ),
+        (
+            "o1 >= o2",
+            "expected a constant after `>=`, found objective `o2`",
+            6..8,
+        ),
+        (
+            "not",
+            "missing objective after `not` at the end of the input",
+            0..3,
+        ),
+        ("!&", "expected an objective after `!`, found `&`", 1..2),
+        (
+            "o1 > .5",
+            "strict comparison `>` is not in the language",
+            3..4,
+        ),
+        ("o1 = .5", "`=` is not an operator", 3..4),
+        ("o1 >= 1.2.3", "malformed number `1.2.3`", 6..11),
+        ("o1 & foo", "unknown word `foo`", 5..8),
+        ("o1 & o", "objective without a number", 5..6),
+        (
+            ">= .5",
+            "comparison `>=` has no objective on its left",
+            0..2,
+        ),
+        ("o1 | (o2 & (o3)", "unclosed parenthesis", 5..6),
+        ("o1 & ☃", "unexpected character `☃`", 5..8),
+    ];
+    for (src, message, span) in cases {
+        first(src, None, message, span);
+    }
 }
 
 #[test]

@@ -371,6 +371,22 @@ pub(crate) mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
 
+    /// A buffer of `capacity` after `steps` transitions `[t, 1] → [t + 1, 1]` (action `t % 4`,
+    /// reward vector `reward(t)`, truncated where `cut(t)`).
+    fn replay(
+        capacity: usize,
+        steps: usize,
+        reward: impl Fn(usize) -> Vec<f32>,
+        cut: impl Fn(usize) -> bool,
+    ) -> Replay {
+        let mut replay = Replay::new(capacity, 2, reward(0).len());
+        for t in 0..steps {
+            let (s, n) = ([t as f32, 1.0], [(t + 1) as f32, 1.0]);
+            replay.push(&s, t % 4, &n, &reward(t), false, cut(t));
+        }
+        replay
+    }
+
     #[test]
     fn rng_state_restores_exactly() {
         let mut rng = ChaCha8Rng::seed_from_u64(42);
@@ -386,11 +402,7 @@ pub(crate) mod tests {
 
     #[test]
     fn blob_round_trips_and_rejects_garbage() {
-        let mut replay = Replay::new(8, 2, 3);
-        for t in 0..11 {
-            let (s, n) = ([t as f32, 1.0], [(t + 1) as f32, 1.0]);
-            replay.push(&s, t % 4, &n, &[0.1, 0.2, t as f32], false, t % 5 == 4);
-        }
+        let replay = replay(8, 11, |t| vec![0.1, 0.2, t as f32], |t| t % 5 == 4);
         let ck = Checkpoint {
             header: CheckpointHeader {
                 kind: "logic".into(),
@@ -450,11 +462,7 @@ pub(crate) mod tests {
 
     /// A small checkpoint with every section filled.
     pub(crate) fn small_checkpoint() -> Checkpoint {
-        let mut replay = Replay::new(4, 2, 2);
-        for t in 0..5 {
-            let (s, n) = ([t as f32, 1.0], [(t + 1) as f32, 1.0]);
-            replay.push(&s, t % 4, &n, &[0.5, t as f32], false, t % 3 == 2);
-        }
+        let replay = replay(4, 5, |t| vec![0.5, t as f32], |t| t % 3 == 2);
         Checkpoint {
             header: CheckpointHeader {
                 kind: "dqn".into(),

@@ -137,15 +137,11 @@ pub trait Conditioning {
         ad: &Device,
         seed: u64,
     ) -> Self::Model;
-    /// Checks the conditioning against the environment (objective counts).
-    fn check(&self, n_objectives: usize) -> Result<()>;
+    /// How its episodes' conditions score reward vectors.
+    fn scoring(&self) -> Scoring<'_>;
     /// The condition of a new episode of `actor` at `step` (`spec` and `weights` of the result;
     /// the caller fills in the rest).
     fn episode(&mut self, actor: usize, step: usize, rng: &mut ChaCha8Rng) -> (usize, Vec<f32>);
-    /// Whether a restored episode's condition is one this conditioning can have produced.
-    fn valid(&self, cond: &Condition) -> bool;
-    /// The scalar reward of a reward vector under an episode's condition.
-    fn reward(&self, cond: &Condition, r: &[f32]) -> f32;
     /// Greedy actions of the actors (observations `[K × S]`) under their episodes' conditions,
     /// by the learner's current online model (`acting`).
     fn greedy(
@@ -205,23 +201,72 @@ fn state_tensor(states: &[f32], rows: usize, device: &Device) -> Tensor<2> {
     Tensor::from_data(TensorData::new(states.to_vec(), [rows, s]), device)
 }
 
-fn check_specs(specs: &[Spec], k: usize) -> Result<()> {
-    match specs
-        .iter()
-        .find(|s| CompiledSpec::new(s).max_objective() > k)
-    {
-        Some(s) => Err(Error::Input(format!(
-            "spec `{s}` uses an objective beyond the environment's {k}"
-        ))),
-        None => Ok(()),
+/// Specifications with their compiled forms, indexed by a condition's `spec`.
+pub struct SpecSet {
+    specs: Vec<Spec>,
+    compiled: Vec<CompiledSpec>,
+}
+
+impl SpecSet {
+    fn new(specs: &[Spec]) -> Self {
+        Self {
+            specs: specs.to_vec(),
+            compiled: specs.iter().map(CompiledSpec::new).collect(),
+        }
+    }
+}
+
+/// How an episode's condition scores a reward vector.
+#[derive(Clone, Copy)]
+pub enum Scoring<'a> {
+    /// By the specification of the set that the condition's `spec` indexes.
+    Specs(&'a SpecSet),
+    /// By the condition's weight vector of this many values, `w · r`.
+    Weights(usize),
+}
+
+impl Scoring<'_> {
+    /// Checks the conditions against an environment of `k` objectives.
+    fn check(self, k: usize) -> Result<()> {
+        match self {
+            Scoring::Specs(set) => match set
+                .specs
+                .iter()
+                .find(|s| CompiledSpec::new(s).max_objective() > k)
+            {
+                Some(s) => Err(Error::Input(format!(
+                    "spec `{s}` uses an objective beyond the environment's {k}"
+                ))),
+                None => Ok(()),
+            },
+            Scoring::Weights(n) if n != k => Err(Error::Input(format!(
+                "weight vectors of {n} values for an environment of {k} objectives"
+            ))),
+            Scoring::Weights(_) => Ok(()),
+        }
+    }
+
+    /// Whether a restored episode's condition is one of these.
+    fn valid(self, cond: &Condition) -> bool {
+        match self {
+            Scoring::Specs(set) => cond.spec < set.specs.len(),
+            Scoring::Weights(n) => cond.weights.len() == n,
+        }
+    }
+
+    /// The scalar reward of a reward vector under an episode's condition.
+    fn reward(self, cond: &Condition, r: &[f32]) -> f32 {
+        match self {
+            Scoring::Specs(set) => set.compiled[cond.spec].eval(r),
+            Scoring::Weights(_) => cond.weights.iter().zip(r).map(|(a, b)| a * b).sum(),
+        }
     }
 }
 
 /// The logic agent: episodes and relabelling draw specifications from the training set through
 /// the length curriculum; the network sees them through the spec encoder.
 pub struct Logic {
-    specs: Vec<Spec>,
-    compiled: Vec<CompiledSpec>,
+    set: SpecSet,
     tokens: Vec<Vec<u32>>,
     vocab_size: usize,
     curriculum: Curriculum,
@@ -244,9 +289,8 @@ impl Logic {
             .map(|s| vocab.encode_spec(s))
             .collect::<std::result::Result<Vec<_>, _>>()?;
         Ok(Self {
-            compiled: specs.iter().map(CompiledSpec::new).collect(),
+            set: SpecSet::new(specs),
             curriculum: Curriculum::new(specs, &TrainConfig::default().curriculum),
-            specs: specs.to_vec(),
             tokens,
             vocab_size: vocab.len(),
             specs_per_batch: TrainConfig::default().specs_per_batch,
@@ -257,7 +301,7 @@ impl Logic {
 
     /// The training specifications.
     pub fn specs(&self) -> &[Spec] {
-        &self.specs
+        &self.set.specs
     }
 }
 
@@ -266,8 +310,8 @@ impl Conditioning for Logic {
     const KIND: &'static str = "logic";
 
     fn configure(&mut self, cfg: &TrainConfig) {
-        self.curriculum =
-            Curriculum::new(&self.specs, &cfg.curriculum).with_priority(cfg.spec_priority.as_ref());
+        self.curriculum = Curriculum::new(&self.set.specs, &cfg.curriculum)
+            .with_priority(cfg.spec_priority.as_ref());
         self.specs_per_batch = cfg.specs_per_batch;
     }
     fn init(
@@ -281,19 +325,13 @@ impl Conditioning for Logic {
         cfg.logic_model(self.vocab_size, obs, actions)
             .init_seeded(ad, seed)
     }
-    fn check(&self, k: usize) -> Result<()> {
-        check_specs(&self.specs, k)
+    fn scoring(&self) -> Scoring<'_> {
+        Scoring::Specs(&self.set)
     }
     fn episode(&mut self, _: usize, step: usize, rng: &mut ChaCha8Rng) -> (usize, Vec<f32>) {
         self.encoding = None;
         let spec = self.curriculum.sample(step, rng).expect("non-empty set");
         (spec, Vec::new())
-    }
-    fn valid(&self, cond: &Condition) -> bool {
-        cond.spec < self.specs.len()
-    }
-    fn reward(&self, cond: &Condition, r: &[f32]) -> f32 {
-        self.compiled[cond.spec].eval(r)
     }
     fn greedy(
         &mut self,
@@ -318,7 +356,10 @@ impl Conditioning for Logic {
         let chosen = self
             .curriculum
             .sample_distinct(step, self.specs_per_batch, rng);
-        let specs: Vec<CompiledSpec> = chosen.iter().map(|&i| self.compiled[i].clone()).collect();
+        let specs: Vec<CompiledSpec> = chosen
+            .iter()
+            .map(|&i| self.set.compiled[i].clone())
+            .collect();
         let rewards = batches[0].relabel_specs(&specs);
         let tokens = chosen.iter().map(|&i| self.tokens[i].clone()).collect();
         self.last_chosen = chosen;
@@ -414,33 +455,16 @@ impl Conditioning for Linear {
         ad: &Device,
         seed: u64,
     ) -> WeightQ {
-        WeightQConfig {
-            state_dim: obs,
-            n_objectives: self.k,
-            n_actions: actions,
-            hidden: cfg.q_hidden,
-            layers: cfg.q_layers,
-        }
-        .init_seeded(ad, seed)
+        WeightQConfig::new(self.k, obs, actions)
+            .with_hidden(cfg.q_hidden)
+            .with_layers(cfg.q_layers)
+            .init_seeded(ad, seed)
     }
-    fn check(&self, k: usize) -> Result<()> {
-        if k == self.k {
-            Ok(())
-        } else {
-            Err(Error::Input(format!(
-                "weight vectors of {} values for an environment of {k} objectives",
-                self.k
-            )))
-        }
+    fn scoring(&self) -> Scoring<'_> {
+        Scoring::Weights(self.k)
     }
     fn episode(&mut self, _: usize, _: usize, rng: &mut ChaCha8Rng) -> (usize, Vec<f32>) {
         (0, dirichlet_ones(self.k, rng))
-    }
-    fn valid(&self, cond: &Condition) -> bool {
-        cond.weights.len() == self.k
-    }
-    fn reward(&self, cond: &Condition, r: &[f32]) -> f32 {
-        cond.weights.iter().zip(r).map(|(a, b)| a * b).sum()
     }
     fn greedy(
         &mut self,
@@ -471,26 +495,15 @@ impl Conditioning for Linear {
 
 /// The single-spec DQN baseline: no conditioning, one fixed specification.
 pub struct SingleSpec {
-    spec: Spec,
-    compiled: CompiledSpec,
+    set: SpecSet,
 }
 
 impl SingleSpec {
     /// The baseline of `spec`.
     pub fn new(spec: &Spec) -> Self {
         Self {
-            spec: spec.clone(),
-            compiled: CompiledSpec::new(spec),
+            set: SpecSet::new(std::slice::from_ref(spec)),
         }
-    }
-}
-
-fn plain_config(cfg: &TrainConfig, obs: usize, actions: usize) -> PlainQConfig {
-    PlainQConfig {
-        state_dim: obs,
-        n_actions: actions,
-        hidden: cfg.q_hidden,
-        layers: cfg.q_layers,
     }
 }
 
@@ -506,19 +519,16 @@ impl Conditioning for SingleSpec {
         ad: &Device,
         seed: u64,
     ) -> PlainQ {
-        plain_config(cfg, obs, actions).init_seeded(ad, seed)
+        PlainQConfig::new(obs, actions)
+            .with_hidden(cfg.q_hidden)
+            .with_layers(cfg.q_layers)
+            .init_seeded(ad, seed)
     }
-    fn check(&self, k: usize) -> Result<()> {
-        check_specs(std::slice::from_ref(&self.spec), k)
+    fn scoring(&self) -> Scoring<'_> {
+        Scoring::Specs(&self.set)
     }
     fn episode(&mut self, _: usize, _: usize, _: &mut ChaCha8Rng) -> (usize, Vec<f32>) {
         (0, Vec::new())
-    }
-    fn valid(&self, cond: &Condition) -> bool {
-        cond.spec == 0
-    }
-    fn reward(&self, _: &Condition, r: &[f32]) -> f32 {
-        self.compiled.eval(r)
     }
     fn greedy(
         &mut self,
@@ -532,10 +542,7 @@ impl Conditioning for SingleSpec {
             .greedy(state_tensor(states, conds.len(), device))
     }
     fn relabel(&mut self, batches: &[NStepBatch], _: usize, _: &mut ChaCha8Rng) -> (Vec<f32>, ()) {
-        (
-            batches[0].relabel_specs(std::slice::from_ref(&self.compiled)),
-            (),
-        )
+        (batches[0].relabel_specs(&self.set.compiled), ())
     }
 }
 
@@ -544,8 +551,7 @@ impl Conditioning for SingleSpec {
 /// forward pass and every update one batched step (each network on its own batch from its own
 /// replay buffer). 100 baselines cost far less than 100 runs.
 pub struct Baselines {
-    specs: Vec<Spec>,
-    compiled: Vec<CompiledSpec>,
+    set: SpecSet,
 }
 
 impl Baselines {
@@ -555,14 +561,13 @@ impl Baselines {
             return Err(Error::Input("no specifications for the baselines".into()));
         }
         Ok(Self {
-            specs: specs.to_vec(),
-            compiled: specs.iter().map(CompiledSpec::new).collect(),
+            set: SpecSet::new(specs),
         })
     }
 
     /// The specifications, in network order.
     pub fn specs(&self) -> &[Spec] {
-        &self.specs
+        &self.set.specs
     }
 }
 
@@ -571,7 +576,7 @@ impl Conditioning for Baselines {
     const KIND: &'static str = "baselines";
 
     fn n_actors(&self) -> usize {
-        self.specs.len()
+        self.set.specs.len()
     }
     fn init(
         &self,
@@ -581,26 +586,16 @@ impl Conditioning for Baselines {
         ad: &Device,
         seed: u64,
     ) -> BatchedQ {
-        BatchedQConfig {
-            n_nets: self.specs.len(),
-            state_dim: obs,
-            n_actions: actions,
-            hidden: cfg.q_hidden,
-            layers: cfg.q_layers,
-        }
-        .init_seeded(ad, seed)
+        BatchedQConfig::new(self.set.specs.len(), obs, actions)
+            .with_hidden(cfg.q_hidden)
+            .with_layers(cfg.q_layers)
+            .init_seeded(ad, seed)
     }
-    fn check(&self, k: usize) -> Result<()> {
-        check_specs(&self.specs, k)
+    fn scoring(&self) -> Scoring<'_> {
+        Scoring::Specs(&self.set)
     }
     fn episode(&mut self, actor: usize, _: usize, _: &mut ChaCha8Rng) -> (usize, Vec<f32>) {
         (actor, Vec::new())
-    }
-    fn valid(&self, cond: &Condition) -> bool {
-        cond.spec < self.specs.len()
-    }
-    fn reward(&self, cond: &Condition, r: &[f32]) -> f32 {
-        self.compiled[cond.spec].eval(r)
     }
     /// On the host, from the optimiser's values: no copy of the `N` networks into the backend
     /// per update (each network on its own actor's observation).
@@ -618,7 +613,7 @@ impl Conditioning for Baselines {
     fn relabel(&mut self, batches: &[NStepBatch], _: usize, _: &mut ChaCha8Rng) -> (Vec<f32>, ()) {
         let rewards = batches
             .iter()
-            .zip(&self.compiled)
+            .zip(&self.set.compiled)
             .flat_map(|(b, spec)| b.relabel_specs(std::slice::from_ref(spec)))
             .collect();
         (rewards, ())
@@ -773,7 +768,7 @@ impl<E: MoEnv + Clone, C: Conditioning> Trainer<E, C> {
         cfg.validate()?;
         cond.configure(cfg);
         let k = env.n_objectives();
-        cond.check(k)?;
+        cond.scoring().check(k)?;
         if env.n_actions() == 0 || env.n_actions() > 256 || env.obs_dim() == 0 {
             return Err(Error::Input(format!(
                 "environment `{}` has {} actions and observations of {} values (need 1..=256 actions and at least one value)",
@@ -852,8 +847,8 @@ impl<E: MoEnv + Clone, C: Conditioning> Trainer<E, C> {
 
             // 3. Environment steps; every transition is stored with its reward vector.
             for (a, action) in self.actors.iter_mut().zip(actions) {
-                let cond = &self.cond;
-                a.act(action.unwrap_or(0), |ep, r| cond.reward(ep, r))?;
+                let scoring = self.cond.scoring();
+                a.act(action.unwrap_or(0), |ep, r| scoring.reward(ep, r))?;
             }
             self.step += 1;
 
@@ -1120,7 +1115,7 @@ impl<E: MoEnv + Clone, C: Conditioning> Trainer<E, C> {
         }
         for (a, s) in t.actors.iter_mut().zip(&h.actors) {
             if let Some(ep) = &s.episode
-                && !t.cond.valid(ep)
+                && !t.cond.scoring().valid(ep)
             {
                 return Err(Error::Checkpoint(
                     "the running episode's condition does not fit this run".into(),

@@ -110,6 +110,14 @@ impl std::ops::AddAssign for UpdateTimings {
     }
 }
 
+/// Runs `f`, adding its wall-clock time to `phase` (the one-phase passes).
+fn timed<T>(phase: &mut Duration, f: impl FnOnce() -> T) -> T {
+    let t0 = Instant::now();
+    let out = f();
+    *phase += t0.elapsed();
+    out
+}
+
 fn adam(cfg: &UpdateConfig) -> HostAdam {
     HostAdam::new(cfg.adam_epsilon, Some(cfg.grad_clip))
 }
@@ -671,7 +679,7 @@ pub fn target_cache_from_entries(
 }
 
 // ---------------------------------------------------------------------------------------------
-// The linear agent: weight vectors
+// The linear agent and the single-spec baseline: a Q-network fed its condition rows directly
 
 /// Weight vectors `[M, k]` as one row-major host vector.
 fn weight_rows(weights: &[Vec<f32>]) -> Vec<f32> {
@@ -686,97 +694,86 @@ fn weight_rows(weights: &[Vec<f32>]) -> Vec<f32> {
         .collect()
 }
 
-/// The Q-network's parameters and tape of one online pass (the linear and single-spec agents).
+/// A model that is one Q-network fed its condition rows directly: weight vectors ([`WeightQ`])
+/// or none ([`PlainQ`]). Every such model is a [`QModel`] in the same way.
+pub trait DirectQ: Module + Clone {
+    /// The conditions of a batch on the host: weight vectors, or `()`.
+    type Conds;
+    /// The Q-network.
+    fn net(&self) -> &QNetwork;
+    /// The number `M` of condition rows.
+    fn n_rows(conds: &Self::Conds) -> usize;
+    /// The condition rows `[M, C]` as one row-major host vector (empty for none).
+    fn cond_rows(conds: &Self::Conds) -> Vec<f32>;
+}
+
+impl DirectQ for WeightQ {
+    type Conds = Vec<Vec<f32>>;
+
+    fn net(&self) -> &QNetwork {
+        &self.q
+    }
+    fn n_rows(conds: &Vec<Vec<f32>>) -> usize {
+        conds.len()
+    }
+    fn cond_rows(conds: &Vec<Vec<f32>>) -> Vec<f32> {
+        weight_rows(conds)
+    }
+}
+
+impl DirectQ for PlainQ {
+    type Conds = ();
+
+    fn net(&self) -> &QNetwork {
+        &self.q
+    }
+    fn n_rows(_: &()) -> usize {
+        1
+    }
+    fn cond_rows(_: &()) -> Vec<f32> {
+        Vec::new()
+    }
+}
+
+/// The Q-network's parameters and tape of one online pass of a [`DirectQ`] model.
 pub struct QNetTape {
     q: HostQNet,
     tape: QTape,
 }
 
-// The passes of a Q-network fed its condition rows directly (`cond`: `[M, C]`, or empty with
-// `m = 1` for none), shared by the linear and single-spec agents.
-
-fn qnet_online(
-    net: &QNetwork,
-    states: &[f32],
-    b: usize,
-    cond: &[f32],
-    m: usize,
-    values: HostValues<'_>,
-    tm: &mut UpdateTimings,
-) -> (Vec<f32>, QNetTape) {
-    let t0 = Instant::now();
-    let q = HostQNet::of(net, values);
-    let (values, tape) = q.forward_pairs(states, b, cond, m, true);
-    tm.q_forward += t0.elapsed();
-    let tape = tape.expect("tape kept");
-    (values, QNetTape { q, tape })
-}
-
-/// The target side; the target network's host parameters are read once per target period.
-fn qnet_target(
-    net: &QNetwork,
-    cache: &mut Option<HostQNet>,
-    next: &[f32],
-    b: usize,
-    cond: &[f32],
-    m: usize,
-    tm: &mut UpdateTimings,
-) -> Vec<f32> {
-    let t0 = Instant::now();
-    let q = cache
-        .get_or_insert_with(|| HostQNet::of(net, HostValues::backend()))
-        .forward_pairs(next, b, cond, m, false)
-        .0;
-    tm.target_q += t0.elapsed();
-    q
-}
-
-fn qnet_gradients(
-    net: &QNetwork,
-    tape: QNetTape,
-    dq: Vec<f32>,
-    tm: &mut UpdateTimings,
-) -> HostGrads {
-    let t0 = Instant::now();
-    let mut params = HostGrads::new();
-    let g = tape.q.backward(tape.tape, dq);
-    add_q_grads(&mut params, net, g);
-    tm.backward += t0.elapsed();
-    params
-}
-
-impl QModel for WeightQ {
-    type Conds = Vec<Vec<f32>>;
+impl<T: DirectQ> QModel for T {
+    type Conds = T::Conds;
     type Tape = QNetTape;
     /// The target network's parameters on the host, read once per target period.
     type Cache = Option<HostQNet>;
 
-    fn n_conds(&self, conds: &Self::Conds) -> usize {
-        conds.len()
+    fn n_conds(&self, conds: &T::Conds) -> usize {
+        T::n_rows(conds)
     }
 
     fn online_q(
         &self,
         states: &[f32],
         b: usize,
-        conds: &Self::Conds,
+        conds: &T::Conds,
         _: bool,
         values: HostValues<'_>,
         tm: &mut UpdateTimings,
     ) -> (Vec<f32>, QNetTape) {
-        let w = weight_rows(conds);
-        qnet_online(&self.q, states, b, &w, conds.len(), values, tm)
+        let cond = T::cond_rows(conds);
+        let (q, (values, tape)) = timed(&mut tm.q_forward, || {
+            let q = HostQNet::of(self.net(), values);
+            let pass = q.forward_pairs(states, b, &cond, T::n_rows(conds), true);
+            (q, pass)
+        });
+        let tape = tape.expect("tape kept");
+        (values, QNetTape { q, tape })
     }
 
-    fn online_next_q(
-        &self,
-        tape: &QNetTape,
-        next: &[f32],
-        b: usize,
-        conds: &Self::Conds,
-    ) -> Vec<f32> {
+    fn online_next_q(&self, tape: &QNetTape, next: &[f32], b: usize, conds: &T::Conds) -> Vec<f32> {
+        let cond = T::cond_rows(conds);
         tape.q
-            .forward_pairs(next, b, &weight_rows(conds), conds.len(), false)
+            .forward_pairs(next, b, &cond, T::n_rows(conds), false)
             .0
     }
 
@@ -785,18 +782,16 @@ impl QModel for WeightQ {
         cache: &mut Option<HostQNet>,
         next: &[f32],
         b: usize,
-        conds: &Self::Conds,
+        conds: &T::Conds,
         tm: &mut UpdateTimings,
     ) -> Vec<f32> {
-        qnet_target(
-            &self.q,
-            cache,
-            next,
-            b,
-            &weight_rows(conds),
-            conds.len(),
-            tm,
-        )
+        let cond = T::cond_rows(conds);
+        timed(&mut tm.target_q, || {
+            cache
+                .get_or_insert_with(|| HostQNet::of(self.net(), HostValues::backend()))
+                .forward_pairs(next, b, &cond, T::n_rows(conds), false)
+                .0
+        })
     }
 
     fn gradients(
@@ -806,58 +801,11 @@ impl QModel for WeightQ {
         _: bool,
         tm: &mut UpdateTimings,
     ) -> HostGrads {
-        qnet_gradients(&self.q, tape, dq, tm)
-    }
-}
-
-// ---------------------------------------------------------------------------------------------
-// The single-spec baseline: no condition
-
-impl QModel for PlainQ {
-    type Conds = ();
-    type Tape = QNetTape;
-    /// The target network's parameters on the host, read once per target period.
-    type Cache = Option<HostQNet>;
-
-    fn n_conds(&self, _: &()) -> usize {
-        1
-    }
-
-    fn online_q(
-        &self,
-        states: &[f32],
-        b: usize,
-        _: &(),
-        _: bool,
-        values: HostValues<'_>,
-        tm: &mut UpdateTimings,
-    ) -> (Vec<f32>, QNetTape) {
-        qnet_online(&self.q, states, b, &[], 1, values, tm)
-    }
-
-    fn online_next_q(&self, tape: &QNetTape, next: &[f32], b: usize, _: &()) -> Vec<f32> {
-        tape.q.forward_pairs(next, b, &[], 1, false).0
-    }
-
-    fn target_q(
-        &self,
-        cache: &mut Option<HostQNet>,
-        next: &[f32],
-        b: usize,
-        _: &(),
-        tm: &mut UpdateTimings,
-    ) -> Vec<f32> {
-        qnet_target(&self.q, cache, next, b, &[], 1, tm)
-    }
-
-    fn gradients(
-        &self,
-        tape: QNetTape,
-        dq: Vec<f32>,
-        _: bool,
-        tm: &mut UpdateTimings,
-    ) -> HostGrads {
-        qnet_gradients(&self.q, tape, dq, tm)
+        timed(&mut tm.backward, || {
+            let mut params = HostGrads::new();
+            add_q_grads(&mut params, self.net(), tape.q.backward(tape.tape, dq));
+            params
+        })
     }
 }
 
@@ -894,10 +842,11 @@ impl QModel for BatchedQ {
         values: HostValues<'_>,
         tm: &mut UpdateTimings,
     ) -> (Vec<f32>, BatchedPass) {
-        let t0 = Instant::now();
-        let q = HostBatched::of(self, values);
-        let (q_values, tape) = q.forward(states, rows, true);
-        tm.q_forward += t0.elapsed();
+        let (q, (q_values, tape)) = timed(&mut tm.q_forward, || {
+            let q = HostBatched::of(self, values);
+            let pass = q.forward(states, rows, true);
+            (q, pass)
+        });
         let tape = tape.expect("tape kept");
         (q_values, BatchedPass { q, tape })
     }
@@ -914,13 +863,12 @@ impl QModel for BatchedQ {
         _: &(),
         tm: &mut UpdateTimings,
     ) -> Vec<f32> {
-        let t0 = Instant::now();
-        let q = cache
-            .get_or_insert_with(|| HostBatched::of(self, HostValues::backend()))
-            .forward(next, rows, false)
-            .0;
-        tm.target_q += t0.elapsed();
-        q
+        timed(&mut tm.target_q, || {
+            cache
+                .get_or_insert_with(|| HostBatched::of(self, HostValues::backend()))
+                .forward(next, rows, false)
+                .0
+        })
     }
 
     fn gradients(
@@ -930,15 +878,15 @@ impl QModel for BatchedQ {
         _: bool,
         tm: &mut UpdateTimings,
     ) -> HostGrads {
-        let t0 = Instant::now();
-        let mut params = HostGrads::new();
-        let grads = tape.q.backward(tape.tape, &dq);
-        for ((w, b), (gw, gb)) in self.weights.iter().zip(&self.biases).zip(grads) {
-            params.insert(w.id, gw);
-            params.insert(b.id, gb);
-        }
-        tm.backward += t0.elapsed();
-        params
+        timed(&mut tm.backward, || {
+            let mut params = HostGrads::new();
+            let grads = tape.q.backward(tape.tape, &dq);
+            for ((w, b), (gw, gb)) in self.weights.iter().zip(&self.biases).zip(grads) {
+                params.insert(w.id, gw);
+                params.insert(b.id, gb);
+            }
+            params
+        })
     }
 }
 

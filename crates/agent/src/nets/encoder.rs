@@ -123,9 +123,15 @@ pub(crate) struct BatchIndex {
     finals: Vec<i64>,
 }
 
+/// The length of sequence `bi` of a padded batch of width `t`, clamped to `1..=t` (a missing
+/// length is the full width).
+fn seq_len(lengths: &[usize], bi: usize, t: usize) -> usize {
+    lengths.get(bi).copied().unwrap_or(t).clamp(1, t.max(1))
+}
+
 impl BatchIndex {
     fn new(b: usize, t: usize, lengths: &[usize]) -> Self {
-        let len = |bi: usize| lengths.get(bi).copied().unwrap_or(t).clamp(1, t.max(1));
+        let len = |bi: usize| seq_len(lengths, bi, t);
         // Position in the backward frame ↔ original position (an involution).
         let rev = |bi: usize, ti: usize| {
             let l = len(bi);
@@ -672,7 +678,7 @@ struct Packing {
 
 impl Packing {
     fn new(b: usize, t: usize, lengths: &[usize]) -> Self {
-        let len = |bi: usize| lengths.get(bi).copied().unwrap_or(t).clamp(1, t.max(1));
+        let len = |bi: usize| seq_len(lengths, bi, t);
         let mut order: Vec<usize> = (0..b).collect();
         order.sort_by_key(|&i| std::cmp::Reverse(len(i)));
         let lens: Vec<usize> = order.iter().map(|&i| len(i)).collect();
@@ -954,14 +960,7 @@ fn backward_direction_body(
 /// Pads token sequences into one `[B, T]` Int tensor (`T` = the longest, at least 1; padding
 /// value 0) and returns it with the lengths.
 pub fn token_batch(seqs: &[Vec<u32>], device: &Device) -> (Tensor<2, Int>, Vec<usize>) {
-    let b = seqs.len();
-    let t = seqs.iter().map(Vec::len).max().unwrap_or(0).max(1);
-    let mut data = vec![0i64; b * t];
-    for (bi, s) in seqs.iter().enumerate() {
-        for (ti, &v) in s.iter().enumerate() {
-            data[bi * t + ti] = i64::from(v);
-        }
-    }
+    let (data, b, t) = host_tokens(seqs);
     let lengths = seqs.iter().map(Vec::len).collect();
     (
         Tensor::from_data(TensorData::new(data, [b, t]), device),

@@ -118,6 +118,12 @@ impl<'a> HostValues<'a> {
     }
 }
 
+/// Greedy actions from Q-values `[…, A]` flattened to rows of `A` (the first largest of each).
+pub(crate) fn greedy_rows<const D: usize>(q: Tensor<D>) -> Vec<usize> {
+    let a = q.dims()[D - 1];
+    argmax_rows(&to_host(q), a)
+}
+
 /// Index of the largest value of each row of a row-major `[rows × cols]` host buffer.
 pub fn argmax_rows(values: &[f32], cols: usize) -> Vec<usize> {
     if cols == 0 {
@@ -137,6 +143,18 @@ pub fn argmax_rows(values: &[f32], cols: usize) -> Vec<usize> {
         .collect()
 }
 
+/// The `[rows, cols]` operand `op(x)` of [`gemm`]: `x` row-major, or with `t` the row-major
+/// `[cols, rows]` matrix whose transpose it is.
+fn operand(x: &[f32], t: bool, rows: usize, cols: usize) -> MatRef<'_, f32> {
+    if t {
+        MatRef::from_row_major_slice(&x[..cols * rows], cols, rows)
+            .transpose()
+            .as_dyn_stride()
+    } else {
+        MatRef::from_row_major_slice(&x[..rows * cols], rows, cols).as_dyn_stride()
+    }
+}
+
 /// `c = op(a)·op(b)` (with `add`: `c += op(a)·op(b)`) on row-major host buffers, by faer's
 /// sequential kernel. `[m, k, n]`: `op(a)` is `[m, k]` (with `ta`, `a` holds its transpose
 /// `[k, m]`), `op(b)` is `[k, n]` (with `tb`, `b` holds `[n, k]`), `c` is `[m, n]`.
@@ -152,20 +170,8 @@ pub(crate) fn gemm(
     if m == 0 || n == 0 {
         return;
     }
-    let lhs = if ta {
-        MatRef::from_row_major_slice(&a[..k * m], k, m)
-            .transpose()
-            .as_dyn_stride()
-    } else {
-        MatRef::from_row_major_slice(&a[..m * k], m, k).as_dyn_stride()
-    };
-    let rhs = if tb {
-        MatRef::from_row_major_slice(&b[..n * k], n, k)
-            .transpose()
-            .as_dyn_stride()
-    } else {
-        MatRef::from_row_major_slice(&b[..k * n], k, n).as_dyn_stride()
-    };
+    let lhs = operand(a, ta, m, k);
+    let rhs = operand(b, tb, k, n);
     let dst = MatMut::from_row_major_slice_mut(&mut c[..m * n], m, n);
     let accum = if add { Accum::Add } else { Accum::Replace };
     if m < n {

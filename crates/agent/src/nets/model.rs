@@ -11,31 +11,11 @@ use burn::tensor::activation::relu;
 use burn::tensor::{Device, Int, Tensor};
 
 use crate::nets::encoder::{SpecEncoder, SpecEncoderConfig};
-use crate::nets::host::{HostParam, HostValues, ParamInit, argmax_rows, to_host};
+use crate::nets::host::{HostParam, HostValues, ParamInit, greedy_rows, to_host};
 use crate::nets::qnet::{
     DistinctRows, LinRef, QNetwork, QNetworkConfig, col_sums, input_weight_grad, mlp_tail,
     mlp_tail_backward,
 };
-
-/// Greedy actions from Q-values `[M, B, A]` (or `[B, A]`) flattened to rows of `A`.
-fn greedy_rows<const D: usize>(q: Tensor<D>) -> Vec<usize> {
-    let a = q.dims()[D - 1];
-    argmax_rows(&to_host(q), a)
-}
-
-/// Q-values for states under conditions: one condition row for all states, one per state, or
-/// (`pairs`) every pair.
-fn q_cond(q: &QNetwork, states: Tensor<2>, cond: Tensor<2>) -> Tensor<2> {
-    let [b, _] = states.dims();
-    let [m, _] = cond.dims();
-    if m == b {
-        q.forward(states, Some(cond))
-    } else {
-        let out = q.forward_pairs(states, cond);
-        let [m, b, a] = out.dims();
-        out.reshape([m * b, a])
-    }
-}
 
 // ---------------------------------------------------------------------------------------------
 // Logic agent
@@ -107,30 +87,18 @@ impl LogicQ {
         self.encoder.encode_specs(specs, device)
     }
 
-    /// Q-values of every (spec, state) pair.
-    ///
-    /// # Shapes
-    /// `states: [B, S]`, `enc: [M, C]` → `[M, B, A]`.
-    pub fn q_pairs(&self, states: Tensor<2>, enc: Tensor<2>) -> Tensor<3> {
-        self.q.forward_pairs(states, enc)
-    }
-
     /// Greedy actions. `enc: [1, C]` (one spec for all states) or `[B, C]` (one per state).
     ///
     /// # Shapes
     /// `states: [B, S]` → `B` actions.
     pub fn greedy(&self, states: Tensor<2>, enc: Tensor<2>) -> Vec<usize> {
-        greedy_rows(q_cond(&self.q, states, enc))
+        self.q.greedy(states, enc)
     }
 
-    /// Host copy of the Q-values of every (spec, state) pair, row-major `[M, B, A]`.
+    /// Host copy of the Q-values of every (spec, state) pair, row-major `[M, B, A]`
+    /// (`enc: [M, C]`).
     pub fn q_values_pairs(&self, states: Tensor<2>, enc: Tensor<2>) -> Vec<f32> {
-        to_host(self.q_pairs(states, enc))
-    }
-
-    /// Greedy action of every (spec, state) pair, row-major `[M, B]`.
-    pub fn greedy_pairs(&self, states: Tensor<2>, enc: Tensor<2>) -> Vec<usize> {
-        greedy_rows(self.q_pairs(states, enc))
+        self.q.q_values_pairs(states, enc)
     }
 }
 
@@ -185,27 +153,20 @@ pub struct WeightQ {
 }
 
 impl WeightQ {
-    /// Q-values of every (weight vector, state) pair.
-    ///
-    /// # Shapes
-    /// `states: [B, S]`, `weights: [M, k]` → `[M, B, A]`.
-    pub fn q_pairs(&self, states: Tensor<2>, weights: Tensor<2>) -> Tensor<3> {
-        self.q.forward_pairs(states, weights)
-    }
-
     /// Greedy actions. `weights: [1, k]` (for all states) or `[B, k]` (one per state).
     pub fn greedy(&self, states: Tensor<2>, weights: Tensor<2>) -> Vec<usize> {
-        greedy_rows(q_cond(&self.q, states, weights))
+        self.q.greedy(states, weights)
     }
 
-    /// Host copy of the Q-values of every (weight vector, state) pair, row-major `[M, B, A]`.
+    /// Host copy of the Q-values of every (weight vector, state) pair, row-major `[M, B, A]`
+    /// (`weights: [M, k]`).
     pub fn q_values_pairs(&self, states: Tensor<2>, weights: Tensor<2>) -> Vec<f32> {
-        to_host(self.q_pairs(states, weights))
+        self.q.q_values_pairs(states, weights)
     }
 
     /// Greedy action of every (weight vector, state) pair, row-major `[M, B]`.
     pub fn greedy_pairs(&self, states: Tensor<2>, weights: Tensor<2>) -> Vec<usize> {
-        greedy_rows(self.q_pairs(states, weights))
+        self.q.greedy_pairs(states, weights)
     }
 }
 
@@ -534,10 +495,10 @@ mod tests {
         let enc = m.encode_specs(&[vec![1, 2, 3], vec![4, 5]], &d);
         assert_eq!(enc.dims(), [2, 128]);
         let s = rand3(2, [1, 5, 9], &d).reshape([5, 9]);
-        assert_eq!(m.q_pairs(s.clone(), enc.clone()).dims(), [2, 5, 4]);
+        assert_eq!(m.q.forward_pairs(s.clone(), enc.clone()).dims(), [2, 5, 4]);
         let g = m.greedy(s.clone(), enc.clone().slice(0..1));
         assert_eq!(g.len(), 5);
-        let pairs = m.greedy_pairs(s.clone(), enc.clone());
+        let pairs = m.q.greedy_pairs(s.clone(), enc.clone());
         assert_eq!(&pairs[..5], &g[..]);
         assert_eq!(m.q_values_pairs(s, enc).len(), 2 * 5 * 4);
     }
@@ -548,7 +509,7 @@ mod tests {
         let w = WeightQConfig::new(3, 9, 4).init_seeded(&d, 1);
         let s = rand3(2, [1, 5, 9], &d).reshape([5, 9]);
         let ws = rand3(3, [1, 2, 3], &d).reshape([2, 3]);
-        assert_eq!(w.q_pairs(s.clone(), ws.clone()).dims(), [2, 5, 4]);
+        assert_eq!(w.q.forward_pairs(s.clone(), ws.clone()).dims(), [2, 5, 4]);
         assert_eq!(w.greedy(s.clone(), ws.slice(0..1)).len(), 5);
         let p = PlainQConfig::new(9, 4).init_seeded(&d, 1);
         assert_eq!(p.forward(s.clone()).dims(), [5, 4]);

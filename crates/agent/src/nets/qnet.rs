@@ -15,7 +15,7 @@ use burn::nn::Linear;
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor};
 
-use crate::nets::host::{HostGrads, HostParam, HostValues, ParamInit, gemm};
+use crate::nets::host::{HostGrads, HostParam, HostValues, ParamInit, gemm, greedy_rows, to_host};
 use crate::nets::simd::widened;
 
 /// Configuration of a [`QNetwork`].
@@ -145,6 +145,39 @@ impl QNetwork {
         let out = self.tail(x.reshape([m * b, h]));
         let a = out.dims()[1];
         out.reshape([m, b, a])
+    }
+
+    /// Q-values of states under conditions: one per state when `cond` has `B` rows (`[B, A]`),
+    /// else every pair (`[M·B, A]`; `cond: [1, C]` is one condition for all states).
+    fn forward_cond(&self, states: Tensor<2>, cond: Tensor<2>) -> Tensor<2> {
+        let [b, _] = states.dims();
+        let [m, _] = cond.dims();
+        if m == b {
+            self.forward(states, Some(cond))
+        } else {
+            let out = self.forward_pairs(states, cond);
+            let [m, b, a] = out.dims();
+            out.reshape([m * b, a])
+        }
+    }
+
+    /// Greedy actions (no autodiff needed). `cond: [1, C]` (one condition for all states) or
+    /// `[B, C]` (one per state).
+    ///
+    /// # Shapes
+    /// `states: [B, S]` → `B` actions.
+    pub fn greedy(&self, states: Tensor<2>, cond: Tensor<2>) -> Vec<usize> {
+        greedy_rows(self.forward_cond(states, cond))
+    }
+
+    /// Host copy of the Q-values of every (condition, state) pair, row-major `[M, B, A]`.
+    pub fn q_values_pairs(&self, states: Tensor<2>, cond: Tensor<2>) -> Vec<f32> {
+        to_host(self.forward_pairs(states, cond))
+    }
+
+    /// Greedy action of every (condition, state) pair, row-major `[M, B]`.
+    pub fn greedy_pairs(&self, states: Tensor<2>, cond: Tensor<2>) -> Vec<usize> {
+        greedy_rows(self.forward_pairs(states, cond))
     }
 }
 

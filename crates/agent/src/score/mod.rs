@@ -1,5 +1,5 @@
-//! Greedy policies and their exact scores: in the navigation worlds ([`eval`]) and in any
-//! tabular world ([`scoring`]).
+//! Greedy policies and their exact scores in any tabular world: the records ([`record`]) and
+//! the scorer ([`scoring`]).
 
-pub mod eval;
+pub mod record;
 pub mod scoring;

@@ -15,7 +15,7 @@ use spec_lang::{CompiledSpec, Spec, Vocab};
 
 use crate::nets::host::{argmax_rows, to_host};
 use crate::nets::model::{BatchedQ, LogicQ, PlainQ, WeightQ};
-use crate::score::eval::{EvalRecord, records};
+use crate::score::record::{EvalRecord, records};
 use crate::{Error, Result};
 
 /// Specifications per encoder/Q-network pass (bounds the memory of one pass).
@@ -246,6 +246,24 @@ impl<M: TabularModel> Scorer<M> {
     }
 }
 
+/// The 0/1 weight vector of a conjunction of soft maximisations (`o1 & o3` → `[1, 0, 1]`), as in
+/// the paper's linear-agent comparison: the weights a linear agent is scored under for that spec;
+/// `None` for any other specification.
+pub fn linear_weights(spec: &Spec, n_objectives: usize) -> Option<Vec<f32>> {
+    fn walk(s: &Spec, w: &mut [f32]) -> bool {
+        match s {
+            Spec::Obj(i) if *i >= 1 && *i <= w.len() => {
+                w[*i - 1] = 1.0;
+                true
+            }
+            Spec::And(a, b) => walk(a, w) && walk(b, w),
+            _ => false,
+        }
+    }
+    let mut w = vec![0.0; n_objectives];
+    walk(spec, &mut w).then_some(w)
+}
+
 fn states(rows: &[f32], u: usize, device: &Device) -> Tensor<2> {
     let s = rows.len() / u.max(1);
     Tensor::from_data(TensorData::new(rows.to_vec(), [u, s]), device)
@@ -256,7 +274,6 @@ mod tests {
     use super::*;
     use crate::nets::encoder::SpecEncoderConfig;
     use crate::nets::model::LogicQConfig;
-    use crate::score::eval::LogicEval;
     use morl_env::{GridMap, NavEnv, ObsKind, Oracle};
 
     #[test]
@@ -274,18 +291,28 @@ mod tests {
         let scorer = Scorer::new(env.clone()).unwrap();
         let policies = scorer.logic_policies(&model, &vocab, &specs, &dev).unwrap();
         let generic = scorer.score(&specs, &policies, 7, 0, 0).unwrap();
-        let nav = LogicEval::new(model, &env, &vocab, &dev)
-            .unwrap()
-            .evaluate(&specs, &Oracle::new(&env), 7, 0, 0)
-            .unwrap();
-        for (g, n) in generic.iter().zip(&nav) {
-            assert_eq!(g.spec, n.spec);
-            assert!((g.exact - n.exact).abs() < 1e-9, "{g:?} {n:?}");
+        // The grid's own oracle on the same greedy policies, one action per cell (every cell is a
+        // start, so every cell is reached).
+        let oracle = Oracle::new(&env);
+        for ((g, spec), p) in generic.iter().zip(&specs).zip(&policies) {
+            let table: Vec<usize> = (0..env.n_cells()).map(|c| p.action(c).unwrap()).collect();
+            let n = oracle.scores(spec, &table);
+            assert_eq!(g.spec, spec.to_string());
+            assert!((g.exact - n.value).abs() < 1e-9, "{g:?} {n:?}");
             assert!((g.optimum - n.optimum).abs() < 1e-9);
             assert!((g.random - n.random).abs() < 1e-9);
         }
         // The cached references are reused.
         assert_eq!(scorer.refs(&specs[0]).unwrap().0, generic[0].optimum);
+    }
+
+    #[test]
+    fn linear_weights_of_soft_conjunctions() {
+        let s = spec_lang::parse("o1 & o3").unwrap();
+        assert_eq!(linear_weights(&s, 3), Some(vec![1.0, 0.0, 1.0]));
+        let none = |t: &str| linear_weights(&spec_lang::parse(t).unwrap(), 3);
+        assert_eq!(none("o1 | o3"), None);
+        assert_eq!(none("o2 >= .5"), None);
     }
 
     #[test]

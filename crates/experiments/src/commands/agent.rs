@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use agent::learn::train::{Logic, Trainer};
-use agent::score::eval::{EvalRecord, LogicEval};
+use agent::query::{Answer, QueryAgent, path_json};
 use burn::tensor::Device;
 use clap::Args;
 use morl_env::{MoEnv, NavEnv, Oracle};
@@ -17,10 +17,11 @@ use spec_lang::Spec;
 use crate::figures::plot::{self, GridPanel, PointGroup};
 use crate::figures::{heatmaps, paths, tsne};
 use crate::inputs::agentfile::{self, AgentMeta, LoadedAgent};
-use crate::inputs::{diag, specs};
+use crate::inputs::specs;
 use crate::results::metrics::{self, rows_of};
 use crate::results::stats;
 use crate::run::config::ZeroShotConfig;
+use crate::run::experiment;
 use crate::run::folder::{self, RunDir};
 use crate::run::progress::Bars;
 use crate::run::settings::{self, CommonArgs, ExperimentConfig, check_episodes};
@@ -224,14 +225,13 @@ fn train_agent(
     agentfile::load(&path, device)
 }
 
-/// What a study works with: its configuration, run folder, device, agent (with its navigation
-/// world) and specs.
+/// What a study works with: its configuration, run folder, agent (with its world's scorer and
+/// its navigation world) and specs.
 struct Study {
     c: AgentStudyConfig,
     dir: RunDir,
-    device: Device,
-    ag: LoadedAgent,
-    /// The agent's navigation world (`None`: a port, which `policies` draws as paths).
+    q: QueryAgent,
+    /// The agent's navigation world (`None`: a port, whose policies are drawn as paths).
     nav: Option<NavEnv>,
     specs: Vec<Spec>,
     /// Whether the specs were given (`--spec` or the configuration), not the paper's defaults.
@@ -241,11 +241,9 @@ struct Study {
 /// A study's configuration, agent, specs and run folder. Every input (flags, configuration,
 /// agent file, specs, world) is checked before the run folder is touched; the agent is trained
 /// afterwards when none is given.
-fn study_setup(a: &StudyArgs, name: &str, ports: bool) -> Result<Study, Failure> {
+fn study_setup(a: &StudyArgs, name: &str) -> Result<Study, Failure> {
     let mut c: AgentStudyConfig = settings::resolve_with(&a.common, |c: &mut AgentStudyConfig| {
-        if a.agent.is_some() {
-            c.agent = a.agent.clone();
-        }
+        experiment::flag(&mut c.agent, &a.agent);
         if !a.specs.is_empty() {
             c.specs = a.specs.clone();
         }
@@ -256,19 +254,7 @@ fn study_setup(a: &StudyArgs, name: &str, ports: bool) -> Result<Study, Failure>
     let given = c
         .agent
         .as_ref()
-        .map(|p| {
-            let ag = agentfile::load(p, &device)?;
-            if !ports && ag.env.as_nav().is_none() {
-                return Err(Failure::input(format!(
-                    "error: {}: an agent trained in `{}`; {name} draws the navigation grid, so it \
-                     takes navigation-grid agents only (`query` and `policies` draw this one's \
-                     paths)",
-                    p.display(),
-                    ag.env.name()
-                )));
-            }
-            Ok(ag)
-        })
+        .map(|p| agentfile::load(p, &device))
         .transpose()?;
     // The objectives and vocabulary the specs are checked against: the given agent's, or those
     // the agent to be trained will have.
@@ -315,7 +301,7 @@ fn study_setup(a: &StudyArgs, name: &str, ports: bool) -> Result<Study, Failure>
     let specs: Vec<Spec> = c
         .specs
         .iter()
-        .map(|s| spec_for(s, objectives, &vocab))
+        .map(|s| specs::parse_for_vocab(s, objectives, &vocab))
         .collect::<Result<_, _>>()?;
     let (dir, device, _) = settings::start_run(&a.common, name, &c)?;
     let ag = match given {
@@ -326,28 +312,11 @@ fn study_setup(a: &StudyArgs, name: &str, ports: bool) -> Result<Study, Failure>
     Ok(Study {
         c,
         dir,
-        device,
-        ag,
+        q: QueryAgent::new(ag, device)?,
         nav,
         specs,
         specs_given,
     })
-}
-
-/// Parses a user's spec for `objectives` and `vocab`: syntax and objectives, then the
-/// vocabulary, each error with a caret under the offending text.
-fn spec_for(src: &str, objectives: usize, vocab: &spec_lang::Vocab) -> Result<Spec, Failure> {
-    let spec = specs::parse_spec(src, Some(objectives))?;
-    vocab
-        .encode(src)
-        .map_err(|e| Failure::Input(diag::render(src, &e)))?;
-    Ok(spec)
-}
-
-/// Parses a user's spec for an agent: syntax and objectives, then the vocabulary, each error with
-/// a caret under the offending text.
-pub fn spec_for_agent(src: &str, agent: &LoadedAgent) -> Result<Spec, Failure> {
-    spec_for(src, agent.meta.objectives, &agent.meta.vocab)
 }
 
 /// Runs `policies`.
@@ -356,25 +325,24 @@ pub fn run_policies(a: StudyArgs) -> CmdResult {
     let Study {
         c,
         dir,
-        device,
-        ag,
+        q,
         nav,
         specs,
         ..
-    } = study_setup(&a, "policies", true)?;
+    } = study_setup(&a, "policies")?;
+    let ag = q.agent();
+    let answers = q.answers(&specs, c.episodes, c.seed)?;
     let mut panels = Vec::new();
     let mut out_json = Vec::new();
-    let (records, title) = match &nav {
+    let title = match &nav {
         Some(nav) => {
             let oracle = Oracle::new(nav);
-            let ev = LogicEval::new(ag.model.clone(), nav, &ag.meta.vocab, &device)?;
-            let records = ev.evaluate(&specs, &oracle, ag.meta.step, c.episodes, c.seed)?;
-            let policies = ev.policies(&specs)?;
-            for ((spec, policy), rec) in specs.iter().zip(&policies).zip(&records) {
+            for (spec, ans) in specs.iter().zip(&answers) {
+                let policy = nav_cells(ans)?;
                 let rewards = oracle.spec_rewards(spec);
                 let opt = oracle.optimum(&rewards);
                 panels.push(heatmaps::panel(
-                    format!("{spec}: agent (normalised {:.2})", rec.normalised),
+                    format!("{spec}: agent (normalised {:.2})", ans.record.normalised),
                     nav.map(),
                     &rewards,
                     Some(policy.clone()),
@@ -387,36 +355,26 @@ pub fn run_policies(a: StudyArgs) -> CmdResult {
                 ));
                 out_json.push(json!({
                     "spec": spec.to_string(),
-                    "scores": rec,
+                    "scores": ans.record,
                     "policy": policy,
                     "optimal_policy": opt.policy,
-                    "policy_arrows": nav.map().render_policy(policy).map_err(Failure::other)?.lines().collect::<Vec<_>>(),
+                    "policy_arrows": nav.map().render_policy(&policy).map_err(Failure::other)?.lines().collect::<Vec<_>>(),
                 }));
             }
-            (
-                records,
-                "Agent policy (left), optimal policy (right)".to_string(),
-            )
+            "Agent policy (left), optimal policy (right)".to_string()
         }
         // A port: the agent's most likely path for each spec on the port's map, scored exactly.
         None => {
-            let (records, policies) =
-                agentfile::exact_scores(&ag, &specs, c.episodes, c.seed, &device)?;
-            for ((spec, policy), rec) in specs.iter().zip(&policies).zip(&records) {
-                let path = morl_env::likely_path(&ag.env, |s| policy.action(s));
-                let title = format!("{spec}: normalised {:.2}", rec.normalised);
-                panels.extend(paths::port_path(&ag.env, title, &path));
+            for (spec, ans) in specs.iter().zip(&answers) {
+                let title = format!("{spec}: normalised {:.2}", ans.record.normalised);
+                panels.extend(paths::port_path(&ag.env, title, &ans.path));
                 out_json.push(json!({
                     "spec": spec.to_string(),
-                    "scores": rec,
-                    "likely_path": path_json(&ag.env, &path),
+                    "scores": ans.record,
+                    "likely_path": path_json(&ag.env, &ans.path),
                 }));
             }
-            let world = ag.env.name();
-            (
-                records,
-                format!("{world}: the agent's most likely path per spec"),
-            )
+            format!("{}: the agent's most likely path per spec", ag.env.name())
         }
     };
     let cols = if nav.is_some() {
@@ -425,6 +383,7 @@ pub fn run_policies(a: StudyArgs) -> CmdResult {
         panels.len().min(3)
     };
     let files = plot::grid_panels(&dir.path(folder::figure::POLICIES), &title, &panels, cols)?;
+    let records: Vec<_> = answers.iter().map(|x| x.record.clone()).collect();
     let rows = rows_of(&ag.meta.label, ag.config.seed, records.clone());
     metrics::write_metrics(&dir.path(folder::METRICS), &rows)?;
     dir.write_json(folder::POLICIES_JSON, &out_json)?;
@@ -449,19 +408,34 @@ pub fn run_policies(a: StudyArgs) -> CmdResult {
     Ok(())
 }
 
-/// A most likely path as JSON: each step's observation (as MO-Gymnasium's), action, reward
-/// vector and whether it ended the episode.
-fn path_json(world: &morl_env::World, path: &[morl_env::PathStep]) -> serde_json::Value {
-    json!(
-        path.iter()
-            .map(|p| json!({
-                "observation": world.describe_state(p.state),
-                "action": p.action,
-                "reward": p.reward,
-                "terminated": p.terminated,
-            }))
-            .collect::<Vec<_>>()
-    )
+/// A navigation agent's greedy action per cell (every cell is a start, so every cell is reached).
+fn nav_cells(ans: &Answer) -> Result<Vec<usize>, Failure> {
+    ans.cells
+        .clone()
+        .ok_or_else(|| Failure::other("a navigation policy that misses a cell"))
+}
+
+/// The panel of an encoding vector: on a navigation grid the predicted state value of every
+/// cell; in a port the most likely path of the greedy policy under it.
+fn encoding_panel(
+    q: &QueryAgent,
+    nav: Option<&NavEnv>,
+    title: String,
+    enc: &[f32],
+) -> Result<GridPanel, Failure> {
+    match nav {
+        Some(nav) => {
+            let cells: Vec<usize> = (0..nav.n_cells()).collect();
+            let values = q.encoding_values(&cells, enc)?;
+            Ok(heatmaps::panel(title, nav.map(), &values, None))
+        }
+        None => {
+            let policy = q.encoding_policy(enc)?;
+            let path = morl_env::likely_path(&q.agent().env, |s| policy.action(s));
+            paths::port_path(&q.agent().env, title, &path)
+                .ok_or_else(|| Failure::other("a port's path drawn on a navigation grid"))
+        }
+    }
 }
 
 /// Runs `encodings`.
@@ -470,21 +444,27 @@ pub fn run_encodings(a: StudyArgs) -> CmdResult {
     let Study {
         c,
         dir,
-        device,
-        ag,
+        q,
         nav,
         specs_given,
         ..
-    } = study_setup(&a, "encodings", false)?;
-    let nav = nav.ok_or_else(|| Failure::other("encodings takes navigation-grid agents only"))?;
+    } = study_setup(&a, "encodings")?;
+    let ag = q.agent();
+    let nav = nav.as_ref();
     let k_obj = ag.meta.objectives;
     let on_world = |t: &str| for_objectives(t, k_obj);
-    let ev = LogicEval::new(ag.model.clone(), &nav, &ag.meta.vocab, &device)?;
+    let encodings = |texts: &[String]| q.encodings(texts);
+    // What a panel shows: a grid's predicted state values, a port's most likely path.
+    let shown = if nav.is_some() {
+        "Predicted state values"
+    } else {
+        "Most likely paths"
+    };
     let mut files = Vec::new();
 
     // 1. Interpolation between the encodings of -o3 and o3 (o2 and o1 on smaller worlds).
     let (neg, pos) = (on_world("-o3"), on_world("o3"));
-    let ends = ev.encodings(&[neg.clone(), pos.clone()])?;
+    let ends = encodings(&[neg.clone(), pos.clone()])?;
     let k = c.interpolation_steps;
     let mut panels = Vec::new();
     for i in 0..k {
@@ -494,16 +474,12 @@ pub fn run_encodings(a: StudyArgs) -> CmdResult {
             .zip(&ends[1])
             .map(|(x, y)| (1.0 - t) * x + t * y)
             .collect();
-        panels.push(heatmaps::panel(
-            format!("{:.2}·enc({neg}) + {:.2}·enc({pos})", 1.0 - t, t),
-            nav.map(),
-            &ev.values_from_encoding(&enc),
-            None,
-        ));
+        let title = format!("{:.2}·enc({neg}) + {:.2}·enc({pos})", 1.0 - t, t);
+        panels.push(encoding_panel(&q, nav, title, &enc)?);
     }
     files.extend(plot::grid_panels(
         &dir.path(folder::figure::INTERPOLATION),
-        &format!("Predicted state values along the encodings from {neg} to {pos}"),
+        &format!("{shown} along the encodings from {neg} to {pos}"),
         &panels,
         k.min(7),
     )?);
@@ -526,7 +502,7 @@ pub fn run_encodings(a: StudyArgs) -> CmdResult {
         ));
         groups.push((base.to_string(), from..texts.len()));
     }
-    let encs = ev.encodings(&texts)?;
+    let encs = encodings(&texts)?;
     let xy = tsne::embed(&encs, c.seed, c.tsne_epochs);
     let point_groups: Vec<PointGroup> = groups
         .iter()
@@ -564,27 +540,32 @@ pub fn run_encodings(a: StudyArgs) -> CmdResult {
     } else {
         EQUIVALENT_TEXTS.iter().map(|s| on_world(s)).collect()
     };
-    let eq_enc = ev.encodings(&eq)?;
-    let maps: Vec<Vec<f32>> = eq_enc.iter().map(|e| ev.values_from_encoding(e)).collect();
+    let eq_enc = encodings(&eq)?;
+    // The value maps compared: a grid's every cell; a port's states that the first spec's
+    // greedy policy reaches (a port has up to 593,920 states).
+    let states: Vec<usize> = match nav {
+        Some(nav) => (0..nav.n_cells()).collect(),
+        None => q.encoding_policy(&eq_enc[0])?.states().to_vec(),
+    };
+    let maps: Vec<Vec<f32>> = eq_enc
+        .iter()
+        .map(|e| q.encoding_values(&states, e))
+        .collect::<Result<_, _>>()?;
     let panels: Vec<GridPanel> = eq
         .iter()
-        .zip(&maps)
+        .zip(&eq_enc)
         .enumerate()
-        .map(|(i, (t, v))| {
-            heatmaps::panel(
-                format!("{}) {t}", (b'A' + i as u8) as char),
-                nav.map(),
-                v,
-                None,
-            )
+        .map(|(i, (t, e))| {
+            let title = format!("{}) {t}", (b'A' + i as u8) as char);
+            encoding_panel(&q, nav, title, e)
         })
-        .collect();
+        .collect::<Result<_, _>>()?;
     files.extend(plot::grid_panels(
         &dir.path(folder::figure::EQUIVALENT),
-        if specs_given {
-            "Predicted state values of the given specs"
+        &if specs_given {
+            format!("{shown} of the given specs")
         } else {
-            "Predicted state values of four equivalent specs"
+            format!("{shown} of four equivalent specs")
         },
         &panels,
         eq.len().min(4),
@@ -620,7 +601,12 @@ pub fn run_encodings(a: StudyArgs) -> CmdResult {
     } else {
         "equivalent specs"
     };
-    println!("{which}: max |value difference| from the first over cells {max_diff:.4}");
+    let over = if nav.is_some() {
+        "cells"
+    } else {
+        "the states the first reaches"
+    };
+    println!("{which}: max |value difference| from the first over {over} {max_diff:.4}");
     for f in files {
         println!("wrote {}", f.display());
     }
@@ -687,56 +673,22 @@ pub struct QueryArgs {
 pub fn run_query(a: QueryArgs) -> CmdResult {
     check_episodes("--episodes", a.episodes).map_err(|e| Failure::input(format!("error: {e}")))?;
     let (device, _) = backend::device().map_err(Failure::other)?;
-    let ag = agentfile::load(&a.agent, &device)?;
-    let spec = spec_for_agent(&a.spec, &ag)?;
-    let Some(nav) = ag.env.as_nav() else {
-        return query_tabular(&a, &ag, &spec, &device);
-    };
-    let oracle = Oracle::new(nav);
-    let ev = LogicEval::new(ag.model.clone(), nav, &ag.meta.vocab, &device)?;
-    let rec: EvalRecord = ev
-        .evaluate(
-            std::slice::from_ref(&spec),
-            &oracle,
-            ag.meta.step,
-            a.episodes,
-            a.seed,
-        )?
-        .remove(0);
-    let policy = ev.policies(std::slice::from_ref(&spec))?.remove(0);
-    let arrows = nav.map().render_policy(&policy).map_err(Failure::other)?;
+    let q = QueryAgent::new(agentfile::load(&a.agent, &device)?, device)?;
+    let spec = specs::parse_for_agent(&a.spec, q.agent())?;
+    let ans = q.answer(&spec, a.episodes, a.seed)?;
     if let Some(dir) = &a.plot {
-        plot_query(dir, nav, &spec, &policy, &oracle, &ev, &rec)?;
+        plot_query(dir, &q, &spec, &ans)?;
     }
     if a.json {
-        let mut v = scores_json(&spec, &ag, &rec);
-        v["policy"] = json!(policy);
-        v["policy_arrows"] = json!(arrows.lines().collect::<Vec<_>>());
-        println!("{v}");
-    } else {
-        let n = nav.size();
-        print_scores(&spec, &ag, &format!("{n}x{n}"), &rec, a.episodes);
-        println!("greedy policy:");
-        print!("{arrows}");
+        println!("{}", q.answer_json(&spec, &ans)?);
+        return Ok(());
     }
-    Ok(())
-}
-
-/// `query --json`'s fields common to every world: the spec, the agent's step and its scores.
-fn scores_json(spec: &Spec, ag: &LoadedAgent, rec: &EvalRecord) -> serde_json::Value {
-    json!({
-        "spec": spec.to_string(),
-        "agent_step": ag.meta.step,
-        "exact": rec.exact,
-        "normalised": rec.normalised,
-        "sampled": rec.sampled,
-        "optimum": rec.optimum,
-        "random": rec.random,
-    })
-}
-
-/// `query`'s text output: the spec, the agent in `world`, and its scores.
-fn print_scores(spec: &Spec, ag: &LoadedAgent, world: &str, rec: &EvalRecord, episodes: usize) {
+    let ag = q.agent();
+    let rec = &ans.record;
+    let world = match ag.env.as_nav() {
+        Some(nav) => format!("{0}x{0}", nav.size()),
+        None => ag.env.name(),
+    };
     println!("spec:       {spec}");
     println!(
         "agent:      {} ({} steps), {world} with {} objectives",
@@ -750,112 +702,100 @@ fn print_scores(spec: &Spec, ag: &LoadedAgent, world: &str, rec: &EvalRecord, ep
         rec.normalised
     );
     println!(
-        "sampled:    {:.4}  (mean of {episodes} episodes)",
-        rec.sampled
+        "sampled:    {:.4}  (mean of {} episodes)",
+        rec.sampled, a.episodes
     );
-}
-
-/// `query` for an agent of a world without a map (the MO-Gymnasium ports): exact scores by the
-/// tabular oracle, and the greedy policy's most likely path from the start (a port's state is not
-/// one cell, so the path shows what the policy does: each state as MO-Gymnasium's observation,
-/// the action, the reward vector).
-fn query_tabular(a: &QueryArgs, ag: &LoadedAgent, spec: &Spec, device: &Device) -> CmdResult {
-    let world = ag.env.name();
-    let specs = std::slice::from_ref(spec);
-    let (mut recs, policies) = agentfile::exact_scores(ag, specs, a.episodes, a.seed, device)?;
-    let rec = recs.remove(0);
-    let reached = policies[0].len();
-    let path = morl_env::likely_path(&ag.env, |s| policies[0].action(s));
-    if let Some(dir) = &a.plot {
-        let title = format!(
-            "most likely path: {} steps, normalised {:.2}",
-            path.len(),
-            rec.normalised
-        );
-        let panel = paths::port_path(&ag.env, title, &path)
-            .ok_or_else(|| Failure::other("a port's path drawn on a navigation grid"))?;
-        let figure = format!("{world}: {spec}");
-        for f in plot::grid_panels(&dir.join(folder::figure::QUERY), &figure, &[panel], 1)? {
-            eprintln!("wrote {}", f.display());
+    match ag.env.as_nav() {
+        Some(nav) => {
+            println!("greedy policy:");
+            let arrows = nav.map().render_policy(&nav_cells(&ans)?);
+            print!("{}", arrows.map_err(Failure::other)?);
         }
-    }
-    if a.json {
-        let mut v = scores_json(spec, ag, &rec);
-        v["env"] = json!(world);
-        v["reached_states"] = json!(reached);
-        v["likely_path"] = path_json(&ag.env, &path);
-        println!("{v}");
-    } else {
-        print_scores(spec, ag, &world, &rec, a.episodes);
-        println!(
-            "greedy policy: an action in each of the {reached} states it reaches; its most likely \
-             path from the start ({} steps; observation [row, col, ...], action, reward):",
-            path.len()
-        );
-        // A run of identical steps (a policy stuck against a wall) is one line.
-        let mut t = 0;
-        while t < path.len() {
-            let p = &path[t];
-            let same = path[t..]
-                .iter()
-                .take_while(|q| q.state == p.state && q.action == p.action && q.reward == p.reward)
-                .count();
-            let steps = if same > 1 {
-                format!("{t}-{}", t + same - 1)
-            } else {
-                t.to_string()
-            };
-            println!(
-                "  {steps:>7}  {:?}  action {}  reward {:?}{}",
-                ag.env.describe_state(p.state),
-                p.action,
-                p.reward,
-                if path[t + same - 1].terminated {
-                    "  (episode ends)"
-                } else {
-                    ""
-                }
-            );
-            t += same;
-        }
+        None => print_path(&ag.env, &ans),
     }
     Ok(())
 }
 
-fn plot_query(
-    dir: &Path,
-    nav: &NavEnv,
-    spec: &Spec,
-    policy: &[usize],
-    oracle: &Oracle,
-    ev: &LogicEval,
-    rec: &EvalRecord,
-) -> Result<(), Failure> {
-    let rewards = oracle.spec_rewards(spec);
-    let opt = oracle.optimum(&rewards);
-    let values = ev.state_values(spec)?;
-    let panels = vec![
-        heatmaps::panel(
-            format!("agent policy (normalised {:.2})", rec.normalised),
-            nav.map(),
-            &rewards,
-            Some(policy.to_vec()),
-        ),
-        heatmaps::panel(
-            "optimal policy (oracle)",
-            nav.map(),
-            &rewards,
-            Some(opt.policy),
-        ),
-        heatmaps::panel("agent's predicted state values", nav.map(), &values, None),
-    ];
-    let files = plot::grid_panels(
-        &dir.join(folder::figure::QUERY),
-        &format!("{spec}"),
-        &panels,
-        3,
-    )?;
-    for f in files {
+/// A port's greedy policy as text: how many states it reaches and its most likely path from the
+/// start (a port's state is not one cell; each state as MO-Gymnasium's observation, the action,
+/// the reward vector).
+fn print_path(world: &morl_env::World, ans: &Answer) {
+    let path = &ans.path;
+    println!(
+        "greedy policy: an action in each of the {} states it reaches; its most likely path \
+         from the start ({} steps; observation [row, col, ...], action, reward):",
+        ans.policy.len(),
+        path.len()
+    );
+    // A run of identical steps (a policy stuck against a wall) is one line.
+    let mut t = 0;
+    while t < path.len() {
+        let p = &path[t];
+        let same = path[t..]
+            .iter()
+            .take_while(|q| q.state == p.state && q.action == p.action && q.reward == p.reward)
+            .count();
+        let steps = if same > 1 {
+            format!("{t}-{}", t + same - 1)
+        } else {
+            t.to_string()
+        };
+        println!(
+            "  {steps:>7}  {:?}  action {}  reward {:?}{}",
+            world.describe_state(p.state),
+            p.action,
+            p.reward,
+            if path[t + same - 1].terminated {
+                "  (episode ends)"
+            } else {
+                ""
+            }
+        );
+        t += same;
+    }
+}
+
+/// `query --plot`: a grid's reward map with the agent's and the optimal policy and the agent's
+/// predicted state values; a port's most likely path on its map.
+fn plot_query(dir: &Path, q: &QueryAgent, spec: &Spec, ans: &Answer) -> Result<(), Failure> {
+    let ag = q.agent();
+    let normalised = ans.record.normalised;
+    let (title, panels) = match ag.env.as_nav() {
+        Some(nav) => {
+            let oracle = Oracle::new(nav);
+            let rewards = oracle.spec_rewards(spec);
+            let opt = oracle.optimum(&rewards);
+            let cells: Vec<usize> = (0..nav.n_cells()).collect();
+            let values = q.spec_values(&cells, spec)?;
+            let panels = vec![
+                heatmaps::panel(
+                    format!("agent policy (normalised {normalised:.2})"),
+                    nav.map(),
+                    &rewards,
+                    Some(nav_cells(ans)?),
+                ),
+                heatmaps::panel(
+                    "optimal policy (oracle)",
+                    nav.map(),
+                    &rewards,
+                    Some(opt.policy),
+                ),
+                heatmaps::panel("agent's predicted state values", nav.map(), &values, None),
+            ];
+            (spec.to_string(), panels)
+        }
+        None => {
+            let title = format!(
+                "most likely path: {} steps, normalised {normalised:.2}",
+                ans.path.len()
+            );
+            let panel = paths::port_path(&ag.env, title, &ans.path)
+                .ok_or_else(|| Failure::other("a port's path drawn on a navigation grid"))?;
+            (format!("{}: {spec}", ag.env.name()), vec![panel])
+        }
+    };
+    let cols = panels.len();
+    for f in plot::grid_panels(&dir.join(folder::figure::QUERY), &title, &panels, cols)? {
         eprintln!("wrote {}", f.display());
     }
     Ok(())

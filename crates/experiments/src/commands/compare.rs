@@ -1,7 +1,7 @@
 //! The experiments `warm-start` (the paper's middle plot) and `linear` (its right plot): their
 //! flags, configurations and [`Experiment`]s.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use agent::learn::config::TrainConfig;
@@ -21,13 +21,13 @@ use crate::inputs::specs;
 use crate::results::metrics::{self, Row, rows_of};
 use crate::results::stats::{self, print_summary};
 use crate::run::config::{ZeroShotConfig, quick_train};
-use crate::run::experiment::Experiment;
+use crate::run::experiment::{Experiment, flag};
 use crate::run::folder::{self, RunDir};
 use crate::run::plan::{self, PlannedJob};
 use crate::run::pool::{self, Job};
 use crate::run::progress::Bars;
 use crate::run::seeds;
-use crate::run::settings::{self, CommonArgs, ExperimentConfig};
+use crate::run::settings::{self, ExperimentConfig};
 use crate::run::training::{self, EvalPlan};
 use crate::run::world::World;
 use crate::run::zero_shot;
@@ -61,6 +61,23 @@ fn finish(
     }
     println!("run folder: {}", dir.root().display());
     Ok(())
+}
+
+/// The title a comparison run recorded in its `summary.json` (its figures' title).
+fn summary_title(dir: &Path) -> Result<String, Failure> {
+    let path = dir.join(folder::SUMMARY);
+    let summary: serde_json::Value = serde_json::from_str(&crate::files::read_text(&path)?)
+        .map_err(|e| Failure::input(format!("error: {}: {e}", path.display())))?;
+    summary
+        .get("title")
+        .and_then(|t| t.as_str())
+        .map(str::to_string)
+        .ok_or_else(|| {
+            Failure::input(format!(
+                "error: {} has no `title` (the run predates `--replot`; rerun it to redraw its figures)",
+                path.display()
+            ))
+        })
 }
 
 // ------------------------------------------------------------------------------------------------
@@ -142,13 +159,10 @@ impl ExperimentConfig for WarmStartConfig {
     }
 
     fn apply(&mut self, seed: Option<u64>, steps: Option<usize>) {
-        if let Some(s) = seed {
-            self.seed = s;
-            self.pretrain.seed = s;
-        }
-        if let Some(s) = steps {
-            self.steps = s;
-        }
+        // `--steps` is the fine-tuning's; the pretraining keeps its own.
+        self.pretrain.apply(seed, None);
+        flag(&mut self.seed, &seed);
+        flag(&mut self.steps, &steps);
     }
 
     fn validate(&self) -> Result<(), String> {
@@ -163,11 +177,9 @@ impl ExperimentConfig for WarmStartConfig {
     }
 }
 
-/// `warm-start`.
+/// `warm-start`'s own flags.
 #[derive(Args, Debug)]
 pub struct WarmStartArgs {
-    #[command(flatten)]
-    pub common: CommonArgs,
     /// The curriculum agent to fine-tune (a `.ckpt`); without it, one is pretrained first.
     #[arg(long)]
     pub from: Option<PathBuf>,
@@ -252,7 +264,7 @@ fn warm_agents(
         baselines: 0,
         ..c.pretrain.clone()
     };
-    zero_shot::run_config(&pre, dir.root(), device, threads, bars, "pretrain ")?;
+    zero_shot::run_config(&pre, dir.root(), device, threads, bars, "pretrain ", None)?;
     run_seeds(c)
         .into_iter()
         .map(|seed| agentfile::load(&start_agent_path(c, dir, seed), device))
@@ -280,37 +292,26 @@ impl Experiment for WarmStart {
     type Config = WarmStartConfig;
     type Given = Option<LoadedAgent>;
 
-    fn common(a: &WarmStartArgs) -> &CommonArgs {
-        &a.common
+    fn figures(dir: &Path, _: &WarmStartConfig, rows: &[Row]) -> Result<Vec<PathBuf>, Failure> {
+        runs::compare_figures(Self::Config::NAME, dir, &summary_title(dir)?, rows)
     }
 
-    fn config(a: &WarmStartArgs) -> Result<(WarmStartConfig, Option<LoadedAgent>), Failure> {
-        let c: WarmStartConfig = settings::resolve_with(&a.common, |c: &mut WarmStartConfig| {
-            if a.from.is_some() {
-                c.from.clone_from(&a.from);
-            }
-            if let Some(s) = a.specs {
-                c.specs = s;
-            }
-            if let Some(s) = a.seeds {
-                c.seeds = s;
-            }
-            if a.env.is_some() {
-                c.pretrain.env = a.env.clone();
-            }
-        })?;
-        // The starting agent, when given, is read before the run folder is written.
-        let given = match &c.from {
-            Some(p) => Some(agentfile::load(
+    fn apply_flags(a: &WarmStartArgs, c: &mut WarmStartConfig) {
+        flag(&mut c.from, &a.from);
+        flag(&mut c.specs, &a.specs);
+        flag(&mut c.seeds, &a.seeds);
+        flag(&mut c.pretrain.env, &a.env);
+    }
+
+    /// The starting agent, when given, is read before the run folder is written.
+    fn given(c: &WarmStartConfig) -> Result<Option<LoadedAgent>, Failure> {
+        match &c.from {
+            Some(p) => Ok(Some(agentfile::load(
                 p,
                 &backend::device().map_err(Failure::other)?.0,
-            )?),
-            None => {
-                c.pretrain.check_inputs()?;
-                None
-            }
-        };
-        Ok((c, given))
+            )?)),
+            None => c.pretrain.check_inputs().map(|()| None),
+        }
     }
 
     fn before_plan(
@@ -526,11 +527,9 @@ impl ExperimentConfig for LinearConfig {
     }
 }
 
-/// `linear`.
+/// `linear`'s own flags.
 #[derive(Args, Debug)]
 pub struct LinearArgs {
-    #[command(flatten)]
-    pub common: CommonArgs,
     /// A built-in world by name: nav-5x5, nav-12x12, nav-20x20, four-room or resource-gathering.
     #[arg(long)]
     pub env: Option<String>,
@@ -607,21 +606,17 @@ impl Experiment for Linear {
     type Config = LinearConfig;
     type Given = ();
 
-    fn common(a: &LinearArgs) -> &CommonArgs {
-        &a.common
+    fn figures(dir: &Path, _: &LinearConfig, rows: &[Row]) -> Result<Vec<PathBuf>, Failure> {
+        runs::compare_figures(Self::Config::NAME, dir, &summary_title(dir)?, rows)
     }
 
-    fn config(a: &LinearArgs) -> Result<(LinearConfig, ()), Failure> {
-        let c: LinearConfig = settings::resolve_with(&a.common, |c: &mut LinearConfig| {
-            if a.env.is_some() {
-                c.run.env.clone_from(&a.env);
-            }
-            if let Some(s) = a.seeds {
-                c.run.seeds = s;
-            }
-        })?;
-        c.run.check_inputs()?;
-        Ok((c, ()))
+    fn apply_flags(a: &LinearArgs, c: &mut LinearConfig) {
+        flag(&mut c.run.env, &a.env);
+        flag(&mut c.run.seeds, &a.seeds);
+    }
+
+    fn given(c: &LinearConfig) -> Result<(), Failure> {
+        c.run.check_inputs()
     }
 
     fn jobs(c: &LinearConfig, _: &RunDir, _: &Device) -> Result<Vec<PlannedJob>, Failure> {
@@ -734,7 +729,7 @@ impl Experiment for Linear {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use agent::score::eval;
+    use agent::score::scoring::linear_weights;
 
     #[test]
     fn seven_conjunctions_of_three_objectives() {
@@ -746,7 +741,7 @@ mod tests {
         assert_eq!(c[5].1, vec![0.0, 0.5, 0.5]);
         for (spec, w) in &c {
             // Each is a soft conjunction: the agent crate maps it to the same 0/1 support.
-            let ones = eval::linear_weights(spec, 3).unwrap();
+            let ones = linear_weights(spec, 3).unwrap();
             for (a, b) in ones.iter().zip(w) {
                 assert_eq!(*a > 0.0, *b > 0.0);
             }

@@ -7,8 +7,8 @@ use morl_env::{MoEnv, NavEnv, ObsKind, Oracle, RewardTable, TabularOracle, World
 use serde_json::json;
 use spec_lang::CompiledSpec;
 
-use crate::figures::heatmaps;
 use crate::figures::plot::{self, GridPanel};
+use crate::figures::{heatmaps, paths};
 use crate::inputs::envs::EnvArgs;
 use crate::inputs::specs;
 use crate::run::settings;
@@ -17,7 +17,7 @@ use crate::{CmdResult, Failure, files};
 /// Work with an environment.
 #[derive(Subcommand, Debug)]
 pub enum EnvCmd {
-    /// Draw the reward map of each objective as a heat map (PNG + SVG).
+    /// Draw the reward map of each objective as a heat map (a port: its map) (PNG + SVG).
     Show(ShowArgs),
     /// Write the reward table (cell → reward vector) and the map.
     Dump(DumpArgs),
@@ -79,9 +79,12 @@ pub fn run_env(cmd: EnvCmd) -> CmdResult {
 }
 
 fn show(a: ShowArgs) -> CmdResult {
-    let env = a.env.load()?;
-    let n = env.size();
     let out = settings::out_dir(&a.out, "env-show");
+    let env = match a.env.load_world(ObsKind::OneHot)? {
+        World::Nav(env) => env,
+        port => return show_port(&port, &out),
+    };
+    let n = env.size();
     let panels: Vec<GridPanel> = (1..=env.n_objectives())
         .map(|i| GridPanel {
             range: Some((0.0, 1.0)),
@@ -102,6 +105,25 @@ fn show(a: ShowArgs) -> CmdResult {
         ),
         &panels,
         panels.len().min(3),
+    )?;
+    for f in files {
+        println!("wrote {}", f.display());
+    }
+    Ok(())
+}
+
+/// `env show` of a port: one panel per objective, its map with the cells of what the
+/// objective counts shaded (a port's rewards come from what is collected, not from each cell
+/// entered).
+fn show_port(world: &World, out: &std::path::Path) -> CmdResult {
+    let name = world.name();
+    let panels = paths::port_objectives(world)
+        .ok_or_else(|| Failure::other("a navigation grid drawn as a port"))?;
+    let files = plot::grid_panels(
+        &out.join(format!("env-{name}")),
+        &format!("{name}: where each objective's reward comes from"),
+        &panels,
+        panels.len(),
     )?;
     for f in files {
         println!("wrote {}", f.display());

@@ -7,5 +7,6 @@ pub mod bench;
 pub mod compare;
 pub mod env;
 pub mod report;
+pub mod serve;
 pub mod spec;
 pub mod zero_shot;

@@ -6,10 +6,8 @@ use std::path::{Path, PathBuf};
 
 use clap::Args;
 
-use crate::figures::runs;
 use crate::results::metrics;
 use crate::results::stats;
-use crate::run::config::{GridConfig, ZeroShotConfig};
 use crate::run::folder;
 use crate::{CmdResult, Failure, files};
 
@@ -24,17 +22,30 @@ pub struct ReportArgs {
     pub replot: bool,
 }
 
+/// What `report` knows of the experiments (`main.rs`'s list): their names, and how each redraws
+/// its figures from a run folder (`None`: no experiment of that name).
+pub struct Experiments {
+    /// The experiments' names, as a run's `config.json` records them.
+    pub names: &'static [&'static str],
+    /// Redraws the figures of a run of the named experiment from its `config` and rows.
+    #[expect(
+        clippy::type_complexity,
+        reason = "the dispatch's signature is its whole contract; an alias would hide it"
+    )]
+    pub replot: fn(&str, &Path, serde_json::Value) -> Option<Result<Vec<PathBuf>, Failure>>,
+}
+
 /// Runs `report`.
-pub fn run(a: ReportArgs) -> CmdResult {
+pub fn run(a: ReportArgs, experiments: &Experiments) -> CmdResult {
     // Every input (config.json, each metrics file) is read and checked before anything is
     // written: a bad row fails here, before `--replot` could redraw figures from it.
-    render(&a.dir)?;
+    render(&a.dir, experiments)?;
     if a.replot {
-        for f in replot(&a.dir)? {
+        for f in replot(&a.dir, experiments)? {
             println!("wrote {}", f.display());
         }
     }
-    let text = render(&a.dir)?;
+    let text = render(&a.dir, experiments)?;
     let path = a.dir.join(folder::REPORT);
     files::write_file(&path, text.as_bytes())?;
     if !a.dir.join(folder::SUMMARY).is_file() {
@@ -56,9 +67,10 @@ fn not_a_run(dir: &Path) -> Failure {
     Failure::input(format!("error: {} is not a run folder", dir.display()))
 }
 
-/// Redraws a run's score-curve figures from its `metrics.csv` and `config.json` (and, for
-/// `warm-start` and `linear`, the title kept in `summary.json`). Returns the files written.
-pub fn replot(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
+/// Redraws a run's figures from its `metrics.csv` and `config.json` (and, for `warm-start` and
+/// `linear`, the title kept in `summary.json`), as its experiment draws them. Returns the files
+/// written.
+pub fn replot(dir: &Path, experiments: &Experiments) -> Result<Vec<PathBuf>, Failure> {
     if !dir.is_dir() {
         return Err(not_a_run(dir));
     }
@@ -67,53 +79,20 @@ pub fn replot(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
     let experiment = config
         .get("experiment")
         .and_then(|v| v.as_str())
-        .unwrap_or("")
-        .to_string();
+        .unwrap_or("");
     let inner = config.get("config").cloned().unwrap_or_default();
-    let bad_config = |e: serde_json::Error| {
-        Failure::input(format!(
-            "error: {}: `config` is not a {experiment} configuration: {e}",
-            config_path.display()
-        ))
-    };
-    if !matches!(
-        experiment.as_str(),
-        "zero-shot" | "grid" | "warm-start" | "linear"
-    ) {
-        return Err(Failure::input(format!(
-            "error: {}: --replot redraws zero-shot, grid, warm-start and linear runs, not `{experiment}` \
-             (its figures are not drawn from metrics.csv)",
-            config_path.display()
-        )));
-    }
-    let rows = metrics::read_metrics(&dir.join(folder::METRICS))?;
-    match experiment.as_str() {
-        "zero-shot" => {
-            let c: ZeroShotConfig = serde_json::from_value(inner).map_err(bad_config)?;
-            runs::zero_shot_figures(dir, &c, &rows)
-        }
-        "grid" => {
-            let c: GridConfig = serde_json::from_value(inner).map_err(bad_config)?;
-            runs::grid_figures(dir, &rows, &c)
-        }
-        _ => {
-            let title = read_json(&dir.join(folder::SUMMARY))?
-                .get("title")
-                .and_then(|t| t.as_str())
-                .map(str::to_string)
-                .ok_or_else(|| {
-                    Failure::input(format!(
-                        "error: {} has no `title` (the run predates `--replot`; rerun it to redraw its figures)",
-                        dir.join(folder::SUMMARY).display()
-                    ))
-                })?;
-            runs::compare_figures(&experiment, dir, &title, &rows)
-        }
-    }
+    (experiments.replot)(experiment, dir, inner).unwrap_or_else(|| {
+        Err(Failure::input(format!(
+            "error: {}: --replot redraws the runs of {}, not `{experiment}` (its figures are \
+             not drawn from metrics.csv)",
+            config_path.display(),
+            experiments.names.join(", ")
+        )))
+    })
 }
 
 /// The report's Markdown for a run folder.
-pub fn render(dir: &std::path::Path) -> Result<String, Failure> {
+pub fn render(dir: &std::path::Path, experiments: &Experiments) -> Result<String, Failure> {
     if !dir.is_dir() {
         return Err(not_a_run(dir));
     }
@@ -144,10 +123,7 @@ pub fn render(dir: &std::path::Path) -> Result<String, Failure> {
     md.push('\n');
     // These experiments write their scores before their summary: a report without them would
     // show no scores at all.
-    let scored = matches!(
-        experiment,
-        "zero-shot" | "grid" | "warm-start" | "linear" | "policies"
-    );
+    let scored = experiments.names.contains(&experiment) || experiment == "policies";
     if scored && !dir.join(folder::METRICS).exists() {
         return Err(Failure::input(format!(
             "error: {} has no {}: the `{experiment}` run wrote no scores yet (it stopped before \
@@ -165,19 +141,7 @@ pub fn render(dir: &std::path::Path) -> Result<String, Failure> {
             md.push_str("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
             let summary = stats::summarise(&rows);
             for s in &summary {
-                md.push_str(&format!(
-                    "| {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.2} | {:.2} | {:.2} | {:.2} |\n",
-                    s.agent,
-                    s.step,
-                    s.n,
-                    s.mean_normalised,
-                    s.median_normalised,
-                    s.iqm_normalised,
-                    s.mean_exact,
-                    s.mean_sampled,
-                    s.mean_optimum,
-                    s.mean_random
-                ));
+                md.push_str(&format!("| {} |\n", s.cells().join(" | ")));
             }
             md.push('\n');
             if summary.iter().any(|s| s.seeds.len() > 1) {

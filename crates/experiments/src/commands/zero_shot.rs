@@ -2,6 +2,7 @@
 //! flags, their [`Experiment`]s (jobs, and each run's metrics, summary and figures). The run
 //! itself is [`crate::run::zero_shot`].
 
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use burn::tensor::Device;
@@ -9,24 +10,21 @@ use clap::Args;
 use serde::Serialize;
 
 use crate::figures::runs::{self, zero_shot_title};
-use crate::results::metrics;
+use crate::results::metrics::{self, Row};
 use crate::results::stats::{self, AgentSummary, Difference, print_summary};
 use crate::run::config::{GridConfig, ZeroShotConfig};
-use crate::run::experiment::Experiment;
+use crate::run::experiment::{Experiment, flag};
 use crate::run::folder::{self, RunDir};
 use crate::run::plan::{self, PlannedJob};
 use crate::run::pool;
 use crate::run::progress::Bars;
-use crate::run::settings::{self, CommonArgs};
 use crate::run::world::World;
-use crate::run::zero_shot::{self, Setup, run_config_only};
+use crate::run::zero_shot::{self, Setup, run_config};
 use crate::{CmdResult, Failure};
 
-/// `zero-shot`.
+/// `zero-shot`'s own flags.
 #[derive(Args, Debug)]
 pub struct ZeroShotArgs {
-    #[command(flatten)]
-    pub common: CommonArgs,
     /// Number of single-spec DQN baselines (trained on the first N test specs).
     #[arg(long)]
     pub baselines: Option<usize>,
@@ -64,30 +62,16 @@ impl Experiment for ZeroShot {
     type Config = ZeroShotConfig;
     type Given = ();
 
-    fn common(a: &ZeroShotArgs) -> &CommonArgs {
-        &a.common
+    fn apply_flags(a: &ZeroShotArgs, c: &mut ZeroShotConfig) {
+        flag(&mut c.baselines, &a.baselines);
+        flag(&mut c.seeds, &a.seeds);
+        flag(&mut c.test_specs, &a.test_specs);
+        flag(&mut c.constant_steps, &a.constant_steps);
+        flag(&mut c.env, &a.env);
     }
 
-    fn config(a: &ZeroShotArgs) -> Result<(ZeroShotConfig, ()), Failure> {
-        let c: ZeroShotConfig = settings::resolve_with(&a.common, |c: &mut ZeroShotConfig| {
-            if let Some(b) = a.baselines {
-                c.baselines = b;
-            }
-            if let Some(s) = a.seeds {
-                c.seeds = s;
-            }
-            if let Some(t) = a.test_specs {
-                c.test_specs = t;
-            }
-            if let Some(n) = a.constant_steps {
-                c.constant_steps = n;
-            }
-            if a.env.is_some() {
-                c.env.clone_from(&a.env);
-            }
-        })?;
-        c.check_inputs()?;
-        Ok((c, ()))
+    fn given(c: &ZeroShotConfig) -> Result<(), Failure> {
+        c.check_inputs()
     }
 
     fn jobs(c: &ZeroShotConfig, _: &RunDir, _: &Device) -> Result<Vec<PlannedJob>, Failure> {
@@ -104,12 +88,12 @@ impl Experiment for ZeroShot {
     ) -> CmdResult {
         let start = Instant::now();
         let bars = Bars::new();
-        let Some(res) = run_config_only(c, dir.root(), device, threads, &bars, "", only)? else {
+        let Some(res) = run_config(c, dir.root(), device, threads, &bars, "", only)? else {
             return Ok(());
         };
         metrics::write_metrics(&dir.path(folder::METRICS), &res.rows)?;
         let title = zero_shot_title(c);
-        let files = runs::zero_shot_figures(dir.root(), c, &res.rows)?;
+        let files = Self::figures(dir.root(), c, &res.rows)?;
         let wall = start.elapsed().as_secs_f64();
         let differences = stats::differences(&res.rows);
         dir.write_json(
@@ -129,13 +113,15 @@ impl Experiment for ZeroShot {
         println!("run folder: {}", dir.root().display());
         Ok(())
     }
+
+    fn figures(dir: &Path, c: &ZeroShotConfig, rows: &[Row]) -> Result<Vec<PathBuf>, Failure> {
+        runs::zero_shot_figures(dir, c, rows)
+    }
 }
 
-/// `grid`: the 3×3 grid of sizes × objective counts.
+/// `grid`'s own flags.
 #[derive(Args, Debug)]
 pub struct GridArgs {
-    #[command(flatten)]
-    pub common: CommonArgs,
     /// Sizes to run (default 5, 12, 20).
     #[arg(long, value_delimiter = ',')]
     pub sizes: Option<Vec<usize>>,
@@ -202,23 +188,13 @@ impl Experiment for Grid {
     type Config = GridConfig;
     type Given = ();
 
-    fn common(a: &GridArgs) -> &CommonArgs {
-        &a.common
+    fn apply_flags(a: &GridArgs, c: &mut GridConfig) {
+        flag(&mut c.sizes, &a.sizes);
+        flag(&mut c.objectives, &a.objectives);
     }
 
-    fn config(a: &GridArgs) -> Result<(GridConfig, ()), Failure> {
-        let c: GridConfig = settings::resolve_with(&a.common, |c: &mut GridConfig| {
-            if let Some(s) = &a.sizes {
-                c.sizes.clone_from(s);
-            }
-            if let Some(o) = &a.objectives {
-                c.objectives.clone_from(o);
-            }
-        })?;
-        for pc in panels(&c) {
-            pc.config.check_inputs()?;
-        }
-        Ok((c, ()))
+    fn given(c: &GridConfig) -> Result<(), Failure> {
+        panels(c).iter().try_for_each(|p| p.config.check_inputs())
     }
 
     fn jobs(c: &GridConfig, _: &RunDir, _: &Device) -> Result<Vec<PlannedJob>, Failure> {
@@ -254,7 +230,7 @@ impl Experiment for Grid {
                 if (first..first + n_jobs).contains(&only) {
                     let sub = dir.root().join(p.folder());
                     let local = Some(only - first);
-                    run_config_only(&p.config, &sub, device, threads, &bars, &p.prefix(), local)?;
+                    run_config(&p.config, &sub, device, threads, &bars, &p.prefix(), local)?;
                     return Ok(());
                 }
                 first += n_jobs;
@@ -312,7 +288,7 @@ impl Experiment for Grid {
             }));
         }
         metrics::write_metrics(&dir.path(folder::METRICS), &all_rows)?;
-        let files = runs::grid_figures(dir.root(), &all_rows, c)?;
+        let files = Self::figures(dir.root(), c, &all_rows)?;
         let wall = start.elapsed().as_secs_f64();
         dir.write_json(
             folder::SUMMARY,
@@ -326,6 +302,10 @@ impl Experiment for Grid {
             dir.root().display()
         );
         Ok(())
+    }
+
+    fn figures(dir: &Path, c: &GridConfig, rows: &[Row]) -> Result<Vec<PathBuf>, Failure> {
+        runs::grid_figures(dir, rows, c)
     }
 }
 

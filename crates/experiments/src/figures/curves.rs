@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use agent::score::eval::EvalRecord;
+use agent::score::record::EvalRecord;
 
 use crate::Failure;
 use crate::figures::plot::{self, LinePanel, RefLine, Series};
@@ -128,6 +128,17 @@ pub fn refs(rows: &[Row], measure: Measure) -> Vec<RefLine> {
     }
 }
 
+/// A panel of `rows`' curves ([`curves`]) over environment steps, with their reference levels.
+pub fn panel(title: String, y_label: &str, rows: &[Row], measure: Measure) -> LinePanel {
+    LinePanel {
+        title,
+        x_label: "environment steps".into(),
+        y_label: y_label.into(),
+        series: curves(rows, measure),
+        refs: refs(rows, measure),
+    }
+}
+
 /// Draws the standard figures of a run: `<stem>-sampled`, `<stem>-exact`, `<stem>-normalised`.
 pub fn curve_figures(
     dir: &Path,
@@ -138,13 +149,8 @@ pub fn curve_figures(
     let mut files = Vec::new();
     let measures = [Measure::Sampled, Measure::Exact, Measure::Normalised];
     for (suffix, m) in folder::CURVE_MEASURES.into_iter().zip(measures) {
-        let panel = LinePanel {
-            title: "band: interquartile range over specs (and seeds)".into(),
-            x_label: "environment steps".into(),
-            y_label: m.label().into(),
-            series: curves(rows, m),
-            refs: refs(rows, m),
-        };
+        let caption = "band: interquartile range over specs (and seeds)";
+        let panel = panel(caption.into(), m.label(), rows, m);
         files.extend(plot::line_panels(
             &dir.join(folder::curve_figure(stem, suffix)),
             title,

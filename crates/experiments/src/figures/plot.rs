@@ -63,6 +63,46 @@ trait Figure {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String>;
 }
 
+/// One panel of a multi-panel figure ([`Panels`]), drawn into its area.
+trait Panel {
+    fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), String>;
+}
+
+/// Panels under a title, `cols` to a row.
+struct Panels<'a, P> {
+    title: &'a str,
+    panels: &'a [P],
+    cols: usize,
+    rows: usize,
+}
+
+impl<'a, P: Panel> Panels<'a, P> {
+    /// `panels` laid out `cols` to a row (at least one, at most all of them).
+    fn new(title: &'a str, panels: &'a [P], cols: usize) -> Self {
+        let cols = cols.clamp(1, panels.len().max(1));
+        let rows = panels.len().div_ceil(cols).max(1);
+        Panels {
+            title,
+            panels,
+            cols,
+            rows,
+        }
+    }
+}
+
+impl<P: Panel> Figure for Panels<'_, P> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        let root = root
+            .titled(self.title, (FAMILY, 22))
+            .map_err(|e| e.to_string())?;
+        let areas = root.split_evenly((self.rows, self.cols));
+        for (panel, area) in self.panels.iter().zip(areas.iter()) {
+            panel.draw(area)?;
+        }
+        Ok(())
+    }
+}
+
 /// Draws `fig` into `<stem>.png` and `<stem>.svg`; returns both paths.
 fn both<F: Figure>(stem: &Path, size: (u32, u32), fig: &F) -> Result<Vec<PathBuf>, PlotError> {
     register_font();
@@ -148,56 +188,22 @@ pub fn grid_panels(
     panels: &[GridPanel],
     cols: usize,
 ) -> Result<Vec<PathBuf>, PlotError> {
-    let cols = cols.clamp(1, panels.len().max(1));
-    let rows = panels.len().div_ceil(cols).max(1);
+    let fig = Panels::new(title, panels, cols);
     let cell_px = 340u32;
-    let size = (cols as u32 * cell_px, rows as u32 * (cell_px + 30) + 40);
-    both(
-        stem,
-        size,
-        &GridFig {
-            title,
-            panels,
-            cols,
-            rows,
-        },
-    )
+    let size = (
+        fig.cols as u32 * cell_px,
+        fig.rows as u32 * (cell_px + 30) + 40,
+    );
+    both(stem, size, &fig)
 }
 
-struct GridFig<'a> {
-    title: &'a str,
-    panels: &'a [GridPanel],
-    cols: usize,
-    rows: usize,
-}
-
-impl Figure for GridFig<'_> {
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
-        let GridFig {
-            title,
-            panels,
-            cols,
-            rows,
-        } = *self;
-        draw_grid_panels(root, title, panels, cols, rows)
-    }
-}
-
-fn draw_grid_panels<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    title: &str,
-    panels: &[GridPanel],
-    cols: usize,
-    rows: usize,
-) -> Result<(), String> {
-    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
-    let root = root.titled(title, (FAMILY, 22)).map_err(e)?;
-    let areas = root.split_evenly((rows, cols));
-    for (panel, area) in panels.iter().zip(areas.iter()) {
-        let n = panel.size as i32;
-        let (lo, hi) = panel.range.unwrap_or_else(|| {
-            let lo = panel.values.iter().copied().fold(f64::INFINITY, f64::min);
-            let hi = panel
+impl Panel for GridPanel {
+    fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+        let n = self.size as i32;
+        let (lo, hi) = self.range.unwrap_or_else(|| {
+            let lo = self.values.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = self
                 .values
                 .iter()
                 .copied()
@@ -206,7 +212,7 @@ fn draw_grid_panels<DB: DrawingBackend>(
         });
         let span = if hi - lo > 1e-12 { hi - lo } else { 1.0 };
         let mut chart = ChartBuilder::on(area)
-            .caption(&panel.title, (FAMILY, 15))
+            .caption(&self.title, (FAMILY, 15))
             .margin(8)
             .build_cartesian_2d(0..n, 0..n)
             .map_err(e)?;
@@ -216,16 +222,15 @@ fn draw_grid_panels<DB: DrawingBackend>(
             .disable_axes()
             .draw()
             .map_err(e)?;
-        for (i, v) in panel.values.iter().enumerate() {
-            let (r, c) = ((i as i32) / n, (i as i32) % n);
-            // Row 0 is the top: plot y = n - 1 - r.
-            let y = n - 1 - r;
+        // Cell `i`'s lower-left corner (column, y): row 0 is the top, at plot y = n - 1.
+        let corner = |i: usize| ((i as i32) % n, n - 1 - (i as i32) / n);
+        let square = |(c, y): (i32, i32), style: ShapeStyle| {
+            std::iter::once(Rectangle::new([(c, y), (c + 1, y + 1)], style))
+        };
+        for (i, v) in self.values.iter().enumerate() {
             let color = shade((v - lo) / span);
             chart
-                .draw_series(std::iter::once(Rectangle::new(
-                    [(c, y), (c + 1, y + 1)],
-                    color.filled(),
-                )))
+                .draw_series(square(corner(i), color.filled()))
                 .map_err(e)?;
         }
         let grid_style = RGBColor(200, 200, 200).stroke_width(1);
@@ -243,49 +248,31 @@ fn draw_grid_panels<DB: DrawingBackend>(
                 )))
                 .map_err(e)?;
         }
-        if let Some(marks) = &panel.marks {
+        if let Some(marks) = &self.marks {
             for (i, m) in marks.iter().enumerate() {
-                let (r, c) = ((i as i32) / n, (i as i32) % n);
-                let y = n - 1 - r;
-                match m {
-                    Mark::None => {}
-                    Mark::Road => {
-                        chart
-                            .draw_series(std::iter::once(Rectangle::new(
-                                [(c, y), (c + 1, y + 1)],
-                                RGBColor(230, 150, 20).stroke_width(2),
-                            )))
-                            .map_err(e)?;
-                    }
-                    Mark::Hazard => {
-                        let st = RGBColor(200, 20, 20).stroke_width(3);
-                        chart
-                            .draw_series([
-                                PathElement::new(vec![(c, y), (c + 1, y + 1)], st),
-                                PathElement::new(vec![(c, y + 1), (c + 1, y)], st),
-                            ])
-                            .map_err(e)?;
-                    }
-                    Mark::Wall => {
-                        chart
-                            .draw_series(std::iter::once(Rectangle::new(
-                                [(c, y), (c + 1, y + 1)],
-                                RGBColor(90, 90, 90).filled(),
-                            )))
-                            .map_err(e)?;
-                    }
-                    Mark::Item => {
-                        chart
-                            .draw_series(std::iter::once(Rectangle::new(
-                                [(c, y), (c + 1, y + 1)],
-                                RGBColor(20, 150, 60).stroke_width(3),
-                            )))
-                            .map_err(e)?;
-                    }
+                let (c, y) = corner(i);
+                // A road, a wall or an item is a square on its cell; a hazard is a cross.
+                let square_style = match m {
+                    Mark::None | Mark::Hazard => None,
+                    Mark::Road => Some(RGBColor(230, 150, 20).stroke_width(2)),
+                    Mark::Wall => Some(RGBColor(90, 90, 90).filled()),
+                    Mark::Item => Some(RGBColor(20, 150, 60).stroke_width(3)),
+                };
+                if let Some(style) = square_style {
+                    chart.draw_series(square((c, y), style)).map_err(e)?;
+                }
+                if *m == Mark::Hazard {
+                    let st = RGBColor(200, 20, 20).stroke_width(3);
+                    chart
+                        .draw_series([
+                            PathElement::new(vec![(c, y), (c + 1, y + 1)], st),
+                            PathElement::new(vec![(c, y + 1), (c + 1, y)], st),
+                        ])
+                        .map_err(e)?;
                 }
             }
         }
-        if let Some(arrows) = &panel.arrows {
+        if let Some(arrows) = &self.arrows {
             // Arrows in a coordinate system with sub-cell resolution.
             let area_px = chart.plotting_area().dim_in_pixel();
             let cell = (area_px.0.min(area_px.1) as f64 / n as f64).max(1.0);
@@ -294,8 +281,7 @@ fn draw_grid_panels<DB: DrawingBackend>(
                 if a == NO_ARROW {
                     continue;
                 }
-                let (r, c) = ((i as i32) / n, (i as i32) % n);
-                let y = n - 1 - r;
+                let (c, y) = corner(i);
                 let centre = chart.backend_coord(&(c, y + 1));
                 let cx = centre.0 + (cell / 2.0) as i32;
                 let cy = centre.1 + (cell / 2.0) as i32;
@@ -329,8 +315,8 @@ fn draw_grid_panels<DB: DrawingBackend>(
                     .map_err(e)?;
             }
         }
+        Ok(())
     }
-    Ok(())
 }
 
 /// One line with an optional band, e.g. a mean over specs with a band of one standard deviation.
@@ -373,8 +359,7 @@ pub fn line_panels(
     panels: &[LinePanel],
     cols: usize,
 ) -> Result<Vec<PathBuf>, PlotError> {
-    let cols = cols.clamp(1, panels.len().max(1));
-    let rows = panels.len().div_ceil(cols).max(1);
+    let fig = Panels::new(title, panels, cols);
     let (pw, ph) = if panels.len() == 1 {
         (900, 560)
     } else {
@@ -383,64 +368,31 @@ pub fn line_panels(
     // Wide enough for the title too (a single column of panels is narrower than it at 22 px,
     // about 11 px a character).
     let title_width = 11 * title.chars().count() as u32 + 40;
-    let size = ((cols as u32 * pw).max(title_width), rows as u32 * ph + 40);
-    both(
-        stem,
-        size,
-        &LineFig {
-            title,
-            panels,
-            cols,
-            rows,
-        },
-    )
+    let size = (
+        (fig.cols as u32 * pw).max(title_width),
+        fig.rows as u32 * ph + 40,
+    );
+    both(stem, size, &fig)
 }
 
-struct LineFig<'a> {
-    title: &'a str,
-    panels: &'a [LinePanel],
-    cols: usize,
-    rows: usize,
-}
-
-impl Figure for LineFig<'_> {
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
-        let LineFig {
-            title,
-            panels,
-            cols,
-            rows,
-        } = *self;
-        draw_line_panels(root, title, panels, cols, rows)
-    }
-}
-
-fn draw_line_panels<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    title: &str,
-    panels: &[LinePanel],
-    cols: usize,
-    rows: usize,
-) -> Result<(), String> {
-    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
-    let root = root.titled(title, (FAMILY, 22)).map_err(e)?;
-    let areas = root.split_evenly((rows, cols));
-    for (panel, area) in panels.iter().zip(areas.iter()) {
-        let xs = panel
+impl Panel for LinePanel {
+    fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+        let xs = self
             .series
             .iter()
             .flat_map(|s| s.points.iter().map(|p| p.0));
         let (x0, x1) = min_max(xs).unwrap_or((0.0, 1.0));
-        let ys = panel
+        let ys = self
             .series
             .iter()
             .flat_map(|s| s.points.iter().flat_map(|p| [p.1, p.2, p.3]))
-            .chain(panel.refs.iter().map(|r| r.y));
+            .chain(self.refs.iter().map(|r| r.y));
         let (y0, y1) = min_max(ys).unwrap_or((0.0, 1.0));
         let pad = ((y1 - y0) * 0.05).max(1e-6);
         let x1 = if x1 > x0 { x1 } else { x0 + 1.0 };
         let mut chart = ChartBuilder::on(area)
-            .caption(&panel.title, (FAMILY, 16))
+            .caption(&self.title, (FAMILY, 16))
             .margin(10)
             .margin_right(28)
             .x_label_area_size(36)
@@ -449,15 +401,15 @@ fn draw_line_panels<DB: DrawingBackend>(
             .map_err(e)?;
         chart
             .configure_mesh()
-            .x_desc(&panel.x_label)
-            .y_desc(&panel.y_label)
+            .x_desc(&self.x_label)
+            .y_desc(&self.y_label)
             .x_label_formatter(&|v| tick(*v))
             .y_label_formatter(&|v| tick(*v))
             .label_style((FAMILY, 12))
             .light_line_style(RGBColor(235, 235, 235))
             .draw()
             .map_err(e)?;
-        for (i, s) in panel.series.iter().enumerate() {
+        for (i, s) in self.series.iter().enumerate() {
             let color = PALETTE[i % PALETTE.len()];
             if s.points.iter().any(|p| p.3 > p.2) {
                 let band: Vec<(f64, f64)> = s
@@ -484,7 +436,7 @@ fn draw_line_panels<DB: DrawingBackend>(
                     PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
                 });
         }
-        for (j, r) in panel.refs.iter().enumerate() {
+        for (j, r) in self.refs.iter().enumerate() {
             let color = if j == 0 {
                 RGBColor(0, 0, 0)
             } else {
@@ -504,8 +456,8 @@ fn draw_line_panels<DB: DrawingBackend>(
                 });
         }
         legend(&mut chart, SeriesLabelPosition::LowerRight)?;
+        Ok(())
     }
-    Ok(())
 }
 
 /// Draws a chart's legend in the project's style.
@@ -668,48 +620,41 @@ struct ScatterFig<'a> {
 
 impl Figure for ScatterFig<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
-        draw_scatter(root, self.title, self.groups)
-    }
-}
-
-fn draw_scatter<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    title: &str,
-    groups: &[PointGroup],
-) -> Result<(), String> {
-    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
-    let (x0, x1) =
-        min_max(groups.iter().flat_map(|g| g.points.iter().map(|p| p.0))).unwrap_or((0.0, 1.0));
-    let (y0, y1) =
-        min_max(groups.iter().flat_map(|g| g.points.iter().map(|p| p.1))).unwrap_or((0.0, 1.0));
-    let (px, py) = (((x1 - x0) * 0.05).max(1e-6), ((y1 - y0) * 0.05).max(1e-6));
-    let mut chart = ChartBuilder::on(root)
-        .caption(title, (FAMILY, 20))
-        .margin(12)
-        .x_label_area_size(30)
-        .y_label_area_size(44)
-        .build_cartesian_2d((x0 - px)..(x1 + px), (y0 - py)..(y1 + py))
-        .map_err(e)?;
-    chart
-        .configure_mesh()
-        .label_style((FAMILY, 12))
-        .light_line_style(RGBColor(240, 240, 240))
-        .draw()
-        .map_err(e)?;
-    for (i, g) in groups.iter().enumerate() {
-        let color = PALETTE[i % PALETTE.len()];
+        let ScatterFig { title, groups } = *self;
+        let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+        let (x0, x1) =
+            min_max(groups.iter().flat_map(|g| g.points.iter().map(|p| p.0))).unwrap_or((0.0, 1.0));
+        let (y0, y1) =
+            min_max(groups.iter().flat_map(|g| g.points.iter().map(|p| p.1))).unwrap_or((0.0, 1.0));
+        let (px, py) = (((x1 - x0) * 0.05).max(1e-6), ((y1 - y0) * 0.05).max(1e-6));
+        let mut chart = ChartBuilder::on(root)
+            .caption(title, (FAMILY, 20))
+            .margin(12)
+            .x_label_area_size(30)
+            .y_label_area_size(44)
+            .build_cartesian_2d((x0 - px)..(x1 + px), (y0 - py)..(y1 + py))
+            .map_err(e)?;
         chart
-            .draw_series(
-                g.points
-                    .iter()
-                    .map(|&(x, y)| Circle::new((x, y), 3, color.mix(0.8).filled())),
-            )
-            .map_err(e)?
-            .label(g.label.clone())
-            .legend(move |(x, y)| Circle::new((x + 6, y), 4, color.filled()));
+            .configure_mesh()
+            .label_style((FAMILY, 12))
+            .light_line_style(RGBColor(240, 240, 240))
+            .draw()
+            .map_err(e)?;
+        for (i, g) in groups.iter().enumerate() {
+            let color = PALETTE[i % PALETTE.len()];
+            chart
+                .draw_series(
+                    g.points
+                        .iter()
+                        .map(|&(x, y)| Circle::new((x, y), 3, color.mix(0.8).filled())),
+                )
+                .map_err(e)?
+                .label(g.label.clone())
+                .legend(move |(x, y)| Circle::new((x + 6, y), 4, color.filled()));
+        }
+        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+        Ok(())
     }
-    legend(&mut chart, SeriesLabelPosition::UpperRight)?;
-    Ok(())
 }
 
 #[cfg(test)]

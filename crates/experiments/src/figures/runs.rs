@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use crate::Failure;
 use crate::figures::curves::{self, Measure};
-use crate::figures::plot::{self, BarChart, LinePanel};
+use crate::figures::plot::{self, BarChart};
 use crate::results::metrics::Row;
 use crate::results::stats;
 use crate::run::config::{GridConfig, ZeroShotConfig};
@@ -64,13 +64,12 @@ pub fn grid_figures(dir: &Path, rows: &[Row], c: &GridConfig) -> Result<Vec<Path
                         })
                     })
                     .collect();
-                panels.push(LinePanel {
-                    title: format!("{n}x{n}, {k} objectives"),
-                    x_label: "environment steps".into(),
-                    y_label: y_label.into(),
-                    series: curves::curves(&sub, m),
-                    refs: curves::refs(&sub, m),
-                });
+                panels.push(curves::panel(
+                    format!("{n}x{n}, {k} objectives"),
+                    y_label,
+                    &sub,
+                    m,
+                ));
             }
         }
         files.extend(plot::line_panels(

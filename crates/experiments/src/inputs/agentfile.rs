@@ -5,12 +5,13 @@
 use std::path::{Path, PathBuf};
 
 use agent::learn::checkpoint::Checkpoint;
-use agent::score::eval::EvalRecord;
+use agent::score::record::EvalRecord;
 use agent::score::scoring::Scorer;
 use burn::tensor::Device;
 use morl_env::ReachedPolicy;
 use spec_lang::Spec;
 
+use agent::agentfile::shipped;
 pub use agent::agentfile::{AgentMeta, LoadedAgent};
 
 use crate::Failure;
@@ -55,22 +56,7 @@ pub fn shipped_dir() -> PathBuf {
 
 /// The names of the shipped agents (`<name>.ckpt` in [`shipped_dir`]), sorted.
 pub fn shipped_names() -> Vec<String> {
-    let mut names: Vec<String> = std::fs::read_dir(shipped_dir())
-        .into_iter()
-        .flatten()
-        .flatten()
-        .filter_map(|e| {
-            let name = e.file_name().into_string().ok()?;
-            name.strip_suffix(".ckpt").map(str::to_string)
-        })
-        .collect();
-    names.sort();
-    names
-}
-
-/// A bare name (one path component, no extension) can only mean a shipped agent.
-fn is_bare_name(p: &Path) -> bool {
-    p.components().count() == 1 && p.extension().is_none()
+    shipped::names(&shipped_dir())
 }
 
 /// The file an `--agent` argument names: the path itself when it exists, else the shipped agent
@@ -79,23 +65,7 @@ fn is_bare_name(p: &Path) -> bool {
 /// # Errors
 /// A bare name that is not a shipped agent, with the list of those that are.
 pub fn resolve(arg: &Path) -> Result<PathBuf, Failure> {
-    if arg.exists() || !is_bare_name(arg) {
-        return Ok(arg.to_path_buf());
-    }
-    let shipped = shipped_dir().join(format!("{}.ckpt", arg.display()));
-    if shipped.is_file() {
-        return Ok(shipped);
-    }
-    let names = shipped_names();
-    Err(Failure::input(format!(
-        "error: `{}` is neither an agent file nor a shipped agent (shipped: {})",
-        arg.display(),
-        if names.is_empty() {
-            "none".to_string()
-        } else {
-            names.join(", ")
-        }
-    )))
+    shipped::resolve(arg, &shipped_dir()).map_err(|e| Failure::input(format!("error: {e}")))
 }
 
 /// The help text of an `--agent` argument, listing the shipped agents.

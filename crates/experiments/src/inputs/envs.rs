@@ -70,13 +70,7 @@ impl EnvArgs {
 
 /// Reads and parses a map file; errors name the file, line and column.
 pub fn load_map_file(path: &Path) -> Result<GridMap, Failure> {
-    let text = std::fs::read_to_string(path).map_err(|e| {
-        Failure::input(format!(
-            "error: cannot read map {}: {}",
-            path.display(),
-            crate::files::cause(&e)
-        ))
-    })?;
+    let text = crate::files::read_text_of("map", path)?;
     GridMap::parse(&text).map_err(|e| Failure::input(format!("error: {}: {e}", path.display())))
 }
 

@@ -54,6 +54,26 @@ pub const MAX_SCORED: usize = 100_000;
 /// The paper's constants: tenths.
 pub const TENTHS: u32 = 10;
 
+/// Parses a user's spec for `objectives` and `vocab`: syntax and objectives, then the
+/// vocabulary, each error with a caret under the offending text.
+pub fn parse_for_vocab(
+    src: &str,
+    objectives: usize,
+    vocab: &spec_lang::Vocab,
+) -> Result<Spec, Failure> {
+    let spec = parse_spec(src, Some(objectives))?;
+    vocab
+        .encode(src)
+        .map_err(|e| Failure::Input(diag::render(src, &e)))?;
+    Ok(spec)
+}
+
+/// Parses a user's spec for a trained agent (its objectives and vocabulary), as
+/// [`parse_for_vocab`].
+pub fn parse_for_agent(src: &str, agent: &agent::agentfile::LoadedAgent) -> Result<Spec, Failure> {
+    parse_for_vocab(src, agent.meta.objectives, &agent.meta.vocab)
+}
+
 /// Whether `constant_steps` is [`TENTHS`] (serde's `skip_serializing_if`).
 pub fn is_tenths(constant_steps: &u32) -> bool {
     *constant_steps == TENTHS

@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use agent::score::eval::EvalRecord;
+use agent::score::record::EvalRecord;
 use serde::{Deserialize, Serialize};
 
 use crate::Failure;

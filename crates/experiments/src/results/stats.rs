@@ -3,7 +3,7 @@
 
 use std::collections::BTreeMap;
 
-use agent::score::eval::EvalRecord;
+use agent::score::record::EvalRecord;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -226,6 +226,26 @@ pub struct AgentSummary {
     pub ci95_iqm_normalised: Option<[f64; 2]>,
 }
 
+impl AgentSummary {
+    /// This agent's row of the final-score tables (printed, and in `report.md`): the agent, its
+    /// step, specs × seeds, the mean, median and IQM normalised scores (3 decimals), then the
+    /// mean exact, sampled, optimum and random scores (2 decimals).
+    pub fn cells(&self) -> [String; 10] {
+        [
+            self.agent.clone(),
+            self.step.to_string(),
+            self.n.to_string(),
+            format!("{:.3}", self.mean_normalised),
+            format!("{:.3}", self.median_normalised),
+            format!("{:.3}", self.iqm_normalised),
+            format!("{:.2}", self.mean_exact),
+            format!("{:.2}", self.mean_sampled),
+            format!("{:.2}", self.mean_optimum),
+            format!("{:.2}", self.mean_random),
+        ]
+    }
+}
+
 /// The final-step summary of every agent in `rows`.
 pub fn summarise(rows: &[Row]) -> Vec<AgentSummary> {
     agents(rows)
@@ -318,17 +338,11 @@ pub fn print_summary(title: &str, summary: &[AgentSummary]) {
         "agent", "step", "n", "norm.mean", "norm.med", "norm.IQM", "exact", "optimum", "random"
     );
     for s in summary {
+        // The printed table leaves out the mean sampled score.
+        let [agent, step, n, mean, med, iqm, exact, _, opt, rand] = s.cells();
         println!(
-            "  {:<w$} {:>8} {:>5} {:>10.3} {:>10.3} {:>10.3} {:>10.2} {:>10.2} {:>10.2}",
-            s.agent,
-            s.step,
-            s.n,
-            s.mean_normalised,
-            s.median_normalised,
-            s.iqm_normalised,
-            s.mean_exact,
-            s.mean_optimum,
-            s.mean_random
+            "  {agent:<w$} {step:>8} {n:>5} {mean:>10} {med:>10} {iqm:>10} {exact:>10} {opt:>10} \
+             {rand:>10}"
         );
     }
     for s in summary.iter().filter(|s| s.seeds.len() > 1) {

@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::Failure;
 use crate::inputs::specs;
+use crate::run::experiment::flag;
 use crate::run::settings::{self, ExperimentConfig};
 
 /// Configuration of one zero-shot run (also one panel of `grid`).
@@ -160,12 +161,8 @@ impl ExperimentConfig for ZeroShotConfig {
     }
 
     fn apply(&mut self, seed: Option<u64>, steps: Option<usize>) {
-        if let Some(s) = seed {
-            self.seed = s;
-        }
-        if let Some(s) = steps {
-            self.steps = s;
-        }
+        flag(&mut self.seed, &seed);
+        flag(&mut self.steps, &steps);
     }
 
     fn validate(&self) -> Result<(), String> {

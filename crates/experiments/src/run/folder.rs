@@ -1,5 +1,9 @@
-//! Run folders: what is at a run's `--out`, claiming it for a new run or a resume, and the
-//! folder's paths.
+//! Run folders, as one type ([`RunDir`]): the name of every file and folder a run writes in its
+//! folder (its records, its plan and engine files, its figures, its jobs' folders and files),
+//! the record `config.json` holds ([`RunRecord`]), claiming a folder for a new run or a resume,
+//! and writing into it (atomically, through [`crate::files`]). When a folder is accepted — to
+//! resume, to run a planned job, to merge — is in `folder/checks.rs`; a job's folder, its saved
+//! state and done marker, their identity and checksum, in `folder/job.rs`.
 
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -7,7 +11,14 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use crate::Failure;
-use crate::files::{io_failure, write_json};
+use crate::files::{io_failure, write_file, write_json};
+
+mod checks;
+mod job;
+
+pub use checks::{JobLine, config_json, content_id};
+pub use job::{JobDir, config_digest};
+use job::{JobIdentity, safe_name};
 
 /// `config.json`: the experiment, how it was run, and its full configuration (written first).
 pub const CONFIG: &str = "config.json";
@@ -37,6 +48,12 @@ pub const K8S_JOB: &str = "job.yaml";
 /// `merge.yaml` (the Kubernetes Job that merges).
 pub const K8S_MERGE: &str = "merge.yaml";
 
+/// `jobs/`: each job's folder (of a run, or of a grid panel), see [`job_folder`].
+pub const JOBS: &str = "jobs";
+/// `jobs/<job>/state.bin`: an unfinished job's saved state.
+pub const JOB_STATE: &str = "state.bin";
+/// `jobs/<job>/done.bin`: a finished job's done marker, with all its rows.
+pub const JOB_DONE: &str = "done.bin";
 /// `events/`: each job's TensorBoard event files.
 pub const EVENTS: &str = "events";
 /// `checkpoints/`: the run's agent files.
@@ -63,7 +80,7 @@ const RUN_FILES: [&str; 13] = [
 
 /// The folders a run writes at the top of its folder (a grid's panel folders besides, see
 /// [`is_panel_folder`]).
-const RUN_FOLDERS: [&str; 4] = [crate::run::jobs::JOBS_FOLDER, EVENTS, CHECKPOINTS, LOGS];
+const RUN_FOLDERS: [&str; 4] = [JOBS, EVENTS, CHECKPOINTS, LOGS];
 
 /// The stems of the figures (each a `.png` and an `.svg`) a run draws at the top of its
 /// folder, besides the score curves ([`curve_figure`]).
@@ -122,6 +139,18 @@ pub fn panel_folder(size: usize, objectives: usize) -> String {
     format!("{size}x{size}-{objectives}obj")
 }
 
+/// The folder of the job `label`, relative to the run folder: `jobs/<job>`, or
+/// `<sub>/jobs/<job>` in the panel folder `sub` (`""`: none), `<job>` being `label` made a file
+/// name ([`safe_name`]).
+pub fn job_folder(sub: &str, label: &str) -> String {
+    let folder = format!("{JOBS}/{}", safe_name(label));
+    if sub.is_empty() {
+        folder
+    } else {
+        format!("{sub}/{folder}")
+    }
+}
+
 /// Whether `name` is a `grid` panel's folder ([`panel_folder`]).
 fn is_panel_folder(name: &str) -> bool {
     let Some((n, rest)) = name.split_once('x') else {
@@ -155,7 +184,38 @@ pub fn is_run_entry(name: &str, is_dir: bool) -> bool {
     stem.is_some_and(is_figure)
 }
 
-/// A run folder: `config.json`, `metrics.csv`, `summary.json`, checkpoints and figures.
+/// What every run folder's `config.json` holds: the experiment, the resolved configuration, and
+/// how it was run.
+#[derive(Serialize)]
+pub struct RunRecord<'a, C: Serialize> {
+    /// The experiment (subcommand).
+    pub experiment: &'a str,
+    /// The crate version.
+    pub version: &'a str,
+    /// The compute backend.
+    pub backend: &'a str,
+    /// Worker threads used.
+    pub threads: usize,
+    /// Whether `--quick` was given.
+    pub quick: bool,
+    /// The full configuration (feed it back with `--config`).
+    pub config: &'a C,
+}
+
+/// The keys of a [`RunRecord`]: the experiment, how it was run (descriptions of that run, not
+/// settings), and its `config`.
+pub const RECORD_KEYS: [&str; 6] = [
+    "experiment",
+    "version",
+    "backend",
+    "threads",
+    "quick",
+    "config",
+];
+
+/// A run folder (or a `grid` panel's folder in one): its records, plan, jobs, checkpoints and
+/// figures, each named above; what it is accepted for is checked by its methods in
+/// `folder/checks.rs`.
 #[derive(Clone, Debug)]
 pub struct RunDir {
     root: PathBuf,
@@ -163,7 +223,7 @@ pub struct RunDir {
 
 /// What is at a run's `--out` before it starts.
 #[derive(Clone, Debug, PartialEq, Eq)]
-pub enum Existing {
+enum Existing {
     /// Nothing, or an empty folder.
     Empty,
     /// A run folder: its `config.json` names this experiment.
@@ -175,7 +235,7 @@ pub enum Existing {
 }
 
 /// What is at `root`: nothing, a run folder (and its experiment), or something else.
-pub fn existing(root: &Path) -> Result<Existing, Failure> {
+fn existing(root: &Path) -> Result<Existing, Failure> {
     if !root.exists() {
         return Ok(Existing::Empty);
     }
@@ -208,7 +268,7 @@ pub fn existing(root: &Path) -> Result<Existing, Failure> {
 }
 
 /// Whether the run in `root` finished: its `summary.json`, written last, is there.
-pub fn is_finished(root: &Path) -> bool {
+fn is_finished(root: &Path) -> bool {
     root.join(SUMMARY).is_file()
 }
 
@@ -295,8 +355,8 @@ pub fn claim_to_resume(root: &Path) -> Result<Claim, Failure> {
 impl Claim {
     /// Creates the folder (and parents), removes the earlier run's entries when replacing one
     /// (only those a run writes, [`is_run_entry`]: the user's own files and folders are kept),
-    /// and records the run's full configuration in `config.json`.
-    pub fn create<C: Serialize>(self, config: &C) -> Result<RunDir, Failure> {
+    /// and records the run in `config.json`.
+    pub fn create<C: Serialize>(self, record: &RunRecord<'_, C>) -> Result<RunDir, Failure> {
         fs::create_dir_all(&self.root).map_err(|e| io_failure("create", &self.root, &e))?;
         if self.replace {
             let entries =
@@ -319,8 +379,7 @@ impl Claim {
             }
         }
         let dir = RunDir { root: self.root };
-        let p = dir.path(CONFIG);
-        write_json(&p, config).map_err(|e| io_failure("write", &p, &e))?;
+        dir.write_json(CONFIG, record)?;
         Ok(dir)
     }
 }
@@ -353,6 +412,36 @@ impl RunDir {
         let p = self.path(name);
         write_json(&p, value).map_err(|e| io_failure("write", &p, &e))?;
         Ok(p)
+    }
+
+    /// Writes `text` inside the folder atomically; an error names the file.
+    pub fn write(&self, name: &str, text: &str) -> Result<PathBuf, Failure> {
+        let p = self.path(name);
+        write_file(&p, text.as_bytes())?;
+        Ok(p)
+    }
+
+    /// Creates the folder `name` inside the folder (and the folder itself if need be).
+    pub fn create_folder(&self, name: &str) -> Result<PathBuf, Failure> {
+        let p = self.path(name);
+        fs::create_dir_all(&p).map_err(|e| io_failure("create", &p, &e))?;
+        Ok(p)
+    }
+
+    /// Where the job `label` keeps its state (checkpointing every `every` steps), its files
+    /// naming the job and `config`, the digest of the configuration it runs under
+    /// ([`config_digest`]).
+    pub fn job(&self, label: &str, config: &str, every: usize) -> JobDir {
+        JobDir::new(
+            self.path(&job_folder("", label)),
+            JobIdentity::new(label, config),
+            every,
+        )
+    }
+
+    /// The folder of the job `label`'s TensorBoard event files.
+    pub fn job_events(&self, label: &str) -> PathBuf {
+        self.path(EVENTS).join(safe_name(label))
     }
 }
 
@@ -390,14 +479,28 @@ mod tests {
         assert!(is_panel_folder(&panel_folder(12, 4)));
     }
 
+    /// The record of a run of `experiment` with an empty configuration.
+    fn record<'a>(
+        experiment: &'a str,
+        config: &'a serde_json::Value,
+    ) -> RunRecord<'a, serde_json::Value> {
+        RunRecord {
+            experiment,
+            version: "0",
+            backend: "flex",
+            threads: 1,
+            quick: true,
+            config,
+        }
+    }
+
     #[test]
     fn a_non_empty_folder_is_claimed_only_with_force_and_only_if_a_run() {
+        let empty = serde_json::json!({});
         let dir = tempfile::tempdir().unwrap();
         let root = dir.path().join("run");
         let c = claim(&root, "zero-shot", false).unwrap();
-        let run = c
-            .create(&serde_json::json!({"experiment": "zero-shot", "config": {}}))
-            .unwrap();
+        let run = c.create(&record("zero-shot", &empty)).unwrap();
         write_atomic(&run.path("zero-shot-exact.png"), b"x").unwrap();
         write_atomic(&run.path("notes.txt"), b"mine").unwrap();
         let Err(Failure::Input(m)) = claim(&root, "zero-shot", false) else {
@@ -415,7 +518,7 @@ mod tests {
         assert!(run.path("zero-shot-exact.png").exists());
         let run = claim(&root, "linear", true)
             .unwrap()
-            .create(&serde_json::json!({"experiment": "linear", "config": {}}))
+            .create(&record("linear", &empty))
             .unwrap();
         assert!(
             !run.path("zero-shot-exact.png").exists(),

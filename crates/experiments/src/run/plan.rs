@@ -2,9 +2,10 @@
 //! the files of GNU parallel, Slurm and Kubernetes), `job` runs one job, `merge` builds the outputs.
 //!
 //! A planned run is an ordinary run folder whose jobs are run by separate processes: each job keeps
-//! its state and done marker in its own `jobs/<job>/` folder (see [`crate::run::jobs`]), its event file
-//! in `events/<job>/` and its agent file (if any) under `checkpoints/`, all written atomically; a
-//! finished job run again does nothing. `merge` then runs the experiment as `--resume` would: every
+//! its state and done marker in its own folder (see [`crate::run::folder::JobDir`]), its event
+//! file and its agent file (if any) in the run folder's, all written atomically; a finished job
+//! run again does nothing. What `job` and `merge` accept is checked by
+//! [`crate::run::folder::RunDir`]. `merge` then runs the experiment as `--resume` would: every
 //! job is done, so nothing trains, and the outputs are assembled from the jobs' saved rows exactly
 //! as the single-process run assembles them. The engines only run the command lines.
 
@@ -13,11 +14,10 @@ use std::path::{Path, PathBuf};
 
 use burn::tensor::Device;
 use clap::Args;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
 use crate::files;
-use crate::run::folder::{self, RunDir};
-use crate::run::jobs::{self, JOBS_FOLDER, safe_name};
+use crate::run::folder::{self, JobLine, RunDir, config_json, content_id};
 use crate::run::settings::ExperimentConfig;
 use crate::{CmdResult, Failure};
 
@@ -118,50 +118,15 @@ pub struct PlannedJob {
 pub fn planned(sub: &str, prefix: &str, labels: Vec<String>) -> Vec<PlannedJob> {
     labels
         .into_iter()
-        .map(|label| {
-            let folder = safe_name(&label);
-            if sub.is_empty() {
-                PlannedJob {
-                    dir: format!("{JOBS_FOLDER}/{folder}"),
-                    name: label,
-                }
+        .map(|label| PlannedJob {
+            dir: folder::job_folder(sub, &label),
+            name: if sub.is_empty() {
+                label
             } else {
-                PlannedJob {
-                    dir: format!("{sub}/{JOBS_FOLDER}/{folder}"),
-                    name: format!("{sub} {}", label.strip_prefix(prefix).unwrap_or(&label)),
-                }
-            }
+                format!("{sub} {}", label.strip_prefix(prefix).unwrap_or(&label))
+            },
         })
         .collect()
-}
-
-/// One line of `jobs.jsonl`.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct JobLine {
-    /// Its index (`--index`, the array task id, the completion index).
-    index: usize,
-    /// A content hash of the experiment, its configuration and the job's name.
-    id: String,
-    /// The job's name.
-    name: String,
-    /// Its state folder relative to the run folder.
-    dir: String,
-    /// The command line that runs it (for a POSIX shell).
-    command: String,
-}
-
-/// 64-bit FNV-1a: a small, fixed (platform- and version-independent) content hash.
-fn fnv1a(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
-        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
-    })
-}
-
-/// The content hash of a run's configuration (`job` is `None`) or of one of its jobs.
-fn content_id(experiment: &str, config: &str, job: Option<&str>) -> String {
-    let text = format!("{experiment}\n{config}\n{}", job.unwrap_or(""));
-    format!("{:016x}", fnv1a(text.as_bytes()))
 }
 
 /// `s` quoted for a POSIX shell (unchanged when it needs no quotes).
@@ -209,14 +174,6 @@ fn job_lines(
         .collect()
 }
 
-fn config_text<C: Serialize>(config: &C) -> Result<String, Failure> {
-    serde_json::to_string(config).map_err(Failure::other)
-}
-
-fn write(path: &Path, text: &str) -> Result<(), Failure> {
-    files::write_file(path, text.as_bytes())
-}
-
 /// The executable that job command lines run: `--bin`, else this one by its absolute path.
 fn this_bin(engines: &EngineArgs) -> Result<PathBuf, Failure> {
     match &engines.bin {
@@ -257,7 +214,7 @@ pub fn write_plan<C: Serialize>(
     let root = std::path::absolute(dir.root())
         .map_err(|e| files::io_failure("resolve", dir.root(), &e))?;
     let bin = this_bin(engines)?;
-    let config = config_text(config)?;
+    let config = config_json(config)?;
     let lines = job_lines(&root, experiment, &config, jobs, &bin);
     let mut jsonl = String::new();
     let mut commands = String::new();
@@ -267,20 +224,19 @@ pub fn write_plan<C: Serialize>(
         commands.push_str(&l.command);
         commands.push('\n');
     }
-    let logs = root.join(folder::LOGS);
-    std::fs::create_dir_all(&logs).map_err(|e| files::io_failure("create", &logs, &e))?;
-    let mut written = vec![root.join(folder::JOBS_JSONL), root.join(folder::COMMANDS)];
-    write(&written[0], &jsonl)?;
-    write(&written[1], &commands)?;
+    let at = RunDir::open(&root);
+    at.create_folder(folder::LOGS)?;
+    let mut written = vec![
+        at.write(folder::JOBS_JSONL, &jsonl)?,
+        at.write(folder::COMMANDS, &commands)?,
+    ];
     let run_id = content_id(experiment, &config, None);
     let n = lines.len();
     let (bin_s, root_s) = (sh_quote(&text_of(&bin)), sh_quote(&text_of(&root)));
     if engines.slurm {
         let (sbatch, submit) = slurm_files(experiment, n, &text_of(&bin), &root, &engines.sbatch);
-        written.push(root.join(folder::SLURM_SCRIPT));
-        write(&root.join(folder::SLURM_SCRIPT), &sbatch)?;
-        let path = root.join(folder::SLURM_SUBMIT);
-        write(&path, &submit)?;
+        written.push(at.write(folder::SLURM_SCRIPT, &sbatch)?);
+        let path = at.write(folder::SLURM_SUBMIT, &submit)?;
         make_executable(&path)?;
         written.push(path);
     }
@@ -290,10 +246,8 @@ pub fn write_plan<C: Serialize>(
             .as_ref()
             .map_or_else(|| "experiments".to_string(), |b| text_of(b));
         let (job, merge) = k8s_files(experiment, &run_id, n, &k8s_bin, &root, engines)?;
-        written.push(root.join(folder::K8S_JOB));
-        write(&root.join(folder::K8S_JOB), &job)?;
-        written.push(root.join(folder::K8S_MERGE));
-        write(&root.join(folder::K8S_MERGE), &merge)?;
+        written.push(at.write(folder::K8S_JOB, &job)?);
+        written.push(at.write(folder::K8S_MERGE, &merge)?);
     }
     let mut out = std::io::stdout().lock();
     let _ = writeln!(
@@ -482,88 +436,12 @@ fn safe_k8s(s: &str) -> String {
         .collect()
 }
 
-/// The experiment recorded in a run folder's `config.json`.
+/// The experiment recorded in a run folder's `config.json` (see [`RunDir::experiment`]).
 ///
 /// # Errors
 /// An input error naming the folder if it has no readable run record.
 pub fn experiment_of(dir: &Path) -> Result<String, Failure> {
-    let record = read_record(dir)?;
-    record["experiment"]
-        .as_str()
-        .map(str::to_string)
-        .ok_or_else(|| {
-            Failure::input(format!(
-                "error: {}: no experiment recorded",
-                dir.join(folder::CONFIG).display()
-            ))
-        })
-}
-
-fn read_record(dir: &Path) -> Result<serde_json::Value, Failure> {
-    let path = dir.join(folder::CONFIG);
-    if !path.is_file() {
-        return Err(Failure::input(format!(
-            "error: {} is not a planned run folder (no config.json); write one with \
-             `experiments plan <experiment> … --out {}`",
-            dir.display(),
-            dir.display()
-        )));
-    }
-    let text = files::read_text(&path)?;
-    serde_json::from_str(&text)
-        .map_err(|e| Failure::input(format!("error: {}: {e}", path.display())))
-}
-
-/// The `jobs.jsonl` of a planned run, checked against the jobs its configuration has now.
-fn read_plan<C: ExperimentConfig>(
-    dir: &Path,
-    config: &C,
-    jobs: &[PlannedJob],
-) -> Result<Vec<JobLine>, Failure> {
-    let path = dir.join(folder::JOBS_JSONL);
-    if !path.is_file() {
-        return Err(Failure::input(format!(
-            "error: {} is not a planned run folder (no jobs.jsonl); write one with \
-             `experiments plan {} … --out {}`",
-            dir.display(),
-            C::NAME,
-            dir.display()
-        )));
-    }
-    let text = files::read_text(&path)?;
-    let mut lines = Vec::new();
-    for (i, l) in text.lines().enumerate() {
-        let line: JobLine = serde_json::from_str(l)
-            .map_err(|e| Failure::input(format!("error: {}:{}: {e}", path.display(), i + 1)))?;
-        lines.push(line);
-    }
-    let config = config_text(config)?;
-    let expected: Vec<(usize, String, &str)> = jobs
-        .iter()
-        .enumerate()
-        .map(|(i, j)| {
-            (
-                i,
-                content_id(C::NAME, &config, Some(&j.name)),
-                j.dir.as_str(),
-            )
-        })
-        .collect();
-    let found: Vec<(usize, String, &str)> = lines
-        .iter()
-        .map(|l| (l.index, l.id.clone(), l.dir.as_str()))
-        .collect();
-    if expected != found {
-        return Err(Failure::input(format!(
-            "error: {} does not list the jobs of the configuration in {} ({} jobs listed, {} \
-             expected, or their ids differ): plan the run again into a new folder",
-            path.display(),
-            dir.join(folder::CONFIG).display(),
-            found.len(),
-            expected.len()
-        )));
-    }
-    Ok(lines)
+    RunDir::open(dir).experiment()
 }
 
 /// The job index of `job`: `--index`, else `SLURM_ARRAY_TASK_ID`, else `JOB_COMPLETION_INDEX`.
@@ -610,57 +488,31 @@ pub fn run_stage<C: ExperimentConfig>(
     jobs_of: impl FnOnce(&C, &RunDir, &Device) -> Result<Vec<PlannedJob>, Failure>,
     exec: impl FnOnce(&C, &RunDir, &Device, Option<usize>) -> CmdResult,
 ) -> CmdResult {
-    let record = read_record(dir)?;
-    let path = dir.join(folder::CONFIG);
-    let was = record["experiment"].as_str().unwrap_or("?");
-    if was != C::NAME {
-        return Err(Failure::input(format!(
-            "error: {} is a `{was}` run, not `{}`",
-            path.display(),
-            C::NAME
-        )));
-    }
-    let (device, backend) = crate::backend::device().map_err(Failure::other)?;
-    if let Some(b) = record["backend"].as_str()
-        && b != backend
-    {
-        return Err(Failure::input(format!(
-            "error: {}: the run was planned with the {b} backend, but this executable uses {backend}: \
-             run its jobs with the same build",
-            path.display()
-        )));
-    }
-    let config: C = serde_json::from_value(record["config"].clone())
-        .map_err(|e| Failure::input(format!("error: {}: {e}", path.display())))?;
-    config.validate().map_err(|e| {
-        Failure::input(format!(
-            "error: {}: invalid {} configuration: {e}",
-            path.display(),
-            C::NAME
-        ))
-    })?;
     let run = RunDir::open(dir);
+    let record = run.planned(C::NAME)?;
+    let (device, backend) = crate::backend::device().map_err(Failure::other)?;
+    let config: C = record.config(backend)?;
     let jobs = jobs_of(&config, &run, &device)?;
-    let lines = read_plan(dir, &config, &jobs)?;
+    let lines = run.listed_jobs(&config, &jobs)?;
     match stage {
         Stage::Job(flag) => {
             let i = job_index(flag, lines.len())?;
             let line = &lines[i];
-            if jobs::is_done(&dir.join(&line.dir))? {
+            if run.is_done(line)? {
                 println!("job {i} ({}) is done already", line.name);
                 return Ok(());
             }
             crate::run::settings::on_interrupt(format!(
                 "job {i}'s last saved state is in {}; run the same `job` command to continue it",
-                dir.join(&line.dir).display()
+                run.job_dir(line).display()
             ));
             let start = std::time::Instant::now();
             exec(&config, &run, &device, Some(i))?;
-            if !jobs::is_done(&dir.join(&line.dir))? {
+            if !run.is_done(line)? {
                 return Err(Failure::other(format!(
                     "job {i} ({}) ended without its done marker in {}",
                     line.name,
-                    dir.join(&line.dir).display()
+                    run.job_dir(line).display()
                 )));
             }
             println!(
@@ -671,23 +523,7 @@ pub fn run_stage<C: ExperimentConfig>(
             Ok(())
         }
         Stage::Merge => {
-            let mut missing = Vec::new();
-            for l in &lines {
-                if !jobs::is_done(&dir.join(&l.dir))? {
-                    missing.push(format!("{} ({})", l.index, l.name));
-                }
-            }
-            if !missing.is_empty() {
-                return Err(Failure::input(format!(
-                    "error: cannot merge {}: {} of {} jobs have not finished: {}; run them with \
-                     `experiments job {} --index I`",
-                    dir.display(),
-                    missing.len(),
-                    lines.len(),
-                    missing.join(", "),
-                    dir.display()
-                )));
-            }
+            run.check_merge(&lines)?;
             exec(&config, &run, &device, None)
         }
     }
@@ -696,17 +532,6 @@ pub fn run_stage<C: ExperimentConfig>(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn fnv1a_is_the_standard_one() {
-        // The 64-bit FNV-1a of "" and of "a" (the reference values of its authors).
-        assert_eq!(fnv1a(b""), 0xcbf2_9ce4_8422_2325);
-        assert_eq!(fnv1a(b"a"), 0xaf63_dc4c_8601_ec8c);
-        let a = content_id("grid", "{}", Some("curriculum s0"));
-        assert_eq!(a, content_id("grid", "{}", Some("curriculum s0")));
-        assert_ne!(a, content_id("grid", "{}", Some("curriculum s1")));
-        assert_ne!(a, content_id("grid", "{\"a\":1}", Some("curriculum s0")));
-    }
 
     #[test]
     fn shell_quoting_survives_spaces_and_quotes() {

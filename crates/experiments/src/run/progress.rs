@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::Failure;
-use crate::run::jobs::{JOBS_FOLDER, JobDir, JobIdentity, config_digest, safe_name};
+use crate::run::folder::{JobDir, RunDir, config_digest};
 use crate::run::tensorboard::EventWriter;
 
 /// Where one job of a run writes besides its results.
@@ -31,8 +31,8 @@ impl JobOutputs {
 /// TensorBoard event files go.
 pub struct Bars {
     multi: MultiProgress,
-    events: Option<PathBuf>,
-    jobs: Option<PathBuf>,
+    /// The run folder (or panel folder) the jobs write into.
+    folder: Option<RunDir>,
     /// The digest of the configuration the jobs run under (their state files name it).
     config: String,
 }
@@ -42,21 +42,19 @@ impl Bars {
     pub fn new() -> Bars {
         Bars {
             multi: MultiProgress::with_draw_target(ProgressDrawTarget::stderr()),
-            events: None,
-            jobs: None,
+            folder: None,
             config: String::new(),
         }
     }
 
-    /// The same bars, with the jobs' live TensorBoard event files in `folder/events/<job>/`
-    /// (`tensorboard --logdir <run folder>` shows them while the run goes) and their resumable
-    /// state in `folder/jobs/<job>/`, each job's files naming the job and `config`, the
-    /// configuration they run under.
+    /// The same bars, with the jobs' live TensorBoard event files in `folder`
+    /// ([`RunDir::job_events`]: `tensorboard --logdir <run folder>` shows them while the run
+    /// goes) and their resumable state there too ([`RunDir::job`]), each job's files naming the
+    /// job and `config`, the configuration they run under.
     pub fn in_folder<C: serde::Serialize + ?Sized>(&self, folder: &Path, config: &C) -> Bars {
         Bars {
             multi: self.multi.clone(),
-            events: Some(folder.join(crate::run::folder::EVENTS)),
-            jobs: Some(folder.join(JOBS_FOLDER)),
+            folder: Some(RunDir::open(folder)),
             config: config_digest(config),
         }
     }
@@ -66,11 +64,11 @@ impl Bars {
     /// outside `[A-Za-z0-9._-]` in `label` become `-`.
     pub fn outputs(&self, label: &str, every: usize) -> JobOutputs {
         JobOutputs {
-            events: self.events.as_ref().map(|root| root.join(safe_name(label))),
+            events: self.folder.as_ref().map(|f| f.job_events(label)),
             job: self
-                .jobs
+                .folder
                 .as_ref()
-                .map(|root| JobDir::new(root, JobIdentity::new(label, &self.config), every)),
+                .map(|f| f.job(label, &self.config, every)),
         }
     }
 

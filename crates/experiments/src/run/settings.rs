@@ -10,7 +10,7 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 use crate::Failure;
-use crate::run::folder;
+use crate::run::folder::{self, Claim, RECORD_KEYS, RunDir, RunRecord};
 
 /// Flags shared by every experiment.
 #[derive(Args, Clone, Debug, Default)]
@@ -199,13 +199,7 @@ impl<'de> serde::de::Visitor<'de> for StrictVisitor {
 
 /// A configuration file's text, and whether it is TOML (by its extension; else JSON).
 fn read_config_text(path: &Path) -> Result<(String, bool), Failure> {
-    let text = std::fs::read_to_string(path).map_err(|e| {
-        Failure::input(format!(
-            "error: cannot read config {}: {}",
-            path.display(),
-            crate::files::cause(&e)
-        ))
-    })?;
+    let text = crate::files::read_text_of("config", path)?;
     let is_toml = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("toml"));
@@ -237,17 +231,6 @@ fn read_document(path: &Path, text: &str, is_toml: bool) -> Result<serde_json::V
     }
 }
 
-/// The keys of a run folder's `config.json` ([`RunRecord`]): the experiment, how it was run
-/// (descriptions of that run, not settings), and its `config`.
-const RECORD_KEYS: [&str; 6] = [
-    "experiment",
-    "version",
-    "backend",
-    "threads",
-    "quick",
-    "config",
-];
-
 /// What a JSON value is, in words (for a configuration that is not an object).
 fn kind_of(v: &serde_json::Value) -> &'static str {
     match v {
@@ -260,7 +243,7 @@ fn kind_of(v: &serde_json::Value) -> &'static str {
     }
 }
 
-/// A run folder's `config.json` read for its `config` only (its other keys are checked apart).
+/// A run folder's `config.json` ([`RunRecord`]) read for its `config` only (its other keys are checked apart).
 #[derive(serde::Deserialize)]
 #[serde(bound = "C: DeserializeOwned")]
 struct RecordOf<C> {
@@ -457,34 +440,16 @@ pub fn resolve_with<C: ExperimentConfig>(
     Ok(cfg)
 }
 
-/// What every run folder's `config.json` holds: the experiment, the resolved configuration, and
-/// how it was run.
-#[derive(Serialize)]
-pub struct RunRecord<'a, C: Serialize> {
-    /// The experiment (subcommand).
-    pub experiment: &'a str,
-    /// The crate version.
-    pub version: &'a str,
-    /// The compute backend.
-    pub backend: &'a str,
-    /// Worker threads used.
-    pub threads: usize,
-    /// Whether `--quick` was given.
-    pub quick: bool,
-    /// The full configuration (feed it back with `--config`).
-    pub config: &'a C,
-}
-
 /// Checks, writing nothing, that a run of `name` may use its `--out` folder (see
-/// [`crate::run::folder::claim`]). Call it before the checks of a run's other inputs, then
-/// [`start_run`] once they all passed.
-pub fn check_out(args: &CommonArgs, name: &str) -> Result<crate::run::folder::Claim, Failure> {
+/// [`folder::claim`]). Call it before the checks of a run's other inputs, then [`start_run`]
+/// once they all passed.
+pub fn check_out(args: &CommonArgs, name: &str) -> Result<Claim, Failure> {
     let out = out_dir(&args.out, name);
     if args.resume {
         // The configuration is compared in `start_run`; the folder is kept as it is.
-        return crate::run::folder::claim_to_resume(&out);
+        return folder::claim_to_resume(&out);
     }
-    crate::run::folder::claim(&out, name, args.force)
+    folder::claim(&out, name, args.force)
 }
 
 /// Opens a run once every input has been checked: the compute device, the worker-thread count,
@@ -495,28 +460,20 @@ pub fn start_run<C: Serialize>(
     args: &CommonArgs,
     name: &str,
     config: &C,
-) -> Result<(crate::run::folder::RunDir, burn::tensor::Device, usize), Failure> {
+) -> Result<(RunDir, burn::tensor::Device, usize), Failure> {
     let claim = check_out(args, name)?;
     let (device, backend_name) = crate::backend::device().map_err(Failure::other)?;
     if args.threads == Some(0) {
         return Err(Failure::input("error: --threads must be >= 1"));
     }
     let threads = crate::run::pool::threads(args.threads);
-    let out = out_dir(&args.out, name);
     if args.resume {
-        check_resumable(&out, name, config)?;
-        if folder::is_finished(&out) {
-            return Err(Failure::Finished(format!(
-                "the run in {} is finished (its {} is there): nothing to resume, nothing written",
-                out.display(),
-                folder::SUMMARY
-            )));
-        }
+        claim.check_resume(name, config)?;
     }
     on_interrupt(format!(
         "finished jobs and the last saved state of each unfinished one are in {}; run the same \
          command with --resume to continue",
-        out.display()
+        out_dir(&args.out, name).display()
     ));
     let dir = claim.create(&RunRecord {
         experiment: name,
@@ -538,71 +495,6 @@ pub fn on_interrupt(what: String) {
         eprintln!("\ninterrupted (Ctrl-C or SIGTERM): {what}");
         std::process::exit(130);
     });
-}
-
-/// With `--resume`: the run recorded in `out/config.json` (if any) must be the same experiment
-/// with the same configuration; otherwise an input error names the differing fields.
-fn check_resumable<C: Serialize>(out: &Path, name: &str, config: &C) -> Result<(), Failure> {
-    let path = out.join(folder::CONFIG);
-    let text = match std::fs::read_to_string(&path) {
-        Ok(t) => t,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
-        Err(e) => {
-            return Err(Failure::input(format!(
-                "error: cannot read {}: {e}",
-                path.display()
-            )));
-        }
-    };
-    let old: serde_json::Value = serde_json::from_str(&text)
-        .map_err(|e| Failure::input(format!("error: {}: {e}", path.display())))?;
-    let new = serde_json::to_value(config).map_err(Failure::other)?;
-    let was = old["experiment"].as_str().unwrap_or("?");
-    if was != name {
-        return Err(Failure::input(format!(
-            "error: --resume: {} holds a `{was}` run, not `{name}`",
-            out.display()
-        )));
-    }
-    let mut diffs = Vec::new();
-    differing_fields(&old["config"], &new, "", &mut diffs);
-    if !diffs.is_empty() {
-        return Err(Failure::input(format!(
-            "error: --resume: the run in {} has another configuration (differing: {}); resume it with the same flags and --config, or choose another --out",
-            out.display(),
-            diffs.join(", ")
-        )));
-    }
-    Ok(())
-}
-
-/// The dotted paths at which two JSON values differ.
-fn differing_fields(a: &serde_json::Value, b: &serde_json::Value, at: &str, out: &mut Vec<String>) {
-    use serde_json::Value;
-    match (a, b) {
-        (Value::Object(x), Value::Object(y)) => {
-            let mut keys: Vec<&String> = x.keys().chain(y.keys()).collect();
-            keys.sort();
-            keys.dedup();
-            for k in keys {
-                let path = if at.is_empty() {
-                    k.clone()
-                } else {
-                    format!("{at}.{k}")
-                };
-                match (x.get(k), y.get(k)) {
-                    (Some(p), Some(q)) => differing_fields(p, q, &path, out),
-                    _ => out.push(path),
-                }
-            }
-        }
-        _ if a != b => out.push(if at.is_empty() {
-            "config".into()
-        } else {
-            at.into()
-        }),
-        _ => {}
-    }
 }
 
 /// The run folder: `--out` if given, else `runs/<name>`.
@@ -630,16 +522,23 @@ mod tests {
         inner: Inner,
     }
 
-    impl ExperimentConfig for Cfg {
-        const NAME: &'static str = "test";
-        fn quick() -> Self {
-            Cfg::default()
-        }
-        fn apply(&mut self, _: Option<u64>, _: Option<usize>) {}
-        fn validate(&self) -> Result<(), String> {
-            Ok(())
-        }
+    /// A test configuration named `name`: its defaults at every scale, no flags, always valid.
+    macro_rules! test_config {
+        ($t:ty, $name:literal) => {
+            impl ExperimentConfig for $t {
+                const NAME: &'static str = $name;
+                fn quick() -> Self {
+                    Self::default()
+                }
+                fn apply(&mut self, _: Option<u64>, _: Option<usize>) {}
+                fn validate(&self) -> Result<(), String> {
+                    Ok(())
+                }
+            }
+        };
     }
+
+    test_config!(Cfg, "test");
 
     /// A field of a nested struct that does not deny unknown fields (as `train` does not).
     #[derive(Serialize, Deserialize, Default, Clone, Debug, PartialEq)]
@@ -656,16 +555,7 @@ mod tests {
         env: Option<String>,
     }
 
-    impl ExperimentConfig for Outer {
-        const NAME: &'static str = "outer";
-        fn quick() -> Self {
-            Outer::default()
-        }
-        fn apply(&mut self, _: Option<u64>, _: Option<usize>) {}
-        fn validate(&self) -> Result<(), String> {
-            Ok(())
-        }
-    }
+    test_config!(Outer, "outer");
 
     fn input_error<C: ExperimentConfig + std::fmt::Debug>(path: &Path) -> String {
         match merge(&C::default(), path) {
@@ -733,7 +623,7 @@ mod tests {
     #[test]
     fn a_run_record_gives_its_configuration() {
         let dir = tempfile::tempdir().unwrap();
-        let j = dir.path().join("config.json");
+        let j = dir.path().join(folder::CONFIG);
         let cfg = Cfg {
             seed: 5,
             inner: Inner { a: 2, b: 3 },

@@ -8,7 +8,7 @@ use agent::learn::config::TrainConfig;
 use agent::learn::train::{
     BaselineTrainer, Baselines, Conditioning, LogicTrainer, Progress, Trainer,
 };
-use agent::score::eval::EvalRecord;
+use agent::score::record::EvalRecord;
 use agent::score::scoring::Scorer;
 use burn::tensor::Device;
 use indicatif::ProgressBar;

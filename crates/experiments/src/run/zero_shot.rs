@@ -64,22 +64,10 @@ pub fn job_labels(c: &ZeroShotConfig, label_prefix: &str) -> Vec<String> {
     out
 }
 
-/// Runs a zero-shot configuration into `dir` (checkpoints under `dir/checkpoints`).
+/// Runs a zero-shot configuration into `dir` (checkpoints under `dir/checkpoints`), or with
+/// `only = Some(i)` just its job `i` (of [`job_labels`]): that job's state, event file and agent
+/// file are written and nothing else (`None` is returned).
 pub fn run_config(
-    c: &ZeroShotConfig,
-    dir: &Path,
-    device: &Device,
-    threads: usize,
-    bars: &Bars,
-    label_prefix: &str,
-) -> Result<ZeroShotResult, Failure> {
-    run_config_only(c, dir, device, threads, bars, label_prefix, None)?
-        .ok_or_else(|| Failure::other("a whole zero-shot run gave no result"))
-}
-
-/// [`run_config`], or with `only = Some(i)` just its job `i` (of [`job_labels`]): that job's
-/// state, event file and agent file are written and nothing else (`None` is returned).
-pub fn run_config_only(
     c: &ZeroShotConfig,
     dir: &Path,
     device: &Device,

@@ -1,7 +1,9 @@
-//! What the `experiments` binary's newer integration tests share: running it, and the two
-//! outcomes they expect (success, or exit 2 without a panic).
+//! What the `experiments` binary's newer integration tests share: running it, the two outcomes
+//! they expect (success, or exit 2 without a panic), and the arguments of a quick run from a
+//! configuration file.
 #![allow(dead_code)]
 
+use std::path::Path;
 use std::process::{Command, Output};
 
 /// The `experiments` binary, with no scheduler's job index in its environment.
@@ -20,23 +22,49 @@ pub fn run(args: &[&str]) -> Output {
         .expect("the experiments binary runs")
 }
 
-/// Runs `args`, expects success, and returns stdout.
-pub fn ok(args: &[&str]) -> String {
-    let out = run(args);
+/// The stderr of a finished command.
+pub fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// Expects the finished command `what` to have succeeded, and returns its stdout.
+pub fn succeeded(out: Output, what: &str) -> String {
     assert!(
         out.status.success(),
-        "{args:?} failed: {}\n{}",
+        "{what}: {}\n{}",
         String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
+        stderr(&out)
     );
-    String::from_utf8_lossy(&out.stdout).into_owned()
+    String::from_utf8(out.stdout).expect("stdout is UTF-8")
+}
+
+/// Runs `args`, expects success, and returns stdout.
+pub fn ok(args: &[&str]) -> String {
+    succeeded(run(args), &format!("{args:?} failed"))
+}
+
+/// Expects the finished command `what` to have exited with code 2, and returns its stderr.
+pub fn refused(out: Output, what: &str) -> String {
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{what}: {err}");
+    err
 }
 
 /// Runs `args`, expects exit code 2 without a panic, and returns stderr.
 pub fn input_error(args: &[&str]) -> String {
-    let out = run(args);
-    let err = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+    let err = refused(run(args), &format!("{args:?}"));
     assert!(!err.contains("panicked"), "{args:?}: {err}");
     err
+}
+
+/// The arguments of a `zero-shot --quick` run with the configuration file `config`, into `out`.
+pub fn quick_with_config<'a>(config: &'a Path, out: &'a Path) -> [&'a str; 6] {
+    [
+        "zero-shot",
+        "--quick",
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]
 }

@@ -115,11 +115,16 @@ impl Oracle {
     /// # Errors
     /// [`Error::TableLength`].
     pub fn check_cell_rewards(&self, cell_rewards: &[f32]) -> Result<()> {
-        if cell_rewards.len() != self.n_cells {
+        self.check_length("cell rewards", cell_rewards.len())
+    }
+
+    /// Checks that the table `what` has one entry per cell (`found` entries).
+    fn check_length(&self, what: &'static str, found: usize) -> Result<()> {
+        if found != self.n_cells {
             return Err(Error::TableLength {
-                what: "cell rewards",
+                what,
                 expected: self.n_cells,
-                found: cell_rewards.len(),
+                found,
             });
         }
         Ok(())
@@ -130,13 +135,7 @@ impl Oracle {
     /// # Errors
     /// [`Error::TableLength`] or [`Error::InvalidAction`].
     pub fn check_policy(&self, policy: &[usize]) -> Result<()> {
-        if policy.len() != self.n_cells {
-            return Err(Error::TableLength {
-                what: "policy",
-                expected: self.n_cells,
-                found: policy.len(),
-            });
-        }
+        self.check_length("policy", policy.len())?;
         if let Some((cell, &action)) = policy.iter().enumerate().find(|&(_, &a)| a >= N_ACTIONS) {
             return Err(Error::InvalidAction { cell, action });
         }
@@ -503,28 +502,27 @@ mod tests {
         (x * 100.0).round() / 100.0
     }
 
-    #[test]
-    fn done_when_o3() {
+    /// Checks that the optimum and the random value of `spec` (written `text`) on the 12×12 map
+    /// with 3 objectives are `optimum` and `random` to two decimals.
+    fn assert_done(spec: &Spec, text: &str, optimum: f64, random: f64) {
         let e = env(12, 3);
         let o = Oracle::new(&e);
-        let r = o.spec_rewards(&o3());
+        let r = o.spec_rewards(spec);
         let opt = o.optimum(&r).value;
         let rnd = o.random(&r);
-        println!("o3: optimum {opt:.6}, random {rnd:.6}");
-        assert_eq!(round2(opt), 33.88, "optimum {opt}");
-        assert_eq!(round2(rnd), 18.00, "random {rnd}");
+        println!("{text}: optimum {opt:.6}, random {rnd:.6}");
+        assert_eq!(round2(opt), optimum, "optimum {opt}");
+        assert_eq!(round2(rnd), random, "random {rnd}");
+    }
+
+    #[test]
+    fn done_when_o3() {
+        assert_done(&o3(), "o3", 33.88, 18.00);
     }
 
     #[test]
     fn done_when_road_not_right() {
-        let e = env(12, 3);
-        let o = Oracle::new(&e);
-        let r = o.spec_rewards(&road_not_right());
-        let opt = o.optimum(&r).value;
-        let rnd = o.random(&r);
-        println!("o1 >= .8 & o3 <= .6: optimum {opt:.6}, random {rnd:.6}");
-        assert_eq!(round2(opt), 32.90, "optimum {opt}");
-        assert_eq!(round2(rnd), 6.25, "random {rnd}");
+        assert_done(&road_not_right(), "o1 >= .8 & o3 <= .6", 32.90, 6.25);
     }
 
     #[test]

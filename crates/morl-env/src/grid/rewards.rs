@@ -143,14 +143,19 @@ mod tests {
 
     #[test]
     fn names() {
-        assert_eq!(objective_name(1), "road");
-        assert_eq!(objective_name(2), "hazard");
-        assert_eq!(objective_name(3), "right");
-        assert_eq!(objective_name(4), "up");
-        assert_eq!(objective_name(5), "centre row");
-        assert_eq!(objective_name(6), "centre column");
-        assert_eq!(objective_name(0), "unknown");
-        assert_eq!(objective_name(7), "unknown");
+        let cases = [
+            (1, "road"),
+            (2, "hazard"),
+            (3, "right"),
+            (4, "up"),
+            (5, "centre row"),
+            (6, "centre column"),
+            (0, "unknown"),
+            (7, "unknown"),
+        ];
+        for (i, name) in cases {
+            assert_eq!(objective_name(i), name);
+        }
     }
 
     #[test]

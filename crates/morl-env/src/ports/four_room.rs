@@ -49,6 +49,7 @@
 
 use crate::mo_env::{MoEnv, ObsKind};
 use crate::model::{Outcome, TabularModel};
+use crate::ports::episode::{self, Episode, Port};
 
 /// Rows of the grid.
 pub const ROWS: usize = 13;
@@ -113,10 +114,7 @@ pub struct FourRoom {
     obs: ObsKind,
     cells: [Cell; N_POS],
     start_pos: usize,
-    state: usize,
-    t: usize,
-    started: bool,
-    last_reward: [f32; N_KINDS],
+    episode: Episode,
 }
 
 impl Default for FourRoom {
@@ -160,10 +158,7 @@ impl FourRoom {
             obs,
             cells,
             start_pos,
-            state: start_pos * N_MASKS,
-            t: 0,
-            started: false,
-            last_reward: [0.0; N_KINDS],
+            episode: Episode::new(start_pos * N_MASKS),
         }
     }
 
@@ -293,7 +288,7 @@ impl FourRoom {
 
     /// MO-Gymnasium's observation of the current state.
     pub fn gym_observation(&self) -> Vec<i64> {
-        self.gym_observation_of(self.state)
+        self.gym_observation_of(self.episode.state)
     }
 
     /// The state whose MO-Gymnasium observation is `obs`, or `None` if `obs` is not one.
@@ -320,20 +315,18 @@ impl FourRoom {
     /// # Panics
     /// If `state >= n_states()`.
     pub fn set_state(&mut self, state: usize) {
-        assert!(state < N_POS * N_MASKS, "state {state} out of range");
-        self.state = state;
-        self.started = true;
+        self.episode.set_state(state, N_POS * N_MASKS);
     }
 
     /// The number of steps taken in the current episode.
     pub fn elapsed(&self) -> usize {
-        self.t
+        self.episode.t
     }
 
     /// The reward of the last step as MO-Gymnasium gives it (the same as the one
     /// [`MoEnv::step`] wrote: four-room's rewards are already in `[0, 1]`).
     pub fn last_raw_reward(&self) -> [f32; N_KINDS] {
-        self.last_reward
+        self.episode.last_raw
     }
 }
 
@@ -342,11 +335,7 @@ impl MoEnv for FourRoom {
         "four-room".into()
     }
     fn obs_dim(&self) -> usize {
-        match self.obs {
-            ObsKind::OneHot => N_POS + N_SHAPES,
-            ObsKind::Coords => 2 + N_SHAPES,
-            ObsKind::OneHotCoords => N_POS + 2 + N_SHAPES,
-        }
+        self.obs.obs_size(ROWS) + N_SHAPES
     }
     fn n_actions(&self) -> usize {
         4
@@ -357,27 +346,26 @@ impl MoEnv for FourRoom {
     fn horizon(&self) -> usize {
         HORIZON
     }
+    fn step(&mut self, action: usize, reward: &mut [f32], obs: &mut [f32]) -> (bool, bool) {
+        episode::step(self, action, reward, obs)
+    }
     /// Starts in the start cell with nothing collected; the seed is accepted and unused (there
     /// are no random draws).
     fn reset(&mut self, _seed: Option<u64>, obs: &mut [f32]) {
-        self.state = self.start_state();
-        self.t = 0;
-        self.started = true;
-        self.last_reward = [0.0; N_KINDS];
-        self.observe_state(self.state, obs);
+        episode::reset(self, obs);
     }
-    fn step(&mut self, action: usize, reward: &mut [f32], obs: &mut [f32]) -> (bool, bool) {
-        if !self.started {
-            let mut first = vec![0.0; self.obs_dim()];
-            MoEnv::reset(self, None, &mut first);
-        }
-        let (next, r, terminated) = self.transition(self.state, action);
-        self.state = next;
-        self.t += 1;
-        self.last_reward = r;
-        reward[..N_KINDS].copy_from_slice(&r);
-        self.observe_state(next, obs);
-        (terminated, self.t >= HORIZON)
+}
+
+impl Port for FourRoom {
+    fn draw(&mut self, action: usize) -> (usize, [f32; N_KINDS], bool) {
+        self.transition(self.episode.state, action)
+    }
+    /// Four-room's rewards are already in `[0, 1]`.
+    fn reward_of(raw: [f32; N_KINDS]) -> [f32; N_KINDS] {
+        raw
+    }
+    fn episode(&mut self) -> &mut Episode {
+        &mut self.episode
     }
 }
 
@@ -396,11 +384,7 @@ impl TabularModel for FourRoom {
         rewards: &mut Vec<f32>,
     ) {
         let (next, r, terminated) = self.transition(state, action);
-        outcomes.push(Outcome {
-            next,
-            prob: 1.0,
-            terminated,
-        });
+        outcomes.push(Outcome::certain(next, terminated));
         rewards.extend_from_slice(&r);
     }
     fn observe_state(&self, state: usize, obs: &mut [f32]) {
@@ -412,7 +396,7 @@ impl TabularModel for FourRoom {
         }
     }
     fn state(&self) -> usize {
-        self.state
+        self.episode.state
     }
 }
 
@@ -420,6 +404,7 @@ impl TabularModel for FourRoom {
 mod tests {
     use super::*;
     use crate::mo_env::check_reward;
+    use crate::ports::checks::{check_steps, each_outcome};
 
     #[test]
     fn layout_matches_mo_gymnasium() {
@@ -454,21 +439,15 @@ mod tests {
     #[test]
     fn outcomes_are_one_deterministic_step() {
         let e = FourRoom::default();
-        let (mut out, mut rew) = (Vec::new(), Vec::new());
-        for s in 0..e.n_states() {
-            for a in 0..4 {
-                out.clear();
-                rew.clear();
-                e.outcomes(s, a, &mut out, &mut rew);
-                assert_eq!(out.len(), 1);
-                assert_eq!(out[0].prob, 1.0);
-                assert!(out[0].next < e.n_states());
-                assert_eq!(rew.len(), 3);
-                assert!(check_reward("four-room", &rew).is_ok());
-                // Flags are never lost.
-                assert_eq!(out[0].next & s & MASK, s & MASK);
-            }
-        }
+        each_outcome(&e, |s, _, out, rew| {
+            assert_eq!(out.len(), 1);
+            assert_eq!(out[0].prob, 1.0);
+            assert!(out[0].next < e.n_states());
+            assert_eq!(rew.len(), 3);
+            assert!(check_reward("four-room", rew).is_ok());
+            // Flags are never lost.
+            assert_eq!(out[0].next & s & MASK, s & MASK);
+        });
     }
 
     #[test]
@@ -502,31 +481,17 @@ mod tests {
 
     #[test]
     fn step_observations_and_truncation() {
-        for (kind, dim) in [
-            (ObsKind::OneHot, 181),
-            (ObsKind::Coords, 14),
-            (ObsKind::OneHotCoords, 183),
-        ] {
-            let mut e = FourRoom::new(kind);
-            let d = e.obs_dim();
-            assert_eq!(d, dim);
-            let (mut obs, mut want, mut r) = (vec![0.0; d], vec![0.0; d], [0.0; 3]);
-            MoEnv::reset(&mut e, Some(3), &mut obs);
-            e.observe_state(e.state(), &mut want);
-            assert_eq!(obs, want);
-            for t in 1..=HORIZON {
-                // Up and right alternately never reach the goal from the start (wall at column 6).
-                let (term, trunc) = e.step([UP, RIGHT][t % 2], &mut r, &mut obs);
-                e.observe_state(e.state(), &mut want);
-                assert_eq!(obs, want);
-                assert!(obs.iter().all(|v| (0.0..=1.0).contains(v)));
-                assert!(check_reward("four-room", &r).is_ok());
-                assert_eq!(r, e.last_raw_reward());
-                assert!(!term);
-                assert_eq!(trunc, t == HORIZON);
+        // Up and right alternately never reach the goal from the start (wall at column 6).
+        check_steps(
+            FourRoom::new,
+            [181, 14, 183],
+            |t| [UP, RIGHT][t % 2],
+            |e, t, r| {
+                assert!(check_reward("four-room", r).is_ok());
+                assert_eq!(*r, e.last_raw_reward());
                 assert_eq!(e.elapsed(), t);
-            }
-        }
+            },
+        );
     }
 
     #[test]

@@ -46,6 +46,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::mo_env::{MoEnv, ObsKind};
 use crate::model::{Outcome, TabularModel};
+use crate::ports::episode::{self, Episode, Port};
 
 /// Side of the grid (5 rows, 5 columns).
 pub const SIZE: usize = 5;
@@ -103,10 +104,7 @@ pub fn raw_reward(normalised: [f32; 3]) -> [f32; 3] {
 pub struct ResourceGathering {
     obs: ObsKind,
     rng: ChaCha8Rng,
-    state: usize,
-    t: usize,
-    started: bool,
-    last_raw: [f32; 3],
+    episode: Episode,
 }
 
 impl Default for ResourceGathering {
@@ -140,10 +138,7 @@ impl ResourceGathering {
         ResourceGathering {
             obs,
             rng: ChaCha8Rng::seed_from_u64(0),
-            state: HOME * 4,
-            t: 0,
-            started: false,
-            last_raw: [0.0; 3],
+            episode: Episode::new(HOME * 4),
         }
     }
 
@@ -246,7 +241,7 @@ impl ResourceGathering {
 
     /// MO-Gymnasium's observation of the current state.
     pub fn gym_observation(&self) -> Vec<i64> {
-        self.gym_observation_of(self.state)
+        self.gym_observation_of(self.episode.state)
     }
 
     /// The state whose MO-Gymnasium observation is `obs`, or `None` if `obs` is not one.
@@ -270,19 +265,17 @@ impl ResourceGathering {
     /// # Panics
     /// If `state >= n_states()`.
     pub fn set_state(&mut self, state: usize) {
-        assert!(state < N_STATES, "state {state} out of range");
-        self.state = state;
-        self.started = true;
+        self.episode.set_state(state, N_STATES);
     }
 
     /// The number of steps taken in the current episode.
     pub fn elapsed(&self) -> usize {
-        self.t
+        self.episode.t
     }
 
     /// The reward of the last step as MO-Gymnasium gives it (before normalisation).
     pub fn last_raw_reward(&self) -> [f32; 3] {
-        self.last_raw
+        self.episode.last_raw
     }
 }
 
@@ -291,11 +284,7 @@ impl MoEnv for ResourceGathering {
         "resource-gathering".into()
     }
     fn obs_dim(&self) -> usize {
-        match self.obs {
-            ObsKind::OneHot => N_POS + 2,
-            ObsKind::Coords => 4,
-            ObsKind::OneHotCoords => N_POS + 4,
-        }
+        self.obs.obs_size(SIZE) + 2
     }
     fn n_actions(&self) -> usize {
         4
@@ -306,22 +295,20 @@ impl MoEnv for ResourceGathering {
     fn horizon(&self) -> usize {
         HORIZON
     }
+    fn step(&mut self, action: usize, reward: &mut [f32], obs: &mut [f32]) -> (bool, bool) {
+        episode::step(self, action, reward, obs)
+    }
     fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) {
         if let Some(seed) = seed {
             self.rng = ChaCha8Rng::seed_from_u64(seed);
         }
-        self.state = self.start_state();
-        self.t = 0;
-        self.started = true;
-        self.last_raw = [0.0; 3];
-        self.observe_state(self.state, obs);
+        episode::reset(self, obs);
     }
-    fn step(&mut self, action: usize, reward: &mut [f32], obs: &mut [f32]) -> (bool, bool) {
-        if !self.started {
-            let mut first = vec![0.0; self.obs_dim()];
-            MoEnv::reset(self, None, &mut first);
-        }
-        let (outs, n) = self.raw_outcomes(self.state, action);
+}
+
+impl Port for ResourceGathering {
+    fn draw(&mut self, action: usize) -> (usize, [f32; 3], bool) {
+        let (outs, n) = self.raw_outcomes(self.episode.state, action);
         // As MO-Gymnasium: one uniform draw, only on an enemy cell; below 0.1 kills.
         let pick = if n == 2 && self.rng.random::<f64>() >= ENEMY_KILL_PROB {
             1
@@ -329,12 +316,13 @@ impl MoEnv for ResourceGathering {
             0
         };
         let (next, _, raw, terminated) = outs[pick];
-        self.state = next;
-        self.t += 1;
-        self.last_raw = raw;
-        reward[..3].copy_from_slice(&normalise_reward(raw));
-        self.observe_state(next, obs);
-        (terminated, self.t >= HORIZON)
+        (next, raw, terminated)
+    }
+    fn reward_of(raw: [f32; 3]) -> [f32; 3] {
+        normalise_reward(raw)
+    }
+    fn episode(&mut self) -> &mut Episode {
+        &mut self.episode
     }
 }
 
@@ -370,7 +358,7 @@ impl TabularModel for ResourceGathering {
         obs[at + 1] = gem as u8 as f32;
     }
     fn state(&self) -> usize {
-        self.state
+        self.episode.state
     }
 }
 
@@ -378,23 +366,18 @@ impl TabularModel for ResourceGathering {
 mod tests {
     use super::*;
     use crate::mo_env::check_reward;
+    use crate::ports::checks::{check_steps, each_outcome};
 
     #[test]
     fn outcome_probabilities_sum_to_one() {
         let e = ResourceGathering::default();
-        let (mut out, mut rew) = (Vec::new(), Vec::new());
-        for s in 0..e.n_states() {
-            for a in 0..4 {
-                out.clear();
-                rew.clear();
-                e.outcomes(s, a, &mut out, &mut rew);
-                let total: f64 = out.iter().map(|o| o.prob).sum();
-                assert!((total - 1.0).abs() < 1e-12, "state {s} action {a}");
-                assert_eq!(rew.len(), 3 * out.len());
-                assert!(check_reward("resource-gathering", &rew).is_ok());
-                assert!(out.iter().all(|o| o.next < e.n_states() && o.prob > 0.0));
-            }
-        }
+        each_outcome(&e, |s, a, out, rew| {
+            let total: f64 = out.iter().map(|o| o.prob).sum();
+            assert!((total - 1.0).abs() < 1e-12, "state {s} action {a}");
+            assert_eq!(rew.len(), 3 * out.len());
+            assert!(check_reward("resource-gathering", rew).is_ok());
+            assert!(out.iter().all(|o| o.next < e.n_states() && o.prob > 0.0));
+        });
     }
 
     #[test]
@@ -462,31 +445,12 @@ mod tests {
 
     #[test]
     fn step_observations_and_truncation() {
-        for (kind, dim) in [
-            (ObsKind::OneHot, 27),
-            (ObsKind::Coords, 4),
-            (ObsKind::OneHotCoords, 29),
-        ] {
-            let mut e = ResourceGathering::new(kind);
-            let d = e.obs_dim();
-            assert_eq!(d, dim);
-            let (mut obs, mut want, mut r) = (vec![0.0; d], vec![0.0; d], [0.0; 3]);
-            MoEnv::reset(&mut e, Some(3), &mut obs);
-            e.observe_state(e.state(), &mut want);
-            assert_eq!(obs, want);
-            // Left and right along row 3 never terminate.
-            let (_, _) = e.step(UP, &mut r, &mut obs);
-            for t in 2..=HORIZON {
-                let (term, trunc) = e.step([LEFT, RIGHT][t % 2], &mut r, &mut obs);
-                e.observe_state(e.state(), &mut want);
-                assert_eq!(obs, want);
-                assert!(obs.iter().all(|v| (0.0..=1.0).contains(v)));
-                assert_eq!(r, normalise_reward(e.last_raw_reward()));
-                assert_eq!(r, [1.0, 0.0, 0.0]);
-                assert!(!term);
-                assert_eq!(trunc, t == HORIZON);
-            }
-        }
+        // Up from home onto row 3, then left and right along it: nothing ever terminates.
+        let action_at = |t| if t == 1 { UP } else { [LEFT, RIGHT][t % 2] };
+        check_steps(ResourceGathering::new, [27, 4, 29], action_at, |e, _, r| {
+            assert_eq!(*r, normalise_reward(e.last_raw_reward()));
+            assert_eq!(*r, [1.0, 0.0, 0.0]);
+        });
     }
 
     #[test]

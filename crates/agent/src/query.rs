@@ -1,0 +1,420 @@
+//! A loaded agent asked about specifications, in any world: its greedy policy on the states it
+//! reaches, its exact and sampled scores by its world's [`Scorer`], and what to show of the
+//! policy (a navigation grid's action per cell; a port's most likely path), as the JSON object
+//! `experiments query --json` prints. One place computes what the CLI, the Python `Agent` and
+//! the playground answer.
+
+use std::sync::Arc;
+
+use burn::tensor::{Device, Tensor, TensorData};
+use morl_env::{MoEnv, PathStep, ReachedPolicy, TabularModel, World};
+use serde_json::{Value, json};
+use spec_lang::Spec;
+
+use crate::agentfile::LoadedAgent;
+use crate::nets::host::to_host;
+use crate::score::record::EvalRecord;
+use crate::score::scoring::Scorer;
+use crate::{Error, Result};
+
+/// Specifications per encoder pass (bounds the memory of one pass).
+const CHUNK: usize = 64;
+
+/// One encoding vector as a `[1, C]` tensor.
+fn encoding_tensor(enc: &[f32], device: &Device) -> Tensor<2> {
+    Tensor::from_data(TensorData::new(enc.to_vec(), [1, enc.len()]), device)
+}
+
+/// A loaded agent with the exact scorer of its world (built once, then shared by every query,
+/// and by other agents of the same world: [`QueryAgent::with_scorer`]).
+pub struct QueryAgent {
+    agent: LoadedAgent,
+    scorer: Arc<Scorer<World>>,
+    device: Device,
+}
+
+/// Whether two worlds are the same model with the same observations (so that one scorer, which
+/// observes states as its world does, serves agents of both).
+pub fn same_world(a: &World, b: &World) -> bool {
+    let map = |w: &World| w.as_nav().map(|n| (n.map().rows(), n.slip(), n.horizon()));
+    a.name() == b.name()
+        && a.n_objectives() == b.n_objectives()
+        && a.obs_dim() == b.obs_dim()
+        && map(a) == map(b)
+}
+
+/// What an agent does under one specification, and how well.
+#[derive(Clone, Debug)]
+pub struct Answer {
+    /// Its scores: exact, sampled, optimum, random, normalised.
+    pub record: EvalRecord,
+    /// Its greedy policy on the states it reaches.
+    pub policy: ReachedPolicy,
+    /// The greedy policy's most likely path from the most likely start.
+    pub path: Vec<PathStep>,
+    /// On a navigation grid, the greedy action of every cell (`row * N + col`; every cell is a
+    /// start, so every cell is reached); `None` in a port.
+    pub cells: Option<Vec<usize>>,
+}
+
+impl QueryAgent {
+    /// `agent` with the scorer of its world, on `device`.
+    pub fn new(agent: LoadedAgent, device: Device) -> Result<Self> {
+        let scorer = Arc::new(Scorer::new(agent.env.clone())?);
+        Self::with_scorer(agent, scorer, device)
+    }
+
+    /// `agent` with a scorer shared with other agents of its world (each spec's optimum is then
+    /// solved once for all of them).
+    ///
+    /// # Errors
+    /// [`Error::Input`] naming both worlds if the scorer is another world's.
+    pub fn with_scorer(
+        agent: LoadedAgent,
+        scorer: Arc<Scorer<World>>,
+        device: Device,
+    ) -> Result<Self> {
+        if !same_world(&agent.env, scorer.model()) {
+            return Err(Error::Input(format!(
+                "an agent of `{}` ({} objectives, observations of {}) scored in `{}` ({}, {})",
+                agent.env.name(),
+                agent.env.n_objectives(),
+                agent.env.obs_dim(),
+                scorer.model().name(),
+                scorer.model().n_objectives(),
+                scorer.model().obs_dim()
+            )));
+        }
+        Ok(Self {
+            agent,
+            scorer,
+            device,
+        })
+    }
+
+    /// The agent.
+    pub fn agent(&self) -> &LoadedAgent {
+        &self.agent
+    }
+
+    /// The scorer of its world.
+    pub fn scorer(&self) -> &Arc<Scorer<World>> {
+        &self.scorer
+    }
+
+    /// The device it runs on.
+    pub fn device(&self) -> &Device {
+        &self.device
+    }
+
+    /// The answers under `specs` (one batched pass per breadth-first layer for all of them), each
+    /// with `episodes` sampled episodes (seed `seed + i` for spec `i`; 0 episodes: `sampled` NaN).
+    pub fn answers(&self, specs: &[Spec], episodes: usize, seed: u64) -> Result<Vec<Answer>> {
+        let policies = self.policies(specs)?;
+        let records = self
+            .scorer
+            .score(specs, &policies, self.agent.meta.step, episodes, seed)?;
+        Ok(records
+            .into_iter()
+            .zip(policies)
+            .map(|(record, policy)| self.answer_of(record, policy))
+            .collect())
+    }
+
+    /// The greedy policies under `specs`, on the states they reach (no scores).
+    pub fn policies(&self, specs: &[Spec]) -> Result<Vec<ReachedPolicy>> {
+        let ag = &self.agent;
+        self.scorer
+            .logic_policies(&ag.model, &ag.meta.vocab, specs, &self.device)
+    }
+
+    /// The answer under one specification.
+    pub fn answer(&self, spec: &Spec, episodes: usize, seed: u64) -> Result<Answer> {
+        Ok(self
+            .answers(std::slice::from_ref(spec), episodes, seed)?
+            .remove(0))
+    }
+
+    fn answer_of(&self, record: EvalRecord, policy: ReachedPolicy) -> Answer {
+        let world = &self.agent.env;
+        let path = morl_env::likely_path(world, |s| policy.action(s));
+        let cells = world.as_nav().and_then(|nav| {
+            (0..nav.n_cells())
+                .map(|c| policy.action(c))
+                .collect::<Option<Vec<_>>>()
+        });
+        Answer {
+            record,
+            policy,
+            path,
+            cells,
+        }
+    }
+
+    /// The encodings of source texts (tokenised as written, so redundant parentheses count), one
+    /// vector of `C` values per text (the t-SNE figure, interpolations).
+    pub fn encodings(&self, texts: &[String]) -> Result<Vec<Vec<f32>>> {
+        let tokens = texts
+            .iter()
+            .map(|t| self.agent.meta.vocab.encode(t))
+            .collect::<std::result::Result<Vec<_>, _>>()?;
+        let mut out = Vec::with_capacity(texts.len());
+        for chunk in tokens.chunks(CHUNK) {
+            let enc = self.agent.model.encode_specs(chunk, &self.device);
+            let c = enc.dims()[1];
+            out.extend(to_host(enc).chunks_exact(c).map(<[f32]>::to_vec));
+        }
+        Ok(out)
+    }
+
+    /// The greedy policy, on the states it reaches, under an arbitrary encoding vector (e.g. an
+    /// interpolation between two specs' encodings).
+    pub fn encoding_policy(&self, enc: &[f32]) -> Result<ReachedPolicy> {
+        let enc = encoding_tensor(enc, &self.device);
+        let model = &self.agent.model;
+        Ok(self
+            .scorer
+            .reach(1, &mut |rows, u| {
+                model.q_values_pairs(self.rows_tensor(rows.to_vec(), u), enc.clone())
+            })?
+            .remove(0))
+    }
+
+    /// The predicted state values `max_a Q(s, a)` at the model states `states` under an
+    /// arbitrary encoding vector (a grid's heat map: every cell).
+    ///
+    /// # Errors
+    /// [`Error::Input`] if a state is not one of the world's.
+    pub fn encoding_values(&self, states: &[usize], enc: &[f32]) -> Result<Vec<f32>> {
+        self.values(states, encoding_tensor(enc, &self.device))
+    }
+
+    /// The predicted state values `max_a Q(s, a)` at the model states `states` under `spec`.
+    ///
+    /// # Errors
+    /// As [`QueryAgent::encoding_values`]; a spec outside the agent's vocabulary.
+    pub fn spec_values(&self, states: &[usize], spec: &Spec) -> Result<Vec<f32>> {
+        let tokens = self.agent.meta.vocab.encode_spec(spec)?;
+        let enc = self.agent.model.encode_specs(&[tokens], &self.device);
+        self.values(states, enc)
+    }
+
+    fn values(&self, states: &[usize], enc: Tensor<2>) -> Result<Vec<f32>> {
+        let mut rows = Vec::with_capacity(states.len() * self.agent.env.obs_dim());
+        for &s in states {
+            rows.extend(self.observation(s)?);
+        }
+        let q = self
+            .agent
+            .model
+            .q_values_pairs(self.rows_tensor(rows, states.len()), enc);
+        let a = self.agent.env.n_actions();
+        Ok(q.chunks_exact(a)
+            .map(|r| r.iter().copied().fold(f32::NEG_INFINITY, f32::max))
+            .collect())
+    }
+
+    /// `u` observation rows as a `[u, obs_dim]` tensor.
+    fn rows_tensor(&self, rows: Vec<f32>, u: usize) -> Tensor<2> {
+        let d = rows.len() / u.max(1);
+        Tensor::from_data(TensorData::new(rows, [u, d]), &self.device)
+    }
+
+    /// The observation of model state `state` (a navigation grid's cell) as the agent sees it.
+    ///
+    /// # Errors
+    /// [`Error::Input`] naming the state count if `state` is not a state of the world.
+    pub fn observation(&self, state: usize) -> Result<Vec<f32>> {
+        let world = &self.agent.env;
+        let n = world.n_states();
+        if state >= n {
+            return Err(Error::Input(format!(
+                "state {state} is outside the world's {n} states"
+            )));
+        }
+        let mut obs = vec![0.0; world.obs_dim()];
+        world.observe_state(state, &mut obs);
+        Ok(obs)
+    }
+
+    /// The Q-values of every action at the observation `obs` under `spec`.
+    ///
+    /// # Errors
+    /// [`Error::Input`] if `obs` is not one observation of the world; a spec outside the agent's
+    /// vocabulary.
+    pub fn q_values(&self, obs: &[f32], spec: &Spec) -> Result<Vec<f32>> {
+        let d = self.agent.env.obs_dim();
+        if obs.len() != d {
+            return Err(Error::Input(format!(
+                "the observation has {} values; this agent's observations have {d}",
+                obs.len()
+            )));
+        }
+        let tokens = self.agent.meta.vocab.encode_spec(spec)?;
+        let state = Tensor::<2>::from_data(TensorData::new(obs.to_vec(), [1, d]), &self.device);
+        let enc = self.agent.model.encode_specs(&[tokens], &self.device);
+        Ok(self.agent.model.q_values_pairs(state, enc))
+    }
+
+    /// The answer as the JSON object `query --json` prints: `spec`, `agent_step`, `exact`,
+    /// `normalised`, `sampled`, `optimum`, `random`, then on a navigation grid `policy` (an
+    /// action per cell) and `policy_arrows` (the map's rows), in a port `env`, `reached_states`
+    /// and `likely_path` ([`path_json`]).
+    pub fn answer_json(&self, spec: &Spec, ans: &Answer) -> Result<Value> {
+        let rec = &ans.record;
+        let world = &self.agent.env;
+        let mut v = json!({
+            "spec": spec.to_string(),
+            "agent_step": self.agent.meta.step,
+            "exact": rec.exact,
+            "normalised": rec.normalised,
+            "sampled": rec.sampled,
+            "optimum": rec.optimum,
+            "random": rec.random,
+        });
+        match (world.as_nav(), &ans.cells) {
+            (Some(nav), Some(cells)) => {
+                let arrows = nav.map().render_policy(cells)?;
+                v["policy"] = json!(cells);
+                v["policy_arrows"] = json!(arrows.lines().collect::<Vec<_>>());
+            }
+            _ => {
+                v["env"] = json!(world.name());
+                v["reached_states"] = json!(ans.policy.len());
+                v["likely_path"] = path_json(world, &ans.path);
+            }
+        }
+        Ok(v)
+    }
+}
+
+/// A most likely path as JSON: each step's `observation` (as MO-Gymnasium's), `action`,
+/// `reward` vector and whether it `terminated` the episode.
+pub fn path_json(world: &World, path: &[PathStep]) -> Value {
+    json!(
+        path.iter()
+            .map(|p| json!({
+                "observation": world.describe_state(p.state),
+                "action": p.action,
+                "reward": p.reward,
+                "terminated": p.terminated,
+            }))
+            .collect::<Vec<_>>()
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::agentfile::AgentMeta;
+    use crate::learn::config::TrainConfig;
+    use morl_env::{ObsKind, Oracle};
+    use spec_lang::Vocab;
+
+    /// An untrained small logic agent in the built-in world `name`.
+    fn agent(name: &str, objectives: usize) -> QueryAgent {
+        let env = World::by_name(name, Some(objectives), ObsKind::OneHot).unwrap();
+        let vocab = Vocab::new(objectives);
+        let config = TrainConfig {
+            enc_hidden: 8,
+            enc_layers: 1,
+            q_hidden: 16,
+            ..TrainConfig::default()
+        };
+        let dev = Device::flex();
+        let model = config
+            .logic_model(vocab.len(), env.obs_dim(), env.n_actions())
+            .init_seeded(&dev, 5);
+        let agent = LoadedAgent {
+            meta: AgentMeta::logic("test", &env, &vocab),
+            config,
+            env,
+            model,
+        };
+        QueryAgent::new(agent, dev).unwrap()
+    }
+
+    fn specs(texts: &[&str]) -> Vec<Spec> {
+        texts.iter().map(|t| spec_lang::parse(t).unwrap()).collect()
+    }
+
+    #[test]
+    fn a_grid_answer_has_every_cell_and_the_grid_oracles_scores() {
+        let q = agent("nav-5x5", 2);
+        let specs = specs(&["o1", "o2 >= .5 & !o1"]);
+        let answers = q.answers(&specs, 3, 1).unwrap();
+        let nav = q.agent().env.as_nav().unwrap();
+        let oracle = Oracle::new(nav);
+        for (spec, a) in specs.iter().zip(&answers) {
+            let cells = a.cells.as_ref().expect("every cell is reached");
+            assert_eq!(cells.len(), nav.n_cells());
+            let s = oracle.scores(spec, cells);
+            assert!((a.record.exact - s.value).abs() < 1e-9, "{a:?} {s:?}");
+            assert!((a.record.optimum - s.optimum).abs() < 1e-9);
+            assert!(a.record.sampled.is_finite());
+            assert_eq!(a.path.len(), nav.horizon());
+            let json = q.answer_json(spec, a).unwrap();
+            assert_eq!(json["policy"].as_array().unwrap().len(), nav.n_cells());
+            assert_eq!(json["policy_arrows"].as_array().unwrap().len(), nav.size());
+            assert_eq!(json["spec"], spec.to_string());
+            assert!(json.get("likely_path").is_none());
+        }
+        // The same answers one at a time, and the policies alone.
+        let one = q.answer(&specs[1], 3, 2).unwrap();
+        assert_eq!(one.policy, answers[1].policy);
+        assert_eq!(q.policies(&specs).unwrap()[0], answers[0].policy);
+    }
+
+    #[test]
+    fn agents_of_one_world_share_its_scorer_and_no_other() {
+        let a = agent("nav-5x5", 2);
+        let b = agent("nav-5x5", 2);
+        let shared = QueryAgent::with_scorer(b.agent, a.scorer().clone(), Device::flex()).unwrap();
+        assert!(Arc::ptr_eq(shared.scorer(), a.scorer()));
+        for other in [agent("nav-5x5", 3), agent("nav-12x12", 2)] {
+            let e = QueryAgent::with_scorer(other.agent, a.scorer().clone(), Device::flex());
+            assert!(matches!(e, Err(Error::Input(m)) if m.contains("nav-5x5")));
+        }
+    }
+
+    #[test]
+    fn a_port_answer_has_a_path_and_no_cells() {
+        let q = agent("resource-gathering", 3);
+        let spec = &specs(&["o2 & !o1"])[0];
+        let a = q.answer(spec, 0, 0).unwrap();
+        assert!(a.cells.is_none() && a.record.sampled.is_nan());
+        assert!(!a.path.is_empty() && !a.policy.is_empty());
+        for step in &a.path {
+            assert_eq!(a.policy.action(step.state), Some(step.action));
+        }
+        let json = q.answer_json(spec, &a).unwrap();
+        assert_eq!(json["env"], "resource-gathering");
+        assert_eq!(json["reached_states"], a.policy.len());
+        assert_eq!(json["likely_path"].as_array().unwrap().len(), a.path.len());
+        assert!(json.get("policy").is_none());
+    }
+
+    #[test]
+    fn a_specs_own_encoding_gives_its_policy_and_values() {
+        let q = agent("nav-5x5", 2);
+        let spec = &specs(&["o1 | o2 <= .3"])[0];
+        // Written as its canonical text, the spec tokenises as `encode_spec` does.
+        let enc = q.encodings(&[spec.to_string()]).unwrap().remove(0);
+        assert_eq!(
+            q.encoding_policy(&enc).unwrap(),
+            q.answer(spec, 0, 0).unwrap().policy
+        );
+        let cells: Vec<usize> = (0..25).collect();
+        assert_eq!(
+            q.encoding_values(&cells, &enc).unwrap(),
+            q.spec_values(&cells, spec).unwrap()
+        );
+        // A state outside the world and an observation of the wrong size are input errors.
+        assert!(matches!(q.observation(25), Err(Error::Input(_))));
+        assert!(matches!(q.q_values(&[0.0; 3], spec), Err(Error::Input(_))));
+        assert_eq!(
+            q.q_values(&q.observation(7).unwrap(), spec).unwrap().len(),
+            4
+        );
+    }
+}
