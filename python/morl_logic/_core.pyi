@@ -88,7 +88,8 @@ class World:
         """Returns ``(observation, reward_vector, terminated, truncated)``."""
 
 class Agent:
-    """A trained logic agent loaded from an agent file (``experiments zero-shot``'s ``.ckpt``)."""
+    """A trained agent loaded from an agent file (``experiments zero-shot``'s ``.ckpt``): a logic
+    agent, or a successor-feature GPI agent (``sf-gpi.ckpt``)."""
 
     @staticmethod
     def load(path: Union[str, PathLike[str]]) -> "Agent":
@@ -99,8 +100,11 @@ class Agent:
         """The names of the shipped agents (``assets/agents`` of the source tree the package was
         built from, or ``$MORL_ASSETS/agents``)."""
     @property
+    def kind(self) -> str:
+        """The agent's kind: ``logic`` or ``sf-gpi``."""
+    @property
     def label(self) -> str:
-        """The agent's label (``curriculum``, ``no-curriculum``, …)."""
+        """The agent's label (``curriculum``, ``no-curriculum``, ``sf-gpi``, …)."""
     @property
     def step(self) -> int:
         """Environment steps trained."""
@@ -128,7 +132,8 @@ class Agent:
     def observation(self, state: int) -> npt.NDArray[np.float32]:
         """The observation of a state (a grid's cell), as the agent's environment gives it."""
     def q_values(self, observation: Union[int, npt.ArrayLike], spec: Union[Spec, str]) -> npt.NDArray[np.float32]:
-        """Q-values of every action (``float32``, shape ``(n_actions,)``) at an observation (or state)."""
+        """Q-values of every action (``float32``, shape ``(n_actions,)``) at an observation (or
+        state); a successor-feature agent's GPI values."""
     def act(self, observation: Union[int, npt.ArrayLike], spec: Union[Spec, str]) -> int:
         """The greedy action at an observation (or state) under ``spec``."""
     def policy(self, spec: Union[Spec, str]) -> npt.NDArray[np.int64]:

@@ -1,6 +1,7 @@
-//! `morl_logic.Agent`: a trained logic agent loaded from an agent file (`agent::agentfile`), in
-//! any world (a navigation grid or a port), asked for actions, Q-values, policies and the exact
-//! scores that `experiments query` prints (both through `agent::query`).
+//! `morl_logic.Agent`: a trained agent of any kind (a logic agent, a successor-feature GPI agent)
+//! loaded from an agent file (`agent::agentfile`), in any world (a navigation grid or a port),
+//! asked for actions, Q-values, policies and the exact scores that `experiments query` prints
+//! (both through `agent::query`).
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
@@ -18,7 +19,9 @@ use spec_lang::Spec;
 
 use crate::spec::{PySpec, spec_error};
 
-/// A trained logic agent: `Agent.load("runs/zs/checkpoints/curriculum.ckpt")`.
+/// A trained agent: `Agent.load("runs/zs/checkpoints/curriculum.ckpt")` (a logic agent) or
+/// `Agent.load("runs/zs/checkpoints/sf-gpi.ckpt")` (a successor-feature GPI agent, whose
+/// Q-values are its GPI values `max_k ψ_k(s, a) · w`).
 ///
 /// Specs are given as `Spec` or text; each must parse for the agent's objective count and fit
 /// its encoder's vocabulary (else `SpecError`). Observations are `float32` vectors as the
@@ -170,7 +173,13 @@ impl PyAgent {
         shipped::names(&shipped_dir())
     }
 
-    /// The agent's label (`curriculum`, `no-curriculum`, …).
+    /// The agent's kind: `logic` or `sf-gpi`.
+    #[getter]
+    fn kind(&self) -> PyResult<String> {
+        Ok(self.lock()?.agent().meta.kind.clone())
+    }
+
+    /// The agent's label (`curriculum`, `no-curriculum`, `sf-gpi`, …).
     #[getter]
     fn label(&self) -> PyResult<String> {
         Ok(self.lock()?.agent().meta.label.clone())
@@ -247,7 +256,8 @@ impl PyAgent {
     }
 
     /// Q-values of every action at `observation` (a float vector or a state index) under `spec`:
-    /// `float32`, shape `(n_actions,)`.
+    /// `float32`, shape `(n_actions,)` (a successor-feature agent's GPI values; 0 at an
+    /// observation it never met).
     fn q_values<'py>(
         &self,
         py: Python<'py>,

@@ -9,13 +9,24 @@ from morl_logic import Agent, SpecError
 SPECS = ["o1 >= .8 & o3 <= .6", "o2 >= 1 & o3", "(o3 >= .9 | o3 <= 0)", "!o1"]
 
 
+KINDS = {"curriculum": "logic", "sf-gpi": "sf-gpi"}
+
+
+@pytest.fixture(scope="module", params=sorted(KINDS))
+def agent_file(request, quick_agent):
+    """Each kind of agent of `zero-shot --quick`: the curriculum (logic) agent and the
+    successor-feature GPI agent, in the same run folder."""
+    return quick_agent.parent / f"{request.param}.ckpt"
+
+
 @pytest.fixture(scope="module")
-def agent(quick_agent):
-    return Agent.load(quick_agent)
+def agent(agent_file):
+    return Agent.load(agent_file)
 
 
-def test_loaded_agent_describes_itself(agent):
-    assert agent.label == "curriculum"
+def test_loaded_agent_describes_itself(agent, agent_file):
+    assert agent.label == agent_file.stem
+    assert agent.kind == KINDS[agent_file.stem]
     assert agent.world == "nav-5x5"
     assert agent.objectives == 3
     assert agent.n_actions == 4
@@ -25,8 +36,8 @@ def test_loaded_agent_describes_itself(agent):
 
 
 @pytest.mark.parametrize("spec", SPECS)
-def test_score_equals_the_cli(agent, quick_agent, spec):
-    cli = query_json(quick_agent, spec, episodes=20, seed=3)
+def test_score_equals_the_cli(agent, agent_file, spec):
+    cli = query_json(agent_file, spec, episodes=20, seed=3)
     ours = agent.score(spec, episodes=20, seed=3)
     assert ours == cli
 
@@ -107,13 +118,19 @@ def test_agent_acts_in_its_gymnasium_world(agent):
 
 
 @pytest.fixture(scope="module")
-def port_agent_file(tmp_path_factory):
-    """The curriculum agent of `zero-shot --quick --env resource-gathering`."""
+def port_run(tmp_path_factory):
+    """The run folder of `zero-shot --quick --env resource-gathering`."""
     from conftest import run_cli
 
     out = tmp_path_factory.mktemp("zs-rg")
     run_cli("zero-shot", "--quick", "--env", "resource-gathering", "--out", str(out))
-    return out / "checkpoints" / "curriculum.ckpt"
+    return out
+
+
+@pytest.fixture(scope="module", params=sorted(KINDS))
+def port_agent_file(request, port_run):
+    """Each kind of agent of that run (curriculum, sf-gpi)."""
+    return port_run / "checkpoints" / f"{request.param}.ckpt"
 
 
 def test_an_agent_of_a_port_answers_as_the_cli(port_agent_file):
@@ -123,6 +140,7 @@ def test_an_agent_of_a_port_answers_as_the_cli(port_agent_file):
 
     agent = Agent.load(port_agent_file)
     assert agent.world == "resource-gathering" and agent.objectives == 3
+    assert agent.kind == KINDS[port_agent_file.stem]
     assert "resource-gathering" in repr(agent)
     spec = "o1 & !o3"
     ours = agent.score(spec, episodes=5, seed=2)

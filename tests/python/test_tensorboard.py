@@ -40,26 +40,33 @@ def load(folder: Path) -> EventAccumulator:
 
 def test_one_event_folder_per_agent(run):
     folders = sorted(p.name for p in (run / "events").iterdir())
-    # --quick trains 2 baselines in chunks of 1.
-    assert folders == ["baselines-1-s3", "baselines-2-s3", "curriculum-s3", "no-curriculum-s3"]
+    # --quick trains 2 baselines in chunks of 1, and the successor-feature agent.
+    assert folders == [
+        "baselines-1-s3",
+        "baselines-2-s3",
+        "curriculum-s3",
+        "no-curriculum-s3",
+        "sf-gpi-s3",
+    ]
 
 
-def test_evaluations_match_metrics_csv(run):
+@pytest.mark.parametrize("agent", ["curriculum", "sf-gpi"])
+def test_evaluations_match_metrics_csv(run, agent):
     rows = defaultdict(list)
     with open(run / "metrics.csv", newline="") as f:
         for r in csv.DictReader(f):
             rows[(r["agent"], int(r["step"]))].append(r)
-    acc = load(run / "events" / "curriculum-s3")
+    acc = load(run / "events" / f"{agent}-s3")
     means = {e.step: e.value for e in acc.Scalars("eval/normalised_mean")}
     medians = {e.step: e.value for e in acc.Scalars("eval/normalised_median")}
     exact = {e.step: e.value for e in acc.Scalars("eval/exact_mean")}
-    steps = sorted(s for (a, s) in rows if a == "curriculum")
+    steps = sorted(s for (a, s) in rows if a == agent)
     assert sorted(means) == steps and len(steps) >= 2
     for step in steps:
-        norm = [float(r["normalised"]) for r in rows[("curriculum", step)]]
+        norm = [float(r["normalised"]) for r in rows[(agent, step)]]
         assert means[step] == pytest.approx(statistics.fmean(norm), abs=1e-5)
         assert medians[step] == pytest.approx(statistics.median(norm), abs=1e-5)
-        ex = [float(r["exact"]) for r in rows[("curriculum", step)]]
+        ex = [float(r["exact"]) for r in rows[(agent, step)]]
         assert exact[step] == pytest.approx(statistics.fmean(ex), rel=1e-5)
 
 

@@ -1,7 +1,8 @@
 //! Trained-agent files (`*.ckpt`): a [`Checkpoint`] plus what is needed to use the agent on its
 //! own — the environment (map rows, objectives), the vocabulary and the training configuration.
-//! Only logic agents are written. [`to_bytes`] makes a file's bytes and [`load_read`] rebuilds
-//! the model ready to act from them; the caller does the file I/O (`experiments` writes
+//! A file holds an agent of one of the [`KINDS`] (a logic agent, or a successor-feature GPI
+//! agent). [`to_bytes`] makes a file's bytes and [`load_read`] rebuilds the model ready to act
+//! from them ([`AgentModel`], by kind); the caller does the file I/O (`experiments` writes
 //! atomically: temporary file, then rename).
 //!
 //! Format v2 (little endian): the 8 magic bytes `MORLAGNT`, a `u32` version (2), a `u64` length
@@ -20,7 +21,9 @@ use spec_lang::Vocab;
 
 use crate::learn::checkpoint::Checkpoint;
 use crate::learn::config::TrainConfig;
+use crate::learn::train::{Conditioning, Logic, SfGpi};
 use crate::nets::model::LogicQ;
+use crate::nets::successor::SfModel;
 use crate::{Error, Result};
 
 const MAGIC: &[u8; 8] = b"MORLAGNT";
@@ -33,11 +36,15 @@ const CRC_LEN: usize = 4;
 /// vocabulary) is always longer than this, and no v2 successor will reach it.
 const V1_MIN_META: u32 = 64;
 
+/// The kinds of agent a file may hold ([`AgentMeta::kind`]): the checkpoint kinds of the
+/// trainers that write agent files.
+pub const KINDS: [&str; 2] = [Logic::KIND, SfGpi::KIND];
+
 /// Metadata stored beside the checkpoint.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AgentMeta {
-    /// Which agent: `"logic"`.
+    /// Which agent: one of [`KINDS`] (`"logic"`, `"sf-gpi"`).
     pub kind: String,
     /// A label such as `curriculum`.
     pub label: String,
@@ -55,32 +62,99 @@ pub struct AgentMeta {
     pub step: usize,
 }
 
-/// A loaded logic agent, ready to act.
-pub struct LoadedAgent {
+/// The model of a loaded agent, by its kind.
+pub enum AgentModel {
+    /// A logic agent's spec encoder and Q-network (no autodiff).
+    Logic(LogicQ),
+    /// A successor-feature GPI agent's features.
+    SfGpi(SfModel),
+}
+
+/// A loaded agent, ready to act: any kind ([`AgentModel`]), or with `M` = [`LogicQ`] a logic
+/// agent ([`LoadedAgent::into_logic`]).
+pub struct LoadedAgent<M = AgentModel> {
     /// Its metadata.
     pub meta: AgentMeta,
     /// Its training configuration.
     pub config: TrainConfig,
     /// The world it was trained in (a navigation grid, or a built-in port named by `meta.env`).
     pub env: World,
-    /// The model (no autodiff).
-    pub model: LogicQ,
+    /// The model.
+    pub model: M,
+}
+
+/// The error of `what`, which only a logic agent has (`encodings`, fine-tuning), asked of an
+/// agent of `kind` that `who` names (its file, or `this`).
+pub fn needs_logic(what: &str, who: &str, kind: &str) -> Error {
+    Error::Input(format!(
+        "{what} needs a logic agent; {who} is an {kind} agent"
+    ))
+}
+
+impl AgentModel {
+    /// Its kind, one of [`KINDS`].
+    pub fn kind(&self) -> &'static str {
+        match self {
+            AgentModel::Logic(_) => Logic::KIND,
+            AgentModel::SfGpi(_) => SfGpi::KIND,
+        }
+    }
+
+    /// The logic model.
+    ///
+    /// # Errors
+    /// [`needs_logic`] for `what` if the agent is of another kind.
+    pub fn logic(&self, what: &str) -> Result<&LogicQ> {
+        match self {
+            AgentModel::Logic(m) => Ok(m),
+            other => Err(needs_logic(what, "this", other.kind())),
+        }
+    }
+}
+
+impl LoadedAgent {
+    /// The logic agent this is, for `what` (which only a logic agent has); `who` names it.
+    ///
+    /// # Errors
+    /// [`needs_logic`] if the agent is of another kind.
+    pub fn into_logic(self, what: &str, who: &str) -> Result<LoadedAgent<LogicQ>> {
+        match self.model {
+            AgentModel::Logic(model) => Ok(LoadedAgent {
+                meta: self.meta,
+                config: self.config,
+                env: self.env,
+                model,
+            }),
+            other => Err(needs_logic(what, who, other.kind())),
+        }
+    }
 }
 
 impl AgentMeta {
     /// The metadata of a logic agent trained in `world`.
     pub fn logic(label: &str, world: &morl_env::World, vocab: &Vocab) -> AgentMeta {
+        Self::of_kind("logic", label, world, vocab.clone())
+    }
+
+    /// The metadata of a successor-feature GPI agent trained in `world` (its vocabulary is the
+    /// world's objectives' and the constants', as every agent's: it reads no tokens).
+    pub fn sf_gpi(label: &str, world: &morl_env::World) -> AgentMeta {
+        let k = morl_env::MoEnv::n_objectives(world);
+        Self::of_kind("sf-gpi", label, world, Vocab::new(k))
+    }
+
+    fn of_kind(kind: &str, label: &str, world: &morl_env::World, vocab: Vocab) -> AgentMeta {
         let (env, map) = match world.as_nav() {
             Some(nav) => (None, nav.map().rows()),
             None => (Some(morl_env::MoEnv::name(world)), Vec::new()),
         };
         AgentMeta {
-            kind: "logic".into(),
+            kind: kind.into(),
             label: label.into(),
             env,
             map,
             objectives: morl_env::MoEnv::n_objectives(world),
-            vocab: vocab.clone(),
+            vocab,
             step: 0,
         }
     }
@@ -203,30 +277,65 @@ pub fn from_bytes(bytes: &[u8]) -> Result<(AgentMeta, Checkpoint)> {
     Ok((meta, checkpoint))
 }
 
-/// Builds the agent of an agent file's bytes on `device`.
-pub fn load_bytes(bytes: &[u8], device: &Device) -> Result<LoadedAgent> {
-    let (meta, checkpoint) = from_bytes(bytes)?;
-    if meta.kind != "logic" {
-        return Err(bad(format!("a `{}` agent, not a logic agent", meta.kind)));
-    }
-    let config = checkpoint.config()?;
-    let env = match &meta.env {
+/// The world an agent was trained in: the built-in world `meta.env`, else the navigation grid of
+/// `meta.map`.
+fn world_of(meta: &AgentMeta, config: &TrainConfig) -> Result<World> {
+    match &meta.env {
         Some(name) => World::by_name(name, Some(meta.objectives), config.obs)
-            .map_err(|e| bad(format!("bad environment: {e}")))?,
+            .map_err(|e| bad(format!("bad environment: {e}"))),
         None => {
             let text: String = meta.map.iter().map(|r| format!("{r}\n")).collect();
             let map = GridMap::parse(&text).map_err(|e| bad(format!("bad map: {e}")))?;
-            World::Nav(
+            Ok(World::Nav(
                 NavEnv::new(map, meta.objectives, config.obs)
                     .map_err(|e| bad(format!("bad environment: {e}")))?,
-            )
+            ))
         }
+    }
+}
+
+/// A successor-feature model's bytes, checked against the world it acts in.
+fn sf_model(bytes: &[u8], env: &World) -> Result<SfModel> {
+    let m = SfModel::from_bytes(bytes).map_err(|e| bad(format!("cannot load the model: {e}")))?;
+    let model = (m.n_objectives(), m.n_actions(), m.obs_dim());
+    let world = (env.n_objectives(), env.n_actions(), env.obs_dim());
+    if model != world {
+        return Err(bad(format!(
+            "the successor-feature model (objectives, actions, observation length) {model:?} \
+             does not fit its world's {world:?}"
+        )));
+    }
+    Ok(m)
+}
+
+/// Builds the agent of an agent file's bytes on `device`, by its kind.
+pub fn load_bytes(bytes: &[u8], device: &Device) -> Result<LoadedAgent> {
+    let (meta, checkpoint) = from_bytes(bytes)?;
+    if !KINDS.contains(&meta.kind.as_str()) {
+        return Err(bad(format!(
+            "unknown agent kind `{}` (known: {})",
+            meta.kind,
+            KINDS.join(", ")
+        )));
+    }
+    if checkpoint.header.kind != meta.kind {
+        return Err(bad(format!(
+            "a `{}` agent holding the checkpoint of a `{}` run",
+            meta.kind, checkpoint.header.kind
+        )));
+    }
+    let config = checkpoint.config()?;
+    let env = world_of(&meta, &config)?;
+    let model = if meta.kind == SfGpi::KIND {
+        AgentModel::SfGpi(sf_model(&checkpoint.model, &env)?)
+    } else {
+        let fresh = config
+            .logic_model(meta.vocab.len(), env.obs_dim(), env.n_actions())
+            .init(device);
+        let model = crate::learn::train::load_module(fresh, &checkpoint.model)
+            .map_err(|e| bad(format!("cannot load the model: {e}")))?;
+        AgentModel::Logic(model)
     };
-    let fresh = config
-        .logic_model(meta.vocab.len(), env.obs_dim(), env.n_actions())
-        .init(device);
-    let model = crate::learn::train::load_module(fresh, &checkpoint.model)
-        .map_err(|e| bad(format!("cannot load the model: {e}")))?;
     Ok(LoadedAgent {
         meta,
         config,
@@ -402,6 +511,68 @@ mod tests {
             e.starts_with("some/none.ckpt: ") && e.contains("not a morl-logic agent file"),
             "{e}"
         );
+    }
+
+    /// An agent file of kind `kind` holding `model` in a checkpoint of kind `header`.
+    fn file_of(kind: &str, header: &str, model: Vec<u8>) -> Vec<u8> {
+        let mut ck = small_checkpoint();
+        ck.header.kind = header.into();
+        ck.model = model;
+        let m = AgentMeta {
+            kind: kind.into(),
+            ..meta()
+        };
+        to_bytes(&m, &slim(&ck)).unwrap()
+    }
+
+    /// A successor-feature model of `o1`'s policy, one observation met, in a world of
+    /// `obs_dim`-long observations and the metadata's two objectives.
+    fn sf_bytes(obs_dim: usize) -> Vec<u8> {
+        let policy = [spec_lang::parse("o1").unwrap()];
+        let mut m = SfModel::new(2, 4, obs_dim, &policy, 8).unwrap();
+        m.symbol(&[1.0, 0.0]).unwrap();
+        m.row_or_insert(&vec![0.5; obs_dim]);
+        m.to_bytes()
+    }
+
+    #[test]
+    fn each_kind_loads_its_model_and_others_are_refused_by_name() {
+        let device = Device::flex();
+        let env = world_of(&meta(), &TrainConfig::default()).unwrap();
+        let sf = sf_bytes(env.obs_dim());
+        let ag = load_bytes(&file_of("sf-gpi", "sf-gpi", sf.clone()), &device).unwrap();
+        let AgentModel::SfGpi(m) = &ag.model else {
+            panic!("an sf-gpi model expected")
+        };
+        assert_eq!((m.to_bytes(), ag.model.kind()), (sf.clone(), "sf-gpi"));
+        assert_eq!(ag.env.name(), env.name());
+        let e = ag.model.logic("`encodings`").err().unwrap().to_string();
+        assert!(
+            e.contains("`encodings` needs a logic agent; this is an sf-gpi agent"),
+            "{e}"
+        );
+        let e = ag.into_logic("fine-tuning", "`a.ckpt`").err().unwrap();
+        assert!(e.to_string().contains("`a.ckpt` is an sf-gpi agent"), "{e}");
+        let err = |bytes: Vec<u8>| load_bytes(&bytes, &device).err().unwrap().to_string();
+        let e = err(file_of("banana", "logic", sf.clone()));
+        assert!(
+            e.contains("unknown agent kind `banana` (known: logic, sf-gpi)"),
+            "{e}"
+        );
+        let e = err(file_of("sf-gpi", "logic", sf.clone()));
+        assert!(
+            e.contains("`sf-gpi` agent") && e.contains("`logic` run"),
+            "{e}"
+        );
+        let e = err(file_of("logic", "sf-gpi", sf));
+        assert!(
+            e.contains("`logic` agent") && e.contains("`sf-gpi` run"),
+            "{e}"
+        );
+        let e = err(file_of("sf-gpi", "sf-gpi", sf_bytes(env.obs_dim() + 1)));
+        assert!(e.contains("does not fit"), "{e}");
+        let e = err(file_of("sf-gpi", "sf-gpi", vec![1, 2, 3]));
+        assert!(e.contains("cannot load the model"), "{e}");
     }
 
     proptest::proptest! {

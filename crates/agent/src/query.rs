@@ -1,18 +1,21 @@
-//! A loaded agent asked about specifications, in any world: its greedy policy on the states it
-//! reaches, its exact and sampled scores by its world's [`Scorer`], and what to show of the
-//! policy (a navigation grid's action per cell; a port's most likely path), as the JSON object
+//! A loaded agent of any kind asked about specifications, in any world: its greedy policy on the
+//! states it reaches, its exact and sampled scores by its world's [`Scorer`], and what to show of
+//! the policy (a navigation grid's action per cell; a port's most likely path), as the JSON object
 //! `experiments query --json` prints. One place computes what the CLI, the Python `Agent` and
-//! the playground answer.
+//! the playground answer; only the greedy policies and the predicted values of a spec depend on
+//! the agent's kind (a logic agent's Q-network, a successor-feature agent's GPI values), and
+//! spec encodings are a logic agent's only.
 
 use std::sync::Arc;
 
 use burn::tensor::{Device, Tensor, TensorData};
 use morl_env::{MoEnv, PathStep, ReachedPolicy, TabularModel, World};
 use serde_json::{Value, json};
-use spec_lang::Spec;
+use spec_lang::{CompiledSpec, Spec};
 
-use crate::agentfile::LoadedAgent;
+use crate::agentfile::{AgentModel, LoadedAgent};
 use crate::nets::host::to_host;
+use crate::nets::model::LogicQ;
 use crate::score::record::EvalRecord;
 use crate::score::scoring::Scorer;
 use crate::{Error, Result};
@@ -110,10 +113,7 @@ impl QueryAgent {
     /// The answers under `specs` (one batched pass per breadth-first layer for all of them), each
     /// with `episodes` sampled episodes (seed `seed + i` for spec `i`; 0 episodes: `sampled` NaN).
     pub fn answers(&self, specs: &[Spec], episodes: usize, seed: u64) -> Result<Vec<Answer>> {
-        let policies = self.policies(specs)?;
-        let records = self
-            .scorer
-            .score(specs, &policies, self.agent.meta.step, episodes, seed)?;
+        let (records, policies) = self.scores(specs, episodes, seed)?;
         Ok(records
             .into_iter()
             .zip(policies)
@@ -121,11 +121,35 @@ impl QueryAgent {
             .collect())
     }
 
+    /// The scores under `specs` (as [`QueryAgent::answers`]) with the greedy policies scored.
+    pub fn scores(
+        &self,
+        specs: &[Spec],
+        episodes: usize,
+        seed: u64,
+    ) -> Result<(Vec<EvalRecord>, Vec<ReachedPolicy>)> {
+        let policies = self.policies(specs)?;
+        let records = self
+            .scorer
+            .score(specs, &policies, self.agent.meta.step, episodes, seed)?;
+        Ok((records, policies))
+    }
+
     /// The greedy policies under `specs`, on the states they reach (no scores).
     pub fn policies(&self, specs: &[Spec]) -> Result<Vec<ReachedPolicy>> {
         let ag = &self.agent;
-        self.scorer
-            .logic_policies(&ag.model, &ag.meta.vocab, specs, &self.device)
+        match &ag.model {
+            AgentModel::Logic(m) => {
+                self.scorer
+                    .logic_policies(m, &ag.meta.vocab, specs, &self.device)
+            }
+            AgentModel::SfGpi(m) => self.scorer.sf_policies(m, specs),
+        }
+    }
+
+    /// The logic model, for `what` (which only a logic agent has).
+    fn logic(&self, what: &str) -> Result<&LogicQ> {
+        self.agent.model.logic(what)
     }
 
     /// The answer under one specification.
@@ -153,14 +177,18 @@ impl QueryAgent {
 
     /// The encodings of source texts (tokenised as written, so redundant parentheses count), one
     /// vector of `C` values per text (the t-SNE figure, interpolations).
+    ///
+    /// # Errors
+    /// [`Error::Input`] for an agent of another kind than logic.
     pub fn encodings(&self, texts: &[String]) -> Result<Vec<Vec<f32>>> {
+        let model = self.logic("`encodings`")?;
         let tokens = texts
             .iter()
             .map(|t| self.agent.meta.vocab.encode(t))
             .collect::<std::result::Result<Vec<_>, _>>()?;
         let mut out = Vec::with_capacity(texts.len());
         for chunk in tokens.chunks(CHUNK) {
-            let enc = self.agent.model.encode_specs(chunk, &self.device);
+            let enc = model.encode_specs(chunk, &self.device);
             let c = enc.dims()[1];
             out.extend(to_host(enc).chunks_exact(c).map(<[f32]>::to_vec));
         }
@@ -169,9 +197,12 @@ impl QueryAgent {
 
     /// The greedy policy, on the states it reaches, under an arbitrary encoding vector (e.g. an
     /// interpolation between two specs' encodings).
+    ///
+    /// # Errors
+    /// As [`QueryAgent::encodings`].
     pub fn encoding_policy(&self, enc: &[f32]) -> Result<ReachedPolicy> {
+        let model = self.logic("`encoding_policy`")?;
         let enc = encoding_tensor(enc, &self.device);
-        let model = &self.agent.model;
         Ok(self
             .scorer
             .reach(1, &mut |rows, u| {
@@ -184,34 +215,61 @@ impl QueryAgent {
     /// arbitrary encoding vector (a grid's heat map: every cell).
     ///
     /// # Errors
-    /// [`Error::Input`] if a state is not one of the world's.
+    /// [`Error::Input`] if a state is not one of the world's, or for an agent of another kind
+    /// than logic.
     pub fn encoding_values(&self, states: &[usize], enc: &[f32]) -> Result<Vec<f32>> {
-        self.values(states, encoding_tensor(enc, &self.device))
+        let model = self.logic("`encoding_values`")?;
+        let rows = self.observations(states)?;
+        let q = model.q_values_pairs(
+            self.rows_tensor(rows, states.len()),
+            encoding_tensor(enc, &self.device),
+        );
+        Ok(self.state_values(&q))
     }
 
-    /// The predicted state values `max_a Q(s, a)` at the model states `states` under `spec`.
+    /// The predicted state values `max_a Q(s, a)` at the model states `states` under `spec` (a
+    /// successor-feature agent's: the GPI values `max_a max_k ψ_k(s, a) · w`).
     ///
     /// # Errors
-    /// As [`QueryAgent::encoding_values`]; a spec outside the agent's vocabulary.
+    /// [`Error::Input`] if a state is not one of the world's; a spec outside the agent's
+    /// vocabulary or objectives.
     pub fn spec_values(&self, states: &[usize], spec: &Spec) -> Result<Vec<f32>> {
-        let tokens = self.agent.meta.vocab.encode_spec(spec)?;
-        let enc = self.agent.model.encode_specs(&[tokens], &self.device);
-        self.values(states, enc)
+        let rows = self.observations(states)?;
+        Ok(self.state_values(&self.spec_q(rows, states.len(), spec)?))
     }
 
-    fn values(&self, states: &[usize], enc: Tensor<2>) -> Result<Vec<f32>> {
+    /// The observations of model states `states`, row-major `[states × obs_dim]`.
+    fn observations(&self, states: &[usize]) -> Result<Vec<f32>> {
         let mut rows = Vec::with_capacity(states.len() * self.agent.env.obs_dim());
         for &s in states {
             rows.extend(self.observation(s)?);
         }
-        let q = self
-            .agent
-            .model
-            .q_values_pairs(self.rows_tensor(rows, states.len()), enc);
-        let a = self.agent.env.n_actions();
-        Ok(q.chunks_exact(a)
+        Ok(rows)
+    }
+
+    /// The largest value of each row of Q-values `[U × A]`.
+    fn state_values(&self, q: &[f32]) -> Vec<f32> {
+        q.chunks_exact(self.agent.env.n_actions())
             .map(|r| r.iter().copied().fold(f32::NEG_INFINITY, f32::max))
-            .collect())
+            .collect()
+    }
+
+    /// The Q-values `[u × A]` under `spec` at `u` observation rows: a logic agent's Q-network
+    /// conditioned on the spec's encoding, a successor-feature agent's GPI values of the spec's
+    /// fingerprint.
+    fn spec_q(&self, rows: Vec<f32>, u: usize, spec: &Spec) -> Result<Vec<f32>> {
+        match &self.agent.model {
+            AgentModel::Logic(m) => {
+                let tokens = self.agent.meta.vocab.encode_spec(spec)?;
+                let state = self.rows_tensor(rows, u);
+                Ok(m.q_values_pairs(state, m.encode_specs(&[tokens], &self.device)))
+            }
+            AgentModel::SfGpi(m) => {
+                let c = CompiledSpec::new(spec);
+                self.scorer.oracle().check_spec(&c)?;
+                Ok(m.gpi_values(&[m.fingerprint(&c)], &rows))
+            }
+        }
     }
 
     /// `u` observation rows as a `[u, obs_dim]` tensor.
@@ -237,11 +295,12 @@ impl QueryAgent {
         Ok(obs)
     }
 
-    /// The Q-values of every action at the observation `obs` under `spec`.
+    /// The Q-values of every action at the observation `obs` under `spec` (a successor-feature
+    /// agent's GPI values).
     ///
     /// # Errors
     /// [`Error::Input`] if `obs` is not one observation of the world; a spec outside the agent's
-    /// vocabulary.
+    /// vocabulary or objectives.
     pub fn q_values(&self, obs: &[f32], spec: &Spec) -> Result<Vec<f32>> {
         let d = self.agent.env.obs_dim();
         if obs.len() != d {
@@ -250,10 +309,7 @@ impl QueryAgent {
                 obs.len()
             )));
         }
-        let tokens = self.agent.meta.vocab.encode_spec(spec)?;
-        let state = Tensor::<2>::from_data(TensorData::new(obs.to_vec(), [1, d]), &self.device);
-        let enc = self.agent.model.encode_specs(&[tokens], &self.device);
-        Ok(self.agent.model.q_values_pairs(state, enc))
+        self.spec_q(obs.to_vec(), 1, spec)
     }
 
     /// The answer as the JSON object `query --json` prints: `spec`, `agent_step`, `exact`,
@@ -308,6 +364,7 @@ mod tests {
     use super::*;
     use crate::agentfile::AgentMeta;
     use crate::learn::config::TrainConfig;
+    use crate::nets::successor::SfModel;
     use morl_env::{ObsKind, Oracle};
     use spec_lang::Vocab;
 
@@ -329,9 +386,45 @@ mod tests {
             meta: AgentMeta::logic("test", &env, &vocab),
             config,
             env,
-            model,
+            model: AgentModel::Logic(model),
         };
         QueryAgent::new(agent, dev).unwrap()
+    }
+
+    /// A successor-feature agent in the built-in world `name` with the policies of `o1` and
+    /// `o2`: the alphabet of no reward and of each objective alone, and arbitrary features on
+    /// the observations of the first 40 states (the others never met).
+    fn sf_agent(name: &str, objectives: usize) -> QueryAgent {
+        let env = World::by_name(name, Some(objectives), ObsKind::OneHot).unwrap();
+        let policies = specs(&["o1", "o2"]);
+        let (a, d) = (env.n_actions(), env.obs_dim());
+        let mut m = SfModel::new(objectives, a, d, &policies, 16).unwrap();
+        for j in 0..=objectives {
+            let r: Vec<f32> = (1..=objectives)
+                .map(|i| f32::from(u8::from(i == j)))
+                .collect();
+            m.symbol(&r).unwrap();
+        }
+        let mut obs = vec![0.0; d];
+        for s in 0..env.n_states().min(40) {
+            env.observe_state(s, &mut obs);
+            let row = m.row_or_insert(&obs);
+            for (i, p) in m.row_mut(row).0.iter_mut().enumerate() {
+                *p = ((i * 7 + s * 3) % 11) as f32 / 10.0;
+            }
+        }
+        let agent = LoadedAgent {
+            meta: AgentMeta::sf_gpi("sf-gpi", &env),
+            config: TrainConfig::default(),
+            env,
+            model: AgentModel::SfGpi(m),
+        };
+        QueryAgent::new(agent, Device::flex()).unwrap()
+    }
+
+    /// The keys of a JSON object, in order.
+    fn keys(v: &Value) -> Vec<String> {
+        v.as_object().unwrap().keys().cloned().collect()
     }
 
     fn specs(texts: &[&str]) -> Vec<Spec> {
@@ -416,5 +509,72 @@ mod tests {
             q.q_values(&q.observation(7).unwrap(), spec).unwrap().len(),
             4
         );
+    }
+
+    #[test]
+    fn a_successor_feature_agent_answers_by_gpi_as_a_logic_agent_does() {
+        let q = sf_agent("nav-5x5", 2);
+        let AgentModel::SfGpi(m) = &q.agent().model else {
+            unreachable!()
+        };
+        let specs = specs(&["o1", "o2 >= .5 & !o1"]);
+        let answers = q.answers(&specs, 3, 1).unwrap();
+        let gpi = q.scorer().sf_policies(m, &specs).unwrap();
+        let nav = q.agent().env.as_nav().unwrap();
+        let oracle = Oracle::new(nav);
+        let logic = agent("nav-5x5", 2);
+        for ((spec, a), p) in specs.iter().zip(&answers).zip(&gpi) {
+            assert_eq!(&a.policy, p);
+            let cells = a.cells.as_ref().expect("every cell is reached");
+            let s = oracle.scores(spec, cells);
+            assert!((a.record.exact - s.value).abs() < 1e-9, "{a:?} {s:?}");
+            // The same fields as a logic agent's answer.
+            let json = q.answer_json(spec, a).unwrap();
+            let like = logic.answer_json(spec, &logic.answer(spec, 3, 1).unwrap());
+            assert_eq!(keys(&json), keys(&like.unwrap()));
+            // Predicted values: GPI's, at every cell and at one observation.
+            let cells: Vec<usize> = (0..nav.n_cells()).collect();
+            let mut rows = Vec::new();
+            for &c in &cells {
+                rows.extend(q.observation(c).unwrap());
+            }
+            let w = m.fingerprint(&CompiledSpec::new(spec));
+            let values = m.gpi_values(std::slice::from_ref(&w), &rows);
+            assert_eq!(
+                q.spec_values(&cells, spec).unwrap(),
+                q.state_values(&values)
+            );
+            let obs = q.observation(7).unwrap();
+            assert_eq!(q.q_values(&obs, spec).unwrap(), m.gpi_values(&[w], &obs));
+        }
+        // A spec beyond the world's objectives; encodings, which only a logic agent has.
+        let o3 = &[spec_lang::parse("o3").unwrap()];
+        assert!(q.answers(o3, 0, 0).is_err() && q.spec_values(&[0], &o3[0]).is_err());
+        let needs = |e: Error| {
+            let e = e.to_string();
+            assert!(
+                e.contains("needs a logic agent") && e.contains("sf-gpi"),
+                "{e}"
+            );
+        };
+        needs(q.encodings(&["o1".into()]).unwrap_err());
+        needs(q.encoding_policy(&[0.0; 4]).unwrap_err());
+        needs(q.encoding_values(&[0], &[0.0; 4]).unwrap_err());
+    }
+
+    #[test]
+    fn a_successor_feature_agent_in_a_port_answers_with_a_path() {
+        let q = sf_agent("resource-gathering", 3);
+        let logic = agent("resource-gathering", 3);
+        let spec = &specs(&["o2 & !o1"])[0];
+        let a = q.answer(spec, 0, 0).unwrap();
+        assert!(a.cells.is_none() && !a.path.is_empty());
+        for step in &a.path {
+            assert_eq!(a.policy.action(step.state), Some(step.action));
+        }
+        let json = q.answer_json(spec, &a).unwrap();
+        let like = logic.answer_json(spec, &logic.answer(spec, 0, 0).unwrap());
+        assert_eq!(keys(&json), keys(&like.unwrap()));
+        assert_eq!(json["reached_states"], a.policy.len());
     }
 }

@@ -264,16 +264,25 @@ fn every_experiment_runs_at_quick_scale() {
         assert!(err.contains(path.to_str().unwrap()), "{name}: {err}");
         assert!(err.contains(why), "{name}: {err}");
     }
-    // An agent file of another kind, well formed, is refused by name.
-    meta.kind = "linear".into();
+    // An agent file of an unknown kind, well formed, is refused by name, listing the kinds; so
+    // is one of a known kind holding another kind's checkpoint.
     let foreign_ckpt = p("zs").join("foreign.ckpt");
-    std::fs::write(
-        &foreign_ckpt,
-        agent::agentfile::to_bytes(&meta, &ck).unwrap(),
-    )
-    .unwrap();
-    let err = input_error(&["query", "--agent", foreign_ckpt.to_str().unwrap(), "o1"]);
-    assert!(err.contains("not a logic agent"), "{err}");
+    for (kind, why) in [
+        (
+            "banana",
+            "unknown agent kind `banana` (known: logic, sf-gpi)",
+        ),
+        (
+            "sf-gpi",
+            "a `sf-gpi` agent holding the checkpoint of a `logic` run",
+        ),
+    ] {
+        meta.kind = kind.into();
+        let bytes = agent::agentfile::to_bytes(&meta, &ck).unwrap();
+        std::fs::write(&foreign_ckpt, bytes).unwrap();
+        let err = input_error(&["query", "--agent", foreign_ckpt.to_str().unwrap(), "o1"]);
+        assert!(err.contains(why), "{err}");
+    }
     // The commands that read the agent file: `CMD --quick FLAG <agent file> --out <folder OUT>`.
     let agent_file = ckpt.to_str().unwrap();
     let with_agent = |cmd: &str, flag: &str, out: &str| {
@@ -455,14 +464,7 @@ fn the_mo_gymnasium_worlds_run_by_name() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("zs-rg");
     let d = dir.to_str().unwrap();
-    ok(&[
-        "zero-shot",
-        "--quick",
-        "--env",
-        "resource-gathering",
-        "--out",
-        d,
-    ]);
+    quick_zero_shot("resource-gathering", d);
     assert_run_folder(&dir);
     let rows = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
     assert!(rows.lines().count() > 3, "{rows}");
@@ -576,6 +578,81 @@ fn the_mo_gymnasium_worlds_run_by_name() {
     }
     let out = run(&["oracle", "--env", "mars", "--spec", "o1"]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("mars"));
+}
+
+/// `zero-shot --quick` in the built-in world `env`, into the folder `out`.
+fn quick_zero_shot(env: &str, out: &str) {
+    ok(&["zero-shot", "--quick", "--env", env, "--out", out]);
+}
+
+/// The keys of a JSON object, in order.
+fn keys(v: &serde_json::Value) -> Vec<String> {
+    v.as_object().unwrap().keys().cloned().collect()
+}
+
+#[test]
+fn sf_gpi_agents_answer_on_grids_and_ports_and_refuse_what_only_logic_agents_have() {
+    let root = tempfile::tempdir().unwrap();
+    let dir = root.path();
+    let s = |name: &str| dir.join(name).display().to_string();
+    ok(&["zero-shot", "--quick", "--out", &s("zs")]);
+    let (sf, logic) = (
+        s("zs/checkpoints/sf-gpi.ckpt"),
+        s("zs/checkpoints/curriculum.ckpt"),
+    );
+    // A grid: the fields of a logic agent's answer, a policy on every cell, text and plot.
+    let spec = "o1 >= .8 & o3 <= .6";
+    let q = json(&["query", "--agent", &sf, spec, "--json", "--plot", &s("q")]);
+    assert_eq!(keys(&q), keys(&query(&logic, spec)));
+    assert_eq!(q["policy"].as_array().unwrap().len(), 25);
+    assert!(q["normalised"].as_f64().unwrap().is_finite());
+    assert_figure(&dir.join("q"), "query");
+    let text = ok(&["query", "--agent", &sf, spec]);
+    assert!(
+        text.contains("greedy policy:") && text.contains("sf-gpi"),
+        "{text}"
+    );
+    // A port: its most likely path.
+    quick_zero_shot("resource-gathering", &s("rg"));
+    let port = s("rg/checkpoints/sf-gpi.ckpt");
+    let q = query(&port, "o2 & !o1");
+    let like = query(&s("rg/checkpoints/curriculum.ckpt"), "o2 & !o1");
+    assert_eq!(keys(&q), keys(&like));
+    assert_eq!(q["env"], "resource-gathering");
+    assert!(!q["likely_path"].as_array().unwrap().is_empty());
+    assert!(ok(&["query", "--agent", &port, "o2"]).contains("most likely path"));
+    // `agents score`, `export` and `check` score it as `query` does.
+    let sc = json(&["agents", "score", &sf, "--count", "2", "--json"]);
+    let first = &sc["scores"][0];
+    let q = query(&sf, first["spec"].as_str().unwrap());
+    assert_eq!(q["normalised"], first["normalised"]);
+    let ship = s("ship");
+    ok(&[
+        "agents", "export", &sf, "--name", "sf", "--specs", "2", "--to", &ship,
+    ]);
+    ok(&["agents", "check", "--dir", &ship]);
+    let shipped = format!("{ship}/sf.ckpt");
+    assert_eq!(query(&shipped, spec), query(&sf, spec));
+    // Encodings and fine-tuning need a logic agent: exit 2 naming the file and its kind.
+    let err = input_error(&["encodings", "--quick", "--agent", &sf, "--out", &s("enc")]);
+    assert!(
+        err.contains(&format!(
+            "`encodings` needs a logic agent; `{sf}` is an sf-gpi agent"
+        )),
+        "{err}"
+    );
+    assert!(
+        !dir.join("enc").exists(),
+        "refused before the run folder is made"
+    );
+    let err = input_error(&["warm-start", "--quick", "--from", &sf, "--out", &s("ws")]);
+    assert!(
+        err.contains("needs a logic agent") && err.contains(&sf),
+        "{err}"
+    );
+    // `policies` draws an agent of any kind.
+    ok(&["policies", "--quick", "--agent", &sf, "--out", &s("pol")]);
+    assert_figure(&dir.join("pol"), "policies");
 }
 
 #[test]

@@ -1,7 +1,8 @@
 //! Runs that survive being killed: a small run is started as a child process, killed with
-//! SIGKILL at several moments, resumed with `--resume` each time, and must end with the same
-//! `metrics.csv` (byte for byte) and `summary.json` (but for its wall time) as an uninterrupted
-//! run; `--resume` refuses a folder of another configuration, naming the differing field.
+//! SIGKILL at several moments (among them inside its successor-feature agent's job), resumed
+//! with `--resume` each time, and must end with the same `metrics.csv` (byte for byte) and
+//! `summary.json` (but for its wall time) as an uninterrupted run; `--resume` refuses a folder of
+//! another configuration, naming the differing field.
 
 mod common;
 
@@ -11,8 +12,8 @@ use std::time::{Duration, Instant};
 
 use common::{bin, refused, succeeded};
 
-/// A `--quick` zero-shot run (two logic agents, two baseline chunks) that saves its state every
-/// 50 steps, one job at a time, into `out`.
+/// A `--quick` zero-shot run (two logic agents, two baseline chunks, the successor-feature
+/// agent last) that saves its state every 50 steps, one job at a time, into `out`.
 fn args<'a>(out: &'a str, config: &'a str) -> Vec<&'a str> {
     vec![
         "zero-shot",
@@ -221,4 +222,50 @@ fn a_run_killed_while_writing_its_checkpoints_resumes_to_the_identical_result() 
     );
     eprintln!("{kills} kills at a checkpoint write, {mid_write} with the write in progress");
     run.assert_identical();
+}
+
+/// The successor-feature agent's job folder (the job `sf-gpi s0`, made a file name).
+const SF_GPI_JOB: &str = "sf-gpi-s0";
+
+/// When a file was last modified, if it exists.
+fn modified(path: &Path) -> Option<std::time::SystemTime> {
+    std::fs::metadata(path).and_then(|m| m.modified()).ok()
+}
+
+#[test]
+fn a_run_killed_inside_its_sf_gpi_job_resumes_to_the_identical_result() {
+    let run = Cut::new();
+
+    // Each time, the child is killed the moment the successor-feature job has saved a new state
+    // (its replay, counts and features mid-way through its training).
+    let job = run.cut.join("jobs").join(SF_GPI_JOB);
+    let state = job.join("state.bin");
+    let (mut kills, mut inside) = (0, 0);
+    for _ in 0..4 {
+        let before = modified(&state);
+        let mut child = run.spawn();
+        let deadline = Instant::now() + Duration::from_secs(120);
+        while child.try_wait().unwrap().is_none() && Instant::now() < deadline {
+            let now = modified(&state);
+            if now.is_some() && now != before {
+                child.kill().unwrap(); // SIGKILL
+                kills += 1;
+                break;
+            }
+            std::thread::sleep(Duration::from_micros(200));
+        }
+        child.wait().unwrap();
+        inside += usize::from(state.exists() && !job.join("done.bin").exists());
+    }
+    run.finish();
+    assert!(
+        kills >= 2,
+        "only {kills} runs were killed in the sf-gpi job"
+    );
+    assert!(inside >= 1, "no kill left the sf-gpi job unfinished");
+    let metrics = String::from_utf8(run.assert_identical()).unwrap();
+    assert!(
+        metrics.lines().any(|l| l.starts_with("sf-gpi,")),
+        "the run has no sf-gpi rows"
+    );
 }

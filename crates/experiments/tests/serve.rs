@@ -1,7 +1,7 @@
 //! `experiments serve` as a process: it prints the address it listens on, serves the page and
 //! the API over HTTP (a query equal to `query --json`, a bad spec a 400 with the caret, and it
-//! goes on serving), a second server on its port exits 2 naming the port, and Ctrl-C stops it
-//! cleanly.
+//! goes on serving), a second server on its port exits 2 naming the port, Ctrl-C stops it
+//! cleanly, and a successor-feature agent is served beside a logic one.
 
 mod common;
 
@@ -29,8 +29,14 @@ impl Drop for Server {
 
 /// Starts `serve --port 0 --agent AGENT` and reads the address from its first line.
 fn start() -> Server {
+    start_with(&[AGENT])
+}
+
+/// Starts `serve --port 0` with an `--agent` of each of `agents`.
+fn start_with(agents: &[&str]) -> Server {
     let mut child = common::bin()
-        .args(["serve", "--port", "0", "--agent", AGENT])
+        .args(["serve", "--port", "0"])
+        .args(agents.iter().flat_map(|a| ["--agent", a]))
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -137,4 +143,40 @@ fn ctrl_c_stops_it_cleanly() {
         .unwrap();
     assert!(status.success(), "{status}: {err}");
     assert!(err.contains("stopped"), "{err}");
+}
+
+#[test]
+fn serves_a_successor_feature_agent_with_its_kind() {
+    let root = tempfile::tempdir().unwrap();
+    let out = root.path().join("zs");
+    common::ok(&["zero-shot", "--quick", "--out", out.to_str().unwrap()]);
+    let sf = out.join("checkpoints/sf-gpi.ckpt");
+    let sf = sf.to_str().unwrap();
+    let server = start_with(&[AGENT, sf]);
+    let (status, listing) = http(&server.addr, "/api/agents", None);
+    assert_eq!(status, 200, "{listing}");
+    let listing = json_of(&listing);
+    let served: Vec<(Value, Value)> = listing["worlds"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|w| w["agents"].as_array().unwrap().clone())
+        .map(|a| (a["name"].clone(), a["kind"].clone()))
+        .collect();
+    assert_eq!(
+        served,
+        [
+            (json!(AGENT), json!("logic")),
+            (json!("sf-gpi"), json!("sf-gpi"))
+        ]
+    );
+    let spec = "o1 >= .8 & o3 <= .6";
+    let ask = json!({"agent": "sf-gpi", "spec": spec});
+    let (status, answer) = http(&server.addr, "/api/query", Some(&ask));
+    assert_eq!(status, 200, "{answer}");
+    let cli = common::ok(&["query", "--agent", sf, spec, "--json"]);
+    assert_eq!(answer, cli.trim_end(), "the very text query --json prints");
+    let (status, view) = http(&server.addr, "/api/view", Some(&ask));
+    assert_eq!(status, 200, "{view}");
+    assert_eq!(json_of(&view)["map"]["kind"], "grid");
 }

@@ -1,5 +1,5 @@
 //! Learning from experience: settings, replay, schedules, the curriculum, the optimiser, one
-//! DQN step, the one training loop and its checkpoints.
+//! DQN step, one successor-feature TD step, the one training loop and its checkpoints.
 
 pub mod adam;
 pub mod checkpoint;
@@ -9,5 +9,6 @@ pub mod obs_table;
 pub mod priority;
 pub mod replay;
 pub mod schedule;
+pub mod successor;
 pub mod train;
 pub mod update;

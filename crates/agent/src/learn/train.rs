@@ -1,7 +1,9 @@
 //! The training loop: one DQN loop ([`Trainer`]) over any environment `E: MoEnv` and any
 //! [`Conditioning`] — a spec through the encoder ([`Logic`], the paper's agent), a weight vector
-//! ([`Linear`], the Dirichlet agent), one fixed spec ([`SingleSpec`], the DQN baseline) or `N`
-//! fixed specs in one batched network ([`Baselines`], many baselines trained in lockstep).
+//! ([`Linear`], the Dirichlet agent), one fixed spec ([`SingleSpec`], the DQN baseline), `N`
+//! fixed specs in one batched network ([`Baselines`], many baselines trained in lockstep), or the
+//! training specs' fingerprints over the reward alphabet ([`SfGpi`], successor features and GPI,
+//! whose learner is the successor-feature TD learner rather than a DQN one).
 //!
 //! The loop reads top to bottom in [`Trainer::run`], in the style of CleanRL's `dqn.py`: start
 //! an episode under a condition, act ε-greedily, store the transition with its reward VECTOR, and
@@ -16,9 +18,7 @@
 //! gives the same run, and a checkpoint (the stream's position, the replay buffers, each running
 //! episode's seed and actions) resumes it exactly.
 
-use burn::module::Module;
-use burn::store::ModuleRecord;
-use burn::tensor::{Bytes, Device, Tensor, TensorData};
+use burn::tensor::{Device, Tensor, TensorData};
 use morl_env::MoEnv;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -31,8 +31,9 @@ use crate::learn::checkpoint::{
 use crate::learn::config::TrainConfig;
 use crate::learn::curriculum::Curriculum;
 use crate::learn::replay::{NStepBatch, Replay};
+use crate::learn::successor::{SfGpiConfig, SfLearner};
 use crate::learn::update::{
-    Learner, PairBatch, QModel, TargetCache, UpdateConfig, target_cache_entries,
+    Learn, Learner, PairBatch, QModel, TargetCache, UpdateConfig, target_cache_entries,
     target_cache_from_entries,
 };
 use crate::nets::host::{HostValues, argmax_rows, to_host};
@@ -91,21 +92,7 @@ pub fn update_config(cfg: &TrainConfig) -> UpdateConfig {
         .with_grad_clip(cfg.grad_clip as f32)
 }
 
-fn record_err(e: burn::store::RecordError) -> Error {
-    Error::Record(e.to_string())
-}
-
-/// A module's parameters as burnpack bytes.
-pub fn module_bytes<M: Module>(m: M) -> Result<Vec<u8>> {
-    Ok(m.into_record().into_bytes().map_err(record_err)?.to_vec())
-}
-
-/// Loads burnpack bytes (from [`module_bytes`]) into a module of the same architecture.
-pub fn load_module<M: Module>(m: M, bytes: &[u8]) -> Result<M> {
-    let record =
-        ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes.to_vec())).map_err(record_err)?;
-    m.try_load_record(record).map_err(record_err)
-}
+pub use crate::learn::update::{load_module, module_bytes};
 
 // ---------------------------------------------------------------------------------------------------
 // What conditions the network
@@ -117,8 +104,9 @@ pub type Condition = EpisodeState;
 /// What the Q-network is conditioned on — the one thing that differs between the logic agent, the
 /// linear agent and the single-spec baselines. Everything else is [`Trainer`]'s loop.
 pub trait Conditioning {
-    /// The Q-model trained.
-    type Model: QModel;
+    /// What learns from its relabelled batches: the DQN [`Learner`] of a Q-model, or the
+    /// successor-feature learner.
+    type Learner: Learn;
     /// The checkpoint kind (`"logic"`, `"linear"`, `"dqn"`, `"baselines"`).
     const KIND: &'static str;
 
@@ -128,15 +116,15 @@ pub trait Conditioning {
     fn n_actors(&self) -> usize {
         1
     }
-    /// A fresh model on the autodiff device `ad`, its weights fixed by `seed`.
+    /// A fresh learner on `device`, its weights fixed by `seed`.
     fn init(
         &self,
         cfg: &TrainConfig,
         obs_dim: usize,
         n_actions: usize,
-        ad: &Device,
+        device: &Device,
         seed: u64,
-    ) -> Self::Model;
+    ) -> Self::Learner;
     /// How its episodes' conditions score reward vectors.
     fn scoring(&self) -> Scoring<'_>;
     /// The condition of a new episode of `actor` at `step` (`spec` and `weights` of the result;
@@ -146,7 +134,7 @@ pub trait Conditioning {
     /// by the learner's current online model (`acting`).
     fn greedy(
         &mut self,
-        acting: Acting<'_, Self::Model>,
+        acting: Acting<'_, Self::Learner>,
         states: &[f32],
         conds: &[&Condition],
         device: &Device,
@@ -157,7 +145,7 @@ pub trait Conditioning {
         batches: &[NStepBatch],
         step: usize,
         rng: &mut ChaCha8Rng,
-    ) -> (Vec<f32>, <Self::Model as QModel>::Conds);
+    ) -> (Vec<f32>, <Self::Learner as Learn>::Conds);
     /// Takes the mean |TD error| of each condition of the last [`Conditioning::relabel`]'s
     /// update, in its order (what sampling by TD error weighs specifications by).
     fn observe_td(&mut self, _td: &[f32]) {}
@@ -181,17 +169,17 @@ pub trait Conditioning {
         }
     }
     /// The caches a checkpoint keeps so that a resume is exact.
-    fn save_caches(&self, _learner: &<Self::Model as QModel>::Cache) -> CachedEncodings {
+    fn save_caches(&self, _learner: &Self::Learner) -> CachedEncodings {
         CachedEncodings::default()
     }
-    /// Restores [`Conditioning::save_caches`]; returns the learner's cache.
+    /// Restores [`Conditioning::save_caches`] (into the learner's cache, too).
     fn restore_caches(
         &mut self,
         _saved: &CachedEncodings,
-        _model: &Self::Model,
+        _learner: &mut Self::Learner,
         _device: &Device,
-    ) -> Result<<Self::Model as QModel>::Cache> {
-        Ok(Default::default())
+    ) -> Result<()> {
+        Ok(())
     }
 }
 
@@ -306,7 +294,7 @@ impl Logic {
 }
 
 impl Conditioning for Logic {
-    type Model = LogicQ;
+    type Learner = Learner<LogicQ>;
     const KIND: &'static str = "logic";
 
     fn configure(&mut self, cfg: &TrainConfig) {
@@ -319,11 +307,13 @@ impl Conditioning for Logic {
         cfg: &TrainConfig,
         obs: usize,
         actions: usize,
-        ad: &Device,
+        device: &Device,
         seed: u64,
-    ) -> LogicQ {
-        cfg.logic_model(self.vocab_size, obs, actions)
-            .init_seeded(ad, seed)
+    ) -> Learner<LogicQ> {
+        Learner::new(&update_config(cfg), device, |ad| {
+            cfg.logic_model(self.vocab_size, obs, actions)
+                .init_seeded(ad, seed)
+        })
     }
     fn scoring(&self) -> Scoring<'_> {
         Scoring::Specs(&self.set)
@@ -335,7 +325,7 @@ impl Conditioning for Logic {
     }
     fn greedy(
         &mut self,
-        mut acting: Acting<'_, LogicQ>,
+        mut acting: Acting<'_, Learner<LogicQ>>,
         states: &[f32],
         conds: &[&Condition],
         device: &Device,
@@ -383,19 +373,19 @@ impl Conditioning for Logic {
             .restore_spec_weights(saved)
             .map_err(Error::Checkpoint)
     }
-    fn save_caches(&self, learner: &TargetCache) -> CachedEncodings {
+    fn save_caches(&self, learner: &Learner<LogicQ>) -> CachedEncodings {
         CachedEncodings {
-            target: target_cache_entries(learner),
+            target: target_cache_entries(learner.cache()),
             episode: self.encoding.clone().map(to_host),
         }
     }
     fn restore_caches(
         &mut self,
         saved: &CachedEncodings,
-        model: &LogicQ,
+        learner: &mut Learner<LogicQ>,
         device: &Device,
-    ) -> Result<TargetCache> {
-        let width = model.encoder.output_dim();
+    ) -> Result<()> {
+        let width = learner.online_structure().encoder.output_dim();
         self.encoding = match &saved.episode {
             Some(e) if e.len() == width => Some(Tensor::from_data(
                 TensorData::new(e.clone(), [1, width]),
@@ -408,7 +398,10 @@ impl Conditioning for Logic {
             }
             None => None,
         };
-        target_cache_from_entries(&saved.target, width, device).map_err(Error::Checkpoint)
+        let cache: TargetCache =
+            target_cache_from_entries(&saved.target, width, device).map_err(Error::Checkpoint)?;
+        learner.set_cache(cache);
+        Ok(())
     }
 }
 
@@ -441,7 +434,7 @@ impl Linear {
 }
 
 impl Conditioning for Linear {
-    type Model = WeightQ;
+    type Learner = Learner<WeightQ>;
     const KIND: &'static str = "linear";
 
     fn configure(&mut self, cfg: &TrainConfig) {
@@ -452,13 +445,15 @@ impl Conditioning for Linear {
         cfg: &TrainConfig,
         obs: usize,
         actions: usize,
-        ad: &Device,
+        device: &Device,
         seed: u64,
-    ) -> WeightQ {
-        WeightQConfig::new(self.k, obs, actions)
-            .with_hidden(cfg.q_hidden)
-            .with_layers(cfg.q_layers)
-            .init_seeded(ad, seed)
+    ) -> Learner<WeightQ> {
+        Learner::new(&update_config(cfg), device, |ad| {
+            WeightQConfig::new(self.k, obs, actions)
+                .with_hidden(cfg.q_hidden)
+                .with_layers(cfg.q_layers)
+                .init_seeded(ad, seed)
+        })
     }
     fn scoring(&self) -> Scoring<'_> {
         Scoring::Weights(self.k)
@@ -468,7 +463,7 @@ impl Conditioning for Linear {
     }
     fn greedy(
         &mut self,
-        mut acting: Acting<'_, WeightQ>,
+        mut acting: Acting<'_, Learner<WeightQ>>,
         states: &[f32],
         conds: &[&Condition],
         device: &Device,
@@ -508,7 +503,7 @@ impl SingleSpec {
 }
 
 impl Conditioning for SingleSpec {
-    type Model = PlainQ;
+    type Learner = Learner<PlainQ>;
     const KIND: &'static str = "dqn";
 
     fn init(
@@ -516,13 +511,15 @@ impl Conditioning for SingleSpec {
         cfg: &TrainConfig,
         obs: usize,
         actions: usize,
-        ad: &Device,
+        device: &Device,
         seed: u64,
-    ) -> PlainQ {
-        PlainQConfig::new(obs, actions)
-            .with_hidden(cfg.q_hidden)
-            .with_layers(cfg.q_layers)
-            .init_seeded(ad, seed)
+    ) -> Learner<PlainQ> {
+        Learner::new(&update_config(cfg), device, |ad| {
+            PlainQConfig::new(obs, actions)
+                .with_hidden(cfg.q_hidden)
+                .with_layers(cfg.q_layers)
+                .init_seeded(ad, seed)
+        })
     }
     fn scoring(&self) -> Scoring<'_> {
         Scoring::Specs(&self.set)
@@ -532,7 +529,7 @@ impl Conditioning for SingleSpec {
     }
     fn greedy(
         &mut self,
-        mut acting: Acting<'_, PlainQ>,
+        mut acting: Acting<'_, Learner<PlainQ>>,
         states: &[f32],
         conds: &[&Condition],
         device: &Device,
@@ -572,7 +569,7 @@ impl Baselines {
 }
 
 impl Conditioning for Baselines {
-    type Model = BatchedQ;
+    type Learner = Learner<BatchedQ>;
     const KIND: &'static str = "baselines";
 
     fn n_actors(&self) -> usize {
@@ -583,13 +580,15 @@ impl Conditioning for Baselines {
         cfg: &TrainConfig,
         obs: usize,
         actions: usize,
-        ad: &Device,
+        device: &Device,
         seed: u64,
-    ) -> BatchedQ {
-        BatchedQConfig::new(self.set.specs.len(), obs, actions)
-            .with_hidden(cfg.q_hidden)
-            .with_layers(cfg.q_layers)
-            .init_seeded(ad, seed)
+    ) -> Learner<BatchedQ> {
+        Learner::new(&update_config(cfg), device, |ad| {
+            BatchedQConfig::new(self.set.specs.len(), obs, actions)
+                .with_hidden(cfg.q_hidden)
+                .with_layers(cfg.q_layers)
+                .init_seeded(ad, seed)
+        })
     }
     fn scoring(&self) -> Scoring<'_> {
         Scoring::Specs(&self.set)
@@ -601,7 +600,7 @@ impl Conditioning for Baselines {
     /// per update (each network on its own actor's observation).
     fn greedy(
         &mut self,
-        acting: Acting<'_, BatchedQ>,
+        acting: Acting<'_, Learner<BatchedQ>>,
         states: &[f32],
         conds: &[&Condition],
         _: &Device,
@@ -617,6 +616,123 @@ impl Conditioning for Baselines {
             .flat_map(|(b, spec)| b.relabel_specs(std::slice::from_ref(spec)))
             .collect();
         (rewards, ())
+    }
+}
+
+/// The successor-feature agent (issue 27): episodes under training specifications acting by GPI
+/// over the learned policies with the episode spec's fingerprint; every learning step a TD step
+/// of all `K` policies' successor features on the replayed pairs (the reward vectors' symbols
+/// are its "relabelling", counted as they are experienced). No spec encoder: any spec is answered
+/// by GPI over its fingerprint.
+pub struct SfGpi {
+    set: SpecSet,
+    policies: Vec<Spec>,
+    n_objectives: usize,
+    cfg: SfGpiConfig,
+    /// The running episode's spec and fingerprint (recomputed when the alphabet grows).
+    fingerprint: Option<(usize, Vec<f32>)>,
+    scratch: Vec<f32>,
+}
+
+impl SfGpi {
+    /// Episodes under `specs`; the policies are the first `cfg.policies` of them (all of them
+    /// when there are fewer), in a world of `n_objectives` objectives.
+    ///
+    /// # Errors
+    /// [`Error::Input`] with no specifications, [`Error::Config`] with settings out of range.
+    pub fn new(specs: &[Spec], n_objectives: usize, cfg: &SfGpiConfig) -> Result<Self> {
+        if specs.is_empty() {
+            return Err(Error::Input("no training specifications".into()));
+        }
+        cfg.validate().map_err(Error::Config)?;
+        Ok(Self {
+            set: SpecSet::new(specs),
+            policies: specs[..cfg.policies.min(specs.len())].to_vec(),
+            n_objectives,
+            cfg: cfg.clone(),
+            fingerprint: None,
+            scratch: Vec::new(),
+        })
+    }
+
+    /// The policies' specifications.
+    pub fn policies(&self) -> &[Spec] {
+        &self.policies
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &SfGpiConfig {
+        &self.cfg
+    }
+}
+
+/// An action for an observation the learner never met: spread over the actions by the
+/// observation's bits and the episode's step, so that unmet states are walked through rather than
+/// pushed against one wall.
+fn unmet_action(obs: &[f32], t: usize, n_actions: usize) -> usize {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for x in obs {
+        h = (h ^ u64::from(x.to_bits())).wrapping_mul(0x0100_0000_01b3);
+    }
+    h = (h ^ t as u64).wrapping_mul(0x0100_0000_01b3);
+    (h % n_actions as u64) as usize
+}
+
+impl Conditioning for SfGpi {
+    type Learner = SfLearner;
+    const KIND: &'static str = "sf-gpi";
+
+    fn init(&self, _: &TrainConfig, obs: usize, actions: usize, _: &Device, _: u64) -> SfLearner {
+        SfLearner::new(&self.cfg, &self.policies, self.n_objectives, actions, obs)
+            .expect("checked by SfGpi::new")
+    }
+    fn scoring(&self) -> Scoring<'_> {
+        Scoring::Specs(&self.set)
+    }
+    fn episode(&mut self, _: usize, _: usize, rng: &mut ChaCha8Rng) -> (usize, Vec<f32>) {
+        self.fingerprint = None;
+        let own = rng.random::<f64>() < self.cfg.policy_episodes;
+        let n = if own {
+            self.policies.len()
+        } else {
+            self.set.specs.len()
+        };
+        (rng.random_range(0..n), Vec::new())
+    }
+    fn greedy(
+        &mut self,
+        acting: Acting<'_, SfLearner>,
+        states: &[f32],
+        conds: &[&Condition],
+        _: &Device,
+    ) -> Vec<usize> {
+        let sf = acting.learner().sf();
+        let a = sf.n_actions();
+        let spec = conds[0].spec;
+        let fresh = match &self.fingerprint {
+            Some((s, w)) => *s != spec || w.len() != sf.alphabet().len(),
+            None => true,
+        };
+        if fresh {
+            self.fingerprint = Some((spec, sf.fingerprint(&self.set.compiled[spec])));
+        }
+        let w = &self.fingerprint.as_ref().expect("set").1;
+        let od = states.len() / conds.len().max(1);
+        let mut q = vec![0f32; a];
+        states
+            .chunks_exact(od.max(1))
+            .zip(conds)
+            .map(|(obs, c)| match sf.row(obs) {
+                Some(row) => {
+                    sf.gpi_q(Some(row), w, &mut q, &mut self.scratch);
+                    crate::learn::successor::argmax(&q)
+                }
+                None => unmet_action(obs, c.actions.len(), a),
+            })
+            .collect()
+    }
+    fn relabel(&mut self, _: &[NStepBatch], _: usize, _: &mut ChaCha8Rng) -> (Vec<f32>, ()) {
+        (Vec::new(), ())
     }
 }
 
@@ -662,14 +778,20 @@ impl<E: MoEnv> Actor<E> {
         }
     }
 
-    /// Steps the environment, stores the transition, adds the step's score; returns whether the
-    /// episode ended.
-    fn act(&mut self, action: usize, score: impl Fn(&EpisodeState, &[f32]) -> f32) -> Result<bool> {
+    /// Steps the environment, stores the transition (and shows it to the learner), adds the
+    /// step's score; returns whether the episode ended.
+    fn act<L: Learn>(
+        &mut self,
+        action: usize,
+        score: impl Fn(&EpisodeState, &[f32]) -> f32,
+        learner: &mut L,
+    ) -> Result<bool> {
         let (terminated, truncated) = self.env.step(action, &mut self.reward, &mut self.next_obs);
         if self.reward.iter().any(|r| !(0.0..=1.0).contains(r)) {
             // The name is built only for the error (this is the per-step hot path).
             morl_env::check_reward(&self.env.name(), &self.reward)?;
         }
+        learner.observe(&self.obs, action, &self.reward, &self.next_obs, terminated)?;
         self.replay.push(
             &self.obs,
             action,
@@ -697,29 +819,36 @@ pub struct Trainer<E: MoEnv, C: Conditioning> {
     device: Device,
     cond: C,
     actors: Vec<Actor<E>>,
-    learner: Learner<C::Model>,
+    learner: C::Learner,
     rng: ChaCha8Rng,
     step: usize,
     updates: usize,
     last_loss: Option<f32>,
     /// Acting copy of the online model (refreshed lazily after updates).
-    acting: Option<C::Model>,
+    acting: Option<<C::Learner as Learn>::Model>,
 }
 
 /// The learner's current online model, for the acting pass of one step: a backend copy made
 /// at most once between two updates ([`Acting::model`]), or the host values the optimiser
 /// keeps ([`Acting::host`]), which cost no copy.
-pub struct Acting<'a, M: QModel> {
-    learner: &'a Learner<M>,
-    copy: &'a mut Option<M>,
+pub struct Acting<'a, L: Learn> {
+    learner: &'a L,
+    copy: &'a mut Option<L::Model>,
 }
 
-impl<M: QModel> Acting<'_, M> {
+impl<L: Learn> Acting<'_, L> {
     /// The online model with its current values on the backend.
-    pub fn model(&mut self) -> &M {
+    pub fn model(&mut self) -> &L::Model {
         self.copy.get_or_insert_with(|| self.learner.model())
     }
 
+    /// The learner itself (a learner that acts from its own state, with no copy).
+    pub fn learner(&self) -> &L {
+        self.learner
+    }
+}
+
+impl<M: QModel> Acting<'_, Learner<M>> {
     /// The online model's structure and its current values on the host.
     pub fn host(&self) -> (&M, HostValues<'_>) {
         (self.learner.online_structure(), self.learner.host_values())
@@ -734,36 +863,25 @@ pub type LinearTrainer<E> = Trainer<E, Linear>;
 pub type DqnTrainer<E> = Trainer<E, SingleSpec>;
 /// `N` single-spec baselines in one batched network.
 pub type BaselineTrainer<E> = Trainer<E, Baselines>;
+/// The successor-feature GPI agent.
+pub type SfGpiTrainer<E> = Trainer<E, SfGpi>;
 
 impl<E: MoEnv + Clone, C: Conditioning> Trainer<E, C> {
     /// A fresh run of `cond` in (copies of) `env`.
     pub fn new(env: &E, cond: C, cfg: &TrainConfig, device: &Device) -> Result<Self> {
         let seed = init_seed(cfg.seed);
         let (obs, actions) = (env.obs_dim(), env.n_actions());
-        let learner = Learner::new(&update_config(cfg), device, |ad| {
-            cond.init(cfg, obs, actions, ad, seed)
-        });
+        let learner = cond.init(cfg, obs, actions, device, seed);
         Self::with_learner(env, cond, cfg, device, learner)
     }
 
-    /// A run of `cond` whose learner starts from `model` (a warm start).
-    pub fn from_model(
-        env: &E,
-        cond: C,
-        model: C::Model,
-        cfg: &TrainConfig,
-        device: &Device,
-    ) -> Result<Self> {
-        let learner = Learner::from_model(model, &update_config(cfg), device);
-        Self::with_learner(env, cond, cfg, device, learner)
-    }
-
-    fn with_learner(
+    /// A run of `cond` with this learner (a warm start's, from an existing model).
+    pub fn with_learner(
         env: &E,
         mut cond: C,
         cfg: &TrainConfig,
         device: &Device,
-        learner: Learner<C::Model>,
+        learner: C::Learner,
     ) -> Result<Self> {
         cfg.validate()?;
         cond.configure(cfg);
@@ -848,7 +966,11 @@ impl<E: MoEnv + Clone, C: Conditioning> Trainer<E, C> {
             // 3. Environment steps; every transition is stored with its reward vector.
             for (a, action) in self.actors.iter_mut().zip(actions) {
                 let scoring = self.cond.scoring();
-                a.act(action.unwrap_or(0), |ep, r| scoring.reward(ep, r))?;
+                a.act(
+                    action.unwrap_or(0),
+                    |ep, r| scoring.reward(ep, r),
+                    &mut self.learner,
+                )?;
             }
             self.step += 1;
 
@@ -858,7 +980,7 @@ impl<E: MoEnv + Clone, C: Conditioning> Trainer<E, C> {
                 && self.actors[0].replay.len() >= cfg.batch_size
             {
                 for _ in 0..cfg.updates_per_round {
-                    self.update();
+                    self.update()?;
                 }
             }
             hook(&self.progress());
@@ -867,7 +989,7 @@ impl<E: MoEnv + Clone, C: Conditioning> Trainer<E, C> {
     }
 
     /// One DQN update: a batch from every actor's buffer, relabelled with fresh conditions.
-    fn update(&mut self) {
+    fn update(&mut self) -> Result<()> {
         let cfg = &self.cfg;
         let batches: Vec<NStepBatch> = self
             .actors
@@ -899,13 +1021,14 @@ impl<E: MoEnv + Clone, C: Conditioning> Trainer<E, C> {
             },
         };
         self.learner.set_lr(cfg.learning_rate(self.step));
-        self.last_loss = Some(self.learner.update(&pairs, &conds));
+        self.last_loss = Some(self.learner.learn(&pairs, &conds)?);
         self.cond.observe_td(self.learner.last_condition_td());
         self.updates += 1;
         if self.updates.is_multiple_of(cfg.target_sync) {
             self.learner.sync_target();
         }
         self.acting = None;
+        Ok(())
     }
 
     /// Trains up to `total` environment steps with the evaluation schedule: `at_stop` is called
@@ -987,8 +1110,13 @@ impl<E: MoEnv + Clone, C: Conditioning> Trainer<E, C> {
     }
 
     /// The current online model.
-    pub fn model(&self) -> C::Model {
+    pub fn model(&self) -> <C::Learner as Learn>::Model {
         self.learner.model()
+    }
+
+    /// The learner.
+    pub fn learner(&self) -> &C::Learner {
+        &self.learner
     }
 
     /// Progress at this point.
@@ -1009,6 +1137,7 @@ impl<E: MoEnv + Clone, C: Conditioning> Trainer<E, C> {
     /// A checkpoint of everything needed to continue this run identically (`with_replay = false`
     /// leaves out the replay buffers: smaller, but a resumed run then refills them).
     pub fn checkpoint(&self, with_replay: bool) -> Result<Checkpoint> {
+        let [model, target, optimizer] = self.learner.save()?;
         Ok(Checkpoint {
             header: CheckpointHeader {
                 kind: C::KIND.into(),
@@ -1028,11 +1157,11 @@ impl<E: MoEnv + Clone, C: Conditioning> Trainer<E, C> {
                 last_loss: self.last_loss,
                 spec_weights: self.cond.spec_weights(),
             },
-            model: module_bytes(self.learner.model())?,
-            target: module_bytes(self.learner.target_model())?,
-            optimizer: self.learner.optimizer_bytes().map_err(record_err)?,
+            model,
+            target,
+            optimizer,
             replays: with_replay.then(|| self.actors.iter().map(|a| a.replay.clone()).collect()),
-            encodings: self.cond.save_caches(self.learner.cache()),
+            encodings: self.cond.save_caches(&self.learner),
         })
     }
 
@@ -1078,20 +1207,8 @@ impl<E: MoEnv + Clone, C: Conditioning> Trainer<E, C> {
             )));
         }
         // The learner: online and target models, optimiser state.
-        let fresh = t.learner.model();
-        let online = load_module(fresh.clone(), &ck.model)?;
-        let target = if ck.target.is_empty() {
-            online.clone()
-        } else {
-            load_module(fresh, &ck.target)?
-        };
-        t.learner = Learner::from_model(online, &update_config(&cfg), device);
-        t.learner.set_target(target);
-        if !ck.optimizer.is_empty() {
-            t.learner
-                .load_optimizer_bytes(&ck.optimizer)
-                .map_err(record_err)?;
-        }
+        t.learner
+            .restore(&ck.model, &ck.target, &ck.optimizer, device)?;
         // The acting side: stream, counters, replay buffers, running episodes.
         t.rng = h.rng.restore()?;
         t.step = h.step;
@@ -1125,9 +1242,8 @@ impl<E: MoEnv + Clone, C: Conditioning> Trainer<E, C> {
             a.last_score = s.last_score;
             a.restore(s.episode.clone());
         }
-        let model = t.learner.model();
-        let cache = t.cond.restore_caches(&ck.encodings, &model, device)?;
-        t.learner.set_cache(cache);
+        t.cond
+            .restore_caches(&ck.encodings, &mut t.learner, device)?;
         t.acting = None;
         Ok(())
     }
@@ -1148,6 +1264,7 @@ impl<E: MoEnv + Clone> Trainer<E, Logic> {
         cfg.curriculum.enabled = false;
         cfg.specs_per_batch = 1;
         let cond = Logic::new(std::slice::from_ref(spec), vocab)?;
-        Self::from_model(env, cond, model, &cfg, device)
+        let learner = Learner::from_model(model, &update_config(&cfg), device);
+        Self::with_learner(env, cond, &cfg, device, learner)
     }
 }

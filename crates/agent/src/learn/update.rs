@@ -277,6 +277,149 @@ pub trait QModel: Module + Clone {
 }
 
 // ---------------------------------------------------------------------------------------------
+// What the training loop learns with
+
+/// The learning step of the training loop (`Trainer`): one update from a relabelled batch, and
+/// what a checkpoint keeps of the learner. The DQN [`Learner`] of any [`QModel`] is one; the
+/// successor-feature learner (`learn::successor`) is the other.
+pub trait Learn {
+    /// The conditions of a batch, as its conditioning relabels them.
+    type Conds;
+    /// A snapshot of what was learned (for acting, evaluation and agent files).
+    type Model: Clone;
+
+    /// One learning step on `batch` relabelled with `conds`; returns the loss.
+    ///
+    /// # Errors
+    /// When the batch cannot be learned from (the successor-feature learner's reward alphabet
+    /// past its cap).
+    fn learn(&mut self, batch: &PairBatch, conds: &Self::Conds) -> crate::Result<f32>;
+    /// Takes one experienced transition as it happens (before it is replayed); the DQN learner
+    /// learns from replay only.
+    ///
+    /// # Errors
+    /// When the transition cannot be taken (the successor-feature learner's reward alphabet
+    /// past its cap).
+    fn observe(
+        &mut self,
+        _obs: &[f32],
+        _action: usize,
+        _reward: &[f32],
+        _next_obs: &[f32],
+        _terminated: bool,
+    ) -> crate::Result<()> {
+        Ok(())
+    }
+    /// Sets the learning rate of the following steps.
+    fn set_lr(&mut self, lr: f64);
+    /// The current learning rate.
+    fn lr(&self) -> f64;
+    /// The target side takes the online side's values.
+    fn sync_target(&mut self);
+    /// The mean online value of the taken actions in the last step (`None` before the first).
+    fn last_q(&self) -> Option<f32>;
+    /// Mean |TD error| of each condition of the last step, in its order.
+    fn last_condition_td(&self) -> &[f32];
+    /// Lets a step use a second thread; results are the same either way.
+    fn set_parallel(&mut self, parallel: bool);
+    /// The current online model.
+    fn model(&self) -> Self::Model;
+    /// The bytes a checkpoint keeps: the online model, the target (may be empty) and the
+    /// optimiser (may be empty).
+    ///
+    /// # Errors
+    /// If a record cannot be written.
+    fn save(&self) -> crate::Result<[Vec<u8>; 3]>;
+    /// Takes the state of [`Learn::save`]'s bytes (of a learner of the same architecture).
+    ///
+    /// # Errors
+    /// [`crate::Error::Record`] / [`crate::Error::Checkpoint`] if they do not load.
+    fn restore(
+        &mut self,
+        model: &[u8],
+        target: &[u8],
+        optimizer: &[u8],
+        device: &Device,
+    ) -> crate::Result<()>;
+}
+
+fn record_err(e: RecordError) -> crate::Error {
+    crate::Error::Record(e.to_string())
+}
+
+/// A module's parameters as burnpack bytes.
+pub fn module_bytes<M: Module>(m: M) -> crate::Result<Vec<u8>> {
+    Ok(m.into_record().into_bytes().map_err(record_err)?.to_vec())
+}
+
+/// Loads burnpack bytes (from [`module_bytes`]) into a module of the same architecture.
+pub fn load_module<M: Module>(m: M, bytes: &[u8]) -> crate::Result<M> {
+    let record =
+        burn::store::ModuleRecord::from_bytes(burn::tensor::Bytes::from_bytes_vec(bytes.to_vec()))
+            .map_err(record_err)?;
+    m.try_load_record(record).map_err(record_err)
+}
+
+impl<M: QModel> Learn for Learner<M> {
+    type Conds = M::Conds;
+    type Model = M;
+
+    fn learn(&mut self, batch: &PairBatch, conds: &M::Conds) -> crate::Result<f32> {
+        Ok(self.update(batch, conds))
+    }
+    fn set_lr(&mut self, lr: f64) {
+        Learner::set_lr(self, lr);
+    }
+    fn lr(&self) -> f64 {
+        Learner::lr(self)
+    }
+    fn sync_target(&mut self) {
+        Learner::sync_target(self);
+    }
+    fn last_q(&self) -> Option<f32> {
+        Learner::last_q(self)
+    }
+    fn last_condition_td(&self) -> &[f32] {
+        Learner::last_condition_td(self)
+    }
+    fn set_parallel(&mut self, parallel: bool) {
+        Learner::set_parallel(self, parallel);
+    }
+    fn model(&self) -> M {
+        Learner::model(self)
+    }
+    fn save(&self) -> crate::Result<[Vec<u8>; 3]> {
+        Ok([
+            module_bytes(Learner::model(self))?,
+            module_bytes(self.target_model())?,
+            self.optimizer_bytes().map_err(record_err)?,
+        ])
+    }
+    fn restore(
+        &mut self,
+        model: &[u8],
+        target: &[u8],
+        optimizer: &[u8],
+        device: &Device,
+    ) -> crate::Result<()> {
+        let fresh = Learner::model(self);
+        let online = load_module(fresh.clone(), model)?;
+        let target = if target.is_empty() {
+            online.clone()
+        } else {
+            load_module(fresh, target)?
+        };
+        let cfg = self.cfg.clone();
+        *self = Learner::from_model(online, &cfg, device);
+        self.set_target(target);
+        if !optimizer.is_empty() {
+            self.load_optimizer_bytes(optimizer).map_err(record_err)?;
+        }
+        Ok(())
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
 // The learner
 
 /// The DQN learner of any [`QModel`]: online and target models, Adam, the step settings.

@@ -6,3 +6,4 @@ pub mod host;
 pub mod model;
 pub mod qnet;
 pub(crate) mod simd;
+pub mod successor;

@@ -15,6 +15,7 @@ use spec_lang::{CompiledSpec, Spec, Vocab};
 
 use crate::nets::host::{argmax_rows, to_host};
 use crate::nets::model::{BatchedQ, LogicQ, PlainQ, WeightQ};
+use crate::nets::successor::SfModel;
 use crate::score::record::{EvalRecord, records};
 use crate::{Error, Result};
 
@@ -197,6 +198,24 @@ impl<M: TabularModel> Scorer<M> {
             out.extend(self.reach(chunk.len(), &mut |rows, u| {
                 model.q_values_pairs(states(rows, u, device), enc.clone())
             })?);
+        }
+        Ok(out)
+    }
+
+    /// Greedy policies of a successor-feature agent under `specs`: GPI over its policies with
+    /// each spec's fingerprint on the alphabet it learned, on the states they reach.
+    ///
+    /// # Errors
+    /// [`Error::Input`] for a spec naming an objective the world lacks.
+    pub fn sf_policies(&self, model: &SfModel, specs: &[Spec]) -> Result<Vec<ReachedPolicy>> {
+        let compiled: Vec<CompiledSpec> = specs.iter().map(CompiledSpec::new).collect();
+        for c in &compiled {
+            self.oracle.check_spec(c)?;
+        }
+        let fingerprints: Vec<Vec<f32>> = compiled.iter().map(|c| model.fingerprint(c)).collect();
+        let mut out = Vec::with_capacity(specs.len());
+        for chunk in fingerprints.chunks(CHUNK) {
+            out.extend(self.reach(chunk.len(), &mut |rows, _| model.gpi_values(chunk, rows))?);
         }
         Ok(out)
     }

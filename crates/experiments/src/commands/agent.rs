@@ -1,6 +1,7 @@
-//! Commands that look inside one trained logic agent: `policies` (greedy policies beside the
-//! oracle's), `encodings` (value maps along an interpolation, t-SNE of equivalent specs, value maps
-//! of equivalent specs) and `query` (any spec typed on the command line).
+//! Commands that look inside one trained agent: `policies` (greedy policies beside the oracle's)
+//! and `query` (any spec typed on the command line) of an agent of any kind, `encodings` (value
+//! maps along an interpolation, t-SNE of equivalent specs, value maps of equivalent specs) of a
+//! logic agent.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -16,7 +17,7 @@ use spec_lang::Spec;
 
 use crate::figures::plot::{self, GridPanel, PointGroup};
 use crate::figures::{heatmaps, paths, tsne};
-use crate::inputs::agentfile::{self, AgentMeta, LoadedAgent};
+use crate::inputs::agentfile::{self, AgentMeta, AnyAgent};
 use crate::inputs::specs;
 use crate::results::metrics::{self, rows_of};
 use crate::results::stats;
@@ -177,11 +178,7 @@ pub struct StudyArgs {
 }
 
 /// Trains the agent of a study when none was given (and saves it in the run folder).
-fn train_agent(
-    c: &AgentStudyConfig,
-    dir: &RunDir,
-    device: &Device,
-) -> Result<LoadedAgent, Failure> {
+fn train_agent(c: &AgentStudyConfig, dir: &RunDir, device: &Device) -> Result<AnyAgent, Failure> {
     let run = &c.train_run;
     let world = World::load(run)?;
     let bars = Bars::new().in_folder(dir.root(), c);
@@ -222,7 +219,7 @@ fn train_agent(
         &dir.path(folder::TRAINING_METRICS),
         &rows_of("curriculum", run.seed, recs),
     )?;
-    agentfile::load(&path, device)
+    agentfile::load_any(&path, device)
 }
 
 /// What a study works with: its configuration, run folder, agent (with its world's scorer and
@@ -239,9 +236,10 @@ struct Study {
 }
 
 /// A study's configuration, agent, specs and run folder. Every input (flags, configuration,
-/// agent file, specs, world) is checked before the run folder is touched; the agent is trained
+/// agent file, specs, world) is checked before the run folder is touched (a given agent must be
+/// a logic agent when `logic_only`: the study reads its encodings); the agent is trained
 /// afterwards when none is given.
-fn study_setup(a: &StudyArgs, name: &str) -> Result<Study, Failure> {
+fn study_setup(a: &StudyArgs, name: &str, logic_only: bool) -> Result<Study, Failure> {
     let mut c: AgentStudyConfig = settings::resolve_with(&a.common, |c: &mut AgentStudyConfig| {
         experiment::flag(&mut c.agent, &a.agent);
         if !a.specs.is_empty() {
@@ -254,7 +252,13 @@ fn study_setup(a: &StudyArgs, name: &str) -> Result<Study, Failure> {
     let given = c
         .agent
         .as_ref()
-        .map(|p| agentfile::load(p, &device))
+        .map(|p| {
+            let ag = agentfile::load_any(p, &device)?;
+            if logic_only {
+                agentfile::needs_logic(&format!("`{name}`"), p, &ag)?;
+            }
+            Ok::<_, Failure>(ag)
+        })
         .transpose()?;
     // The objectives and vocabulary the specs are checked against: the given agent's, or those
     // the agent to be trained will have.
@@ -329,7 +333,7 @@ pub fn run_policies(a: StudyArgs) -> CmdResult {
         nav,
         specs,
         ..
-    } = study_setup(&a, "policies")?;
+    } = study_setup(&a, "policies", false)?;
     let ag = q.agent();
     let answers = q.answers(&specs, c.episodes, c.seed)?;
     let mut panels = Vec::new();
@@ -448,7 +452,7 @@ pub fn run_encodings(a: StudyArgs) -> CmdResult {
         nav,
         specs_given,
         ..
-    } = study_setup(&a, "encodings")?;
+    } = study_setup(&a, "encodings", true)?;
     let ag = q.agent();
     let nav = nav.as_ref();
     let k_obj = ag.meta.objectives;
@@ -673,7 +677,7 @@ pub struct QueryArgs {
 pub fn run_query(a: QueryArgs) -> CmdResult {
     check_episodes("--episodes", a.episodes).map_err(|e| Failure::input(format!("error: {e}")))?;
     let (device, _) = backend::device().map_err(Failure::other)?;
-    let q = QueryAgent::new(agentfile::load(&a.agent, &device)?, device)?;
+    let q = QueryAgent::new(agentfile::load_any(&a.agent, &device)?, device)?;
     let spec = specs::parse_for_agent(&a.spec, q.agent())?;
     let ans = q.answer(&spec, a.episodes, a.seed)?;
     if let Some(dir) = &a.plot {

@@ -4,13 +4,13 @@
 
 use std::path::{Path, PathBuf};
 
-use burn::tensor::Device;
+use agent::query::QueryAgent;
 use clap::{Args, Subcommand};
 use morl_env::MoEnv;
 use serde::{Deserialize, Serialize};
 use spec_lang::Spec;
 
-use crate::inputs::agentfile::{self, LoadedAgent};
+use crate::inputs::agentfile;
 use crate::inputs::specs;
 use crate::results::stats;
 use crate::{CmdResult, Failure, backend, files};
@@ -150,9 +150,9 @@ fn read_manifest(dir: &Path) -> Result<Manifest, Failure> {
         .map_err(|e| Failure::input(format!("error: {}: {e}", path.display())))
 }
 
-/// Exact scores of `ag` on `specs`.
-fn score(ag: &LoadedAgent, specs: &[Spec], device: &Device) -> Result<Vec<Scored>, Failure> {
-    let (recs, _) = agentfile::exact_scores(ag, specs, 0, 0, device)?;
+/// Exact scores of an agent on `specs`.
+fn score(q: &QueryAgent, specs: &[Spec]) -> Result<Vec<Scored>, Failure> {
+    let (recs, _) = q.scores(specs, 0, 0)?;
     Ok(recs
         .into_iter()
         .map(|r| Scored {
@@ -182,7 +182,8 @@ fn score_cmd(a: ScoreArgs) -> CmdResult {
         )));
     }
     let (device, _) = backend::device().map_err(Failure::other)?;
-    let ag = agentfile::load(&a.agent, &device)?;
+    let q = QueryAgent::new(agentfile::load_any(&a.agent, &device)?, device)?;
+    let ag = q.agent();
     let k = ag.meta.objectives;
     let (from, all) = match &a.specs {
         Some(path) => (path.display().to_string(), specs::read_spec_file(path, k)?),
@@ -197,7 +198,7 @@ fn score_cmd(a: ScoreArgs) -> CmdResult {
     if chosen.is_empty() {
         return Err(Failure::input(format!("error: {from} holds no specs")));
     }
-    let scored = score(&ag, &chosen, &device)?;
+    let scored = score(&q, &chosen)?;
     let mut sorted: Vec<f64> = scored.iter().map(|s| s.normalised).collect();
     sorted.sort_by(f64::total_cmp);
     let mean = stats::mean(sorted.iter().copied());
@@ -303,13 +304,14 @@ fn export(a: ExportArgs) -> CmdResult {
     }
     let (device, _) = backend::device().map_err(Failure::other)?;
     let path = agentfile::resolve(&a.agent)?;
-    let ag = agentfile::load(&path, &device)?;
+    let q = QueryAgent::new(agentfile::load_any(&path, &device)?, device)?;
+    let ag = q.agent();
     let bytes = std::fs::read(&path)
         .map_err(|e| Failure::input(format!("error: cannot read {}: {e}", path.display())))?;
     let (meta, ck) = agent::agentfile::from_bytes(&bytes)?;
     let (_, test) = specs::load_spec_set(ag.meta.objectives, a.constant_steps)?;
     let specs: Vec<Spec> = test.into_iter().take(a.specs).collect();
-    let scores = score(&ag, &specs, &device)?;
+    let scores = score(&q, &specs)?;
     std::fs::create_dir_all(&dir).map_err(|e| files::io_failure("create", &dir, &e))?;
     agentfile::save(&out, &meta, &agent::agentfile::slim(&ck))?;
     let size = std::fs::metadata(&out).map(|m| m.len()).unwrap_or(0);
@@ -359,13 +361,13 @@ fn check(dir: &Path) -> CmdResult {
     for e in &m.agents {
         // One agent that cannot be read or scored is reported, and the others still checked.
         let scored =
-            agentfile::load(&dir.join(format!("{}.ckpt", e.name)), &device).and_then(|ag| {
+            agentfile::load_any(&dir.join(format!("{}.ckpt", e.name)), &device).and_then(|ag| {
                 let specs: Vec<Spec> = e
                     .test_specs
                     .iter()
                     .map(|s| specs::parse_spec(&s.spec, Some(e.objectives)))
                     .collect::<Result<_, _>>()?;
-                score(&ag, &specs, &device)
+                score(&QueryAgent::new(ag, device.clone())?, &specs)
             });
         let scored = match scored {
             Ok(s) => s,

@@ -1,7 +1,9 @@
 //! `bench`: throughput figures of the whole stack on this machine — environment steps (single and
 //! vectorised), oracle solves, batched spec evaluation, full logic-agent training (environment
 //! steps and gradient updates per second), and a chunk of `zero-shot`'s single-spec baselines
-//! trained together (25 networks, batch 32 each, as `zero-shot` trains them). Criterion benches (`cargo bench`) hold the detailed
+//! trained together (25 networks, batch 32 each, as `zero-shot` trains them), and the
+//! successor-feature agent (training steps per second on 20x20, and the time to answer a new spec
+//! in every state). Criterion benches (`cargo bench`) hold the detailed
 //! per-crate measurements; this prints one table a person can compare across machines.
 //! `--config FILE` trains with any [`TrainConfig`] (TOML or JSON, any subset of its fields, as the
 //! `train` section of every experiment's configuration; unknown fields are refused).
@@ -11,7 +13,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use agent::learn::config::TrainConfig;
-use agent::learn::train::{Baselines, Logic, Trainer};
+use agent::learn::train::{Baselines, Logic, SfGpi, Trainer};
 use clap::Args;
 use morl_env::{GridMap, NavEnv, ObsKind, Oracle, VecNavEnv};
 use serde::{Deserialize, Serialize};
@@ -40,6 +42,10 @@ pub struct BenchArgs {
     /// Let the learning step use a second thread (the encoder's two directions).
     #[arg(long)]
     pub parallel: bool,
+    /// Environment steps of the successor-feature agent's timed run on 20x20 / 6 objectives
+    /// (at the `zero-shot` defaults of its `[sf]` settings), whose model then answers new specs.
+    #[arg(long, default_value_t = 20_000)]
+    pub sf_steps: usize,
 }
 
 /// The training configuration of `bench`: a [`TrainConfig`] whose file may hold only its own
@@ -100,6 +106,12 @@ struct Figures {
     baseline_networks: usize,
     baseline_env_steps_per_s: f64,
     baseline_updates_per_s: f64,
+    sf_env_steps_per_s: f64,
+    sf_steps_timed: usize,
+    sf_policies: usize,
+    sf_answer_ms_median: f64,
+    sf_answer_ms_max: f64,
+    sf_answers_timed: usize,
 }
 
 fn rate(n: usize, start: Instant) -> f64 {
@@ -204,6 +216,8 @@ pub fn run(a: BenchArgs) -> CmdResult {
     b.run(steps, &mut |_| {})?;
     let b_secs = b_start.elapsed().as_secs_f64().max(1e-9);
 
+    let sf = sf_bench(&device, (a.sf_steps / scale).max(200))?;
+
     let figures = Figures {
         backend: backend_name.to_string(),
         env_steps_per_s: env_rate,
@@ -219,6 +233,12 @@ pub fn run(a: BenchArgs) -> CmdResult {
         baseline_networks: nets,
         baseline_env_steps_per_s: steps as f64 / b_secs,
         baseline_updates_per_s: (b.updates() - b_updates0) as f64 / b_secs,
+        sf_env_steps_per_s: sf.steps as f64 / sf.train_secs,
+        sf_steps_timed: sf.steps,
+        sf_policies: sf.policies,
+        sf_answer_ms_median: sf.answer_ms[sf.answer_ms.len() / 2],
+        sf_answer_ms_max: *sf.answer_ms.last().unwrap_or(&f64::NAN),
+        sf_answers_timed: sf.answer_ms.len(),
     };
     if a.json {
         println!(
@@ -259,6 +279,71 @@ pub fn run(a: BenchArgs) -> CmdResult {
             figures.baseline_networks,
             bcfg.batch_size
         );
+        println!(
+            "successor-feature agent (20x20, 6 objectives, {} policies): {:.0} env steps/s ({} steps timed); a new spec answered in every state in {:.2} ms median, {:.2} ms max ({} specs)",
+            figures.sf_policies,
+            figures.sf_env_steps_per_s,
+            figures.sf_steps_timed,
+            figures.sf_answer_ms_median,
+            figures.sf_answer_ms_max,
+            figures.sf_answers_timed
+        );
     }
     Ok(())
+}
+
+/// What the successor-feature part of `bench` measured.
+struct SfFigures {
+    steps: usize,
+    train_secs: f64,
+    policies: usize,
+    /// Milliseconds per new spec answered, sorted.
+    answer_ms: Vec<f64>,
+}
+
+/// The successor-feature agent on 20x20 / 6 objectives: `steps` timed training steps at the
+/// `zero-shot` defaults, then 50 unseen test specs each answered with the greedy GPI action in
+/// every one of the 400 states (fingerprint, GPI values, argmax), timed one by one.
+fn sf_bench(device: &burn::tensor::Device, steps: usize) -> Result<SfFigures, Failure> {
+    let env = NavEnv::new(
+        GridMap::builtin(20).map_err(Failure::other)?,
+        6,
+        ObsKind::OneHot,
+    )
+    .map_err(Failure::other)?;
+    let (train, test) = specs::load_spec_set(6, specs::TENTHS)?;
+    let zs = crate::run::config::ZeroShotConfig::default();
+    let cfg = TrainConfig {
+        total_steps: steps,
+        ..zs.sf.train_config(&zs.train)
+    };
+    let cond = SfGpi::new(&train, 6, &zs.sf)?;
+    let mut t = Trainer::new(&env, cond, &cfg, device)?;
+    let start = Instant::now();
+    t.run(steps, &mut |_| {})?;
+    let train_secs = start.elapsed().as_secs_f64().max(1e-9);
+    let sf = t.learner().sf();
+    let od = morl_env::MoEnv::obs_dim(&env);
+    let mut rows = vec![0.0f32; env.n_cells() * od];
+    for (s, row) in rows.chunks_exact_mut(od).enumerate() {
+        morl_env::TabularModel::observe_state(&env, s, row);
+    }
+    let mut answer_ms: Vec<f64> = test
+        .iter()
+        .take(50)
+        .map(|spec| {
+            let start = Instant::now();
+            let w = sf.fingerprint(&CompiledSpec::new(spec));
+            let q = sf.gpi_values(std::slice::from_ref(&w), &rows);
+            black_box(agent::nets::host::argmax_rows(&q, sf.n_actions()));
+            start.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    answer_ms.sort_by(f64::total_cmp);
+    Ok(SfFigures {
+        steps,
+        train_secs,
+        policies: sf.n_policies(),
+        answer_ms,
+    })
 }

@@ -1,18 +1,17 @@
 //! Trained-agent files (`*.ckpt`) as the commands use them: the format is `agent::agentfile`;
 //! here its errors become [`Failure`]s (a bad, corrupt or foreign file is bad input, exit 2), and
 //! an agent may be named by the short name of a shipped agent (`assets/agents/<name>.ckpt`).
+//! Commands that answer specs take an agent of any kind ([`load_any`]); fine-tuning takes a
+//! logic agent ([`load`]).
 
 use std::path::{Path, PathBuf};
 
 use agent::learn::checkpoint::Checkpoint;
-use agent::score::record::EvalRecord;
-use agent::score::scoring::Scorer;
+use agent::nets::model::LogicQ;
 use burn::tensor::Device;
-use morl_env::ReachedPolicy;
-use spec_lang::Spec;
 
 use agent::agentfile::shipped;
-pub use agent::agentfile::{AgentMeta, LoadedAgent};
+pub use agent::agentfile::{AgentMeta, AgentModel};
 
 use crate::Failure;
 use crate::files;
@@ -23,9 +22,15 @@ pub fn save(path: &Path, meta: &AgentMeta, ck: &Checkpoint) -> Result<(), Failur
     files::write_file(path, &agent::agentfile::to_bytes(meta, ck)?)
 }
 
-/// Reads an agent file, given by path or by the name of a shipped agent; a bad or foreign file,
-/// or a name that is neither, is an input error naming it.
-pub fn load(path: &Path, device: &Device) -> Result<LoadedAgent, Failure> {
+/// A loaded agent of any kind.
+pub type AnyAgent = agent::agentfile::LoadedAgent;
+
+/// A loaded logic agent: what fine-tuning starts from.
+pub type LoadedAgent = agent::agentfile::LoadedAgent<LogicQ>;
+
+/// Reads an agent file of any kind, given by path or by the name of a shipped agent; a bad or
+/// foreign file, or a name that is neither, is an input error naming it.
+pub fn load_any(path: &Path, device: &Device) -> Result<AnyAgent, Failure> {
     let path = resolve(path)?;
     Ok(agent::agentfile::load_read(
         &path,
@@ -34,19 +39,23 @@ pub fn load(path: &Path, device: &Device) -> Result<LoadedAgent, Failure> {
     )?)
 }
 
-/// Exact scores (and `episodes` sampled ones) of a loaded agent of any world on `specs`, by the
-/// tabular oracle of its world, with the greedy policies on the states they reach.
-pub fn exact_scores(
-    ag: &LoadedAgent,
-    specs: &[Spec],
-    episodes: usize,
-    seed: u64,
-    device: &Device,
-) -> Result<(Vec<EvalRecord>, Vec<ReachedPolicy>), Failure> {
-    let scorer = Scorer::new(ag.env.clone())?;
-    let policies = scorer.logic_policies(&ag.model, &ag.meta.vocab, specs, device)?;
-    let recs = scorer.score(specs, &policies, ag.meta.step, episodes, seed)?;
-    Ok((recs, policies))
+/// Reads a logic agent's file, as [`load_any`]; an agent of another kind is an input error
+/// naming the file and its kind.
+pub fn load(path: &Path, device: &Device) -> Result<LoadedAgent, Failure> {
+    let who = format!("`{}`", path.display());
+    Ok(load_any(path, device)?.into_logic("fine-tuning", &who)?)
+}
+
+/// Checks that `ag`, read from `path`, is a logic agent, which `what` needs (`encodings`).
+///
+/// # Errors
+/// An input error naming `what`, the file and its kind.
+pub fn needs_logic(what: &str, path: &Path, ag: &AnyAgent) -> Result<(), Failure> {
+    if let AgentModel::Logic(_) = ag.model {
+        return Ok(());
+    }
+    let who = format!("`{}`", path.display());
+    Err(agent::agentfile::needs_logic(what, &who, ag.model.kind()).into())
 }
 
 /// The folder of the shipped trained agents.

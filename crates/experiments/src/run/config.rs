@@ -7,6 +7,7 @@
 use std::path::PathBuf;
 
 use agent::learn::config::TrainConfig;
+use agent::learn::successor::SfGpiConfig;
 use serde::{Deserialize, Serialize};
 
 use crate::Failure;
@@ -72,6 +73,19 @@ pub struct ZeroShotConfig {
     pub save_at: Vec<usize>,
     /// The agents' training settings (`total_steps`, `seed` and `curriculum.enabled` are set per agent).
     pub train: TrainConfig,
+    /// Train the successor-feature GPI agent (`sf-gpi` rows; its loop settings are `train`'s,
+    /// with `sf`'s discount, batch size, update period and TD window). Missing from a `config.json` (a run from before
+    /// it) reads as `false`, so that those runs resume and merge as they were.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub sf_gpi: bool,
+    /// The successor-feature agent's own settings (left out of `config.json` at the defaults).
+    #[serde(default, skip_serializing_if = "is_default_sf")]
+    pub sf: SfGpiConfig,
+}
+
+/// Whether the successor-feature settings are the defaults (serde's `skip_serializing_if`).
+fn is_default_sf(c: &SfGpiConfig) -> bool {
+    *c == SfGpiConfig::default()
 }
 
 impl Default for ZeroShotConfig {
@@ -98,6 +112,8 @@ impl Default for ZeroShotConfig {
             no_curriculum: true,
             save_at: vec![],
             train: TrainConfig::default(),
+            sf_gpi: true,
+            sf: SfGpiConfig::default(),
         }
     }
 }
@@ -113,6 +129,7 @@ impl ZeroShotConfig {
             train_specs: 200,
             baselines: 0,
             no_curriculum: false,
+            sf_gpi: false,
             size,
             train: quick_train(),
             ..ZeroShotConfig::default()
@@ -204,9 +221,12 @@ pub(crate) fn check_common(c: &ZeroShotConfig) -> Result<(), String> {
         morl_env::World::by_name(name, Some(c.objectives), c.train.obs)
             .map_err(|e| format!("env: {e}"))?;
     }
-    if !c.curriculum && !c.no_curriculum && c.baselines == 0 {
-        return Err("nothing to train: enable curriculum, no_curriculum or baselines".into());
+    if !c.curriculum && !c.no_curriculum && c.baselines == 0 && !c.sf_gpi {
+        return Err(
+            "nothing to train: enable curriculum, no_curriculum, baselines or sf_gpi".into(),
+        );
     }
+    c.sf.validate().map_err(|e| format!("sf: {e}"))?;
     c.train.validate().map_err(|e| format!("train: {e}"))
 }
 

@@ -371,8 +371,7 @@ pub fn overlaid<C: Serialize + DeserializeOwned>(
     base: &C,
     overlay: &serde_json::Value,
 ) -> Result<C, String> {
-    let mut merged = serde_json::to_value(base).map_err(|e| e.to_string())?;
-    overlay_json(&mut merged, overlay.clone());
+    let merged = merged_with(base, overlay);
     let cfg: C = serde_path_to_error::deserialize(merged).map_err(|e| {
         let path = e.path().to_string();
         if path == "." {
@@ -384,6 +383,21 @@ pub fn overlaid<C: Serialize + DeserializeOwned>(
     let kept = serde_json::to_value(&cfg).map_err(|e| e.to_string())?;
     let mut ignored = Vec::new();
     ignored_keys(overlay, &kept, "", &mut ignored);
+    // A field left out of the record at its default (`skip_serializing_if`) is missing from
+    // `kept` too, though it was read: it is known if a value of the wrong type there is refused.
+    ignored.retain(|path| {
+        let mut probe = merged_with(base, overlay);
+        let slot = path
+            .split('.')
+            .try_fold(&mut probe, |v, key| v.get_mut(key));
+        match slot {
+            Some(slot) => {
+                *slot = serde_json::json!({ "\u{0}probe": [] });
+                serde_json::from_value::<C>(probe).is_ok()
+            }
+            None => true,
+        }
+    });
     if !ignored.is_empty() {
         return Err(format!(
             "unknown field{} {}",
@@ -396,6 +410,13 @@ pub fn overlaid<C: Serialize + DeserializeOwned>(
         ));
     }
     Ok(cfg)
+}
+
+/// `base`'s JSON with `overlay`'s fields over it.
+fn merged_with<C: Serialize>(base: &C, overlay: &serde_json::Value) -> serde_json::Value {
+    let mut merged = serde_json::to_value(base).unwrap_or(serde_json::Value::Null);
+    overlay_json(&mut merged, overlay.clone());
+    merged
 }
 
 fn overlay_json(base: &mut serde_json::Value, over: serde_json::Value) {

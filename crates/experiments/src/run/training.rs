@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use agent::learn::config::TrainConfig;
 use agent::learn::train::{
-    BaselineTrainer, Baselines, Conditioning, LogicTrainer, Progress, Trainer,
+    BaselineTrainer, Baselines, Conditioning, LogicTrainer, Progress, SfGpiTrainer, Trainer,
 };
 use agent::score::record::EvalRecord;
 use agent::score::scoring::Scorer;
@@ -275,6 +275,24 @@ pub fn logic_run(
 ) -> Result<Vec<EvalRecord>, Failure> {
     train_run(trainer, steps, pb, out, save, save_at, &mut |t| {
         eval_logic(plan, t, vocab, device)
+    })
+}
+
+/// [`train_run`] for a successor-feature GPI agent evaluated on `plan.test` (GPI over each
+/// test spec's fingerprint).
+pub fn sf_run(
+    trainer: &mut SfGpiTrainer<World>,
+    plan: &EvalPlan<'_>,
+    steps: usize,
+    pb: &ProgressBar,
+    out: JobOutputs,
+    save: Option<(&Path, AgentMeta)>,
+) -> Result<Vec<EvalRecord>, Failure> {
+    train_run(trainer, steps, pb, out, save, &[], &mut |t| {
+        let policies = plan.scorer.sf_policies(t.learner().sf(), plan.test)?;
+        Ok(plan
+            .scorer
+            .score(plan.test, &policies, t.step(), plan.episodes, plan.seed)?)
     })
 }
 

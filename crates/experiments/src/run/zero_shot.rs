@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 
 use agent::learn::config::TrainConfig;
-use agent::learn::train::{Logic, Trainer};
+use agent::learn::train::{Logic, SfGpi, Trainer};
 use burn::tensor::Device;
 
 use crate::Failure;
@@ -61,7 +61,22 @@ pub fn job_labels(c: &ZeroShotConfig, label_prefix: &str) -> Vec<String> {
             out.extend(training::baseline_labels(baselines, c.baseline_chunk, seed));
         }
     }
+    for seed in sf_seeds(c) {
+        out.push(format!("{label_prefix}{SF_GPI} s{seed}"));
+    }
     out
+}
+
+/// The label of the successor-feature GPI agent's rows, jobs and agent files.
+pub const SF_GPI: &str = "sf-gpi";
+
+/// The seeds of the successor-feature agents (none when `sf_gpi` is off).
+fn sf_seeds(c: &ZeroShotConfig) -> Vec<u64> {
+    if c.sf_gpi {
+        (0..c.seeds).map(|s| c.seed + s as u64).collect()
+    } else {
+        Vec::new()
+    }
 }
 
 /// Runs a zero-shot configuration into `dir` (checkpoints under `dir/checkpoints`), or with
@@ -117,6 +132,8 @@ pub struct Setup<'c> {
     agents: Vec<(String, u64, TrainConfig)>,
     /// Each seed's baseline settings.
     baselines: Vec<(u64, TrainConfig)>,
+    /// Each seed's successor-feature agent settings.
+    sf: Vec<(u64, TrainConfig)>,
 }
 
 impl<'c> Setup<'c> {
@@ -142,7 +159,17 @@ impl<'c> Setup<'c> {
                 baselines.push((seed, t));
             }
         }
+        let sf = sf_seeds(c)
+            .into_iter()
+            .map(|seed| {
+                let mut t = c.sf.train_config(&c.train);
+                t.seed = seed;
+                t.total_steps = c.steps;
+                (seed, t)
+            })
+            .collect();
         Setup {
+            sf,
             c,
             bars: bars.in_folder(dir, c),
             label_prefix: label_prefix.to_string(),
@@ -199,9 +226,6 @@ impl<'c> Setup<'c> {
                 Ok(metrics::rows_of(label, *seed, recs))
             }));
         }
-        if baseline_specs.is_empty() {
-            return jobs;
-        }
         for (seed, t) in &self.baselines {
             for job in training::baseline_jobs(
                 &world.env,
@@ -218,6 +242,26 @@ impl<'c> Setup<'c> {
                     Ok(metrics::rows_of("baseline", seed, job()?))
                 }));
             }
+        }
+        for (seed, t) in &self.sf {
+            let file = if *seed == c.seed {
+                self.ck_dir.join(format!("{SF_GPI}.ckpt"))
+            } else {
+                self.ck_dir.join(format!("{SF_GPI}-seed{seed}.ckpt"))
+            };
+            let m = AgentMeta::sf_gpi(SF_GPI, &world.env);
+            jobs.push(Box::new(move || {
+                let name = format!("{label_prefix}{SF_GPI} s{seed}");
+                let pb = bars.bar(c.steps as u64, &name);
+                let out = bars.outputs(&name, t.checkpoint_every);
+                let k = morl_env::MoEnv::n_objectives(&world.env);
+                let cond = SfGpi::new(&world.train, k, &c.sf)?;
+                let t = training::evaluated(t, c.eval_every);
+                let mut trainer = Trainer::new(&world.env, cond, &t, device)?;
+                let recs =
+                    training::sf_run(&mut trainer, plan, c.steps, &pb, out, Some((&file, m)))?;
+                Ok(metrics::rows_of(SF_GPI, *seed, recs))
+            }));
         }
         jobs
     }

@@ -13,7 +13,7 @@ use morl_env::MoEnv;
 use serde_json::{Value, json};
 
 use crate::Failure;
-use crate::inputs::agentfile::{self, LoadedAgent};
+use crate::inputs::agentfile::{self, AnyAgent};
 use crate::inputs::specs::{self, SpecSetDef, TENTHS};
 
 /// Example specs shown per world: the shortest [`EXAMPLES`] of the first [`EXAMPLES_FROM`] of
@@ -99,7 +99,7 @@ impl Agents {
         };
         let loaded = args
             .iter()
-            .map(|a| Ok((agent_name(a), agentfile::load(a, device)?)))
+            .map(|a| Ok((agent_name(a), agentfile::load_any(a, device)?)))
             .collect::<Result<Vec<_>, Failure>>()?;
         Agents::new(loaded, device)
     }
@@ -108,7 +108,7 @@ impl Agents {
     ///
     /// # Errors
     /// Two agents of the same name, or no agent.
-    pub fn new(loaded: Vec<(String, LoadedAgent)>, device: &Device) -> Result<Agents, Failure> {
+    pub fn new(loaded: Vec<(String, AnyAgent)>, device: &Device) -> Result<Agents, Failure> {
         if loaded.is_empty() {
             return Err(Failure::input(
                 "error: no agent to serve (give one with --agent, or ship one in assets/agents)",

@@ -306,7 +306,7 @@ mod tests {
     use morl_env::{MoEnv, ObsKind, World};
     use tower::ServiceExt;
 
-    use crate::inputs::agentfile::{self, AgentMeta, LoadedAgent};
+    use crate::inputs::agentfile::{self, AgentMeta, AgentModel, AnyAgent};
 
     /// The shipped agent the tests query.
     const NAV: &str = "5x5-o2";
@@ -318,7 +318,7 @@ mod tests {
     }
 
     /// An untrained small logic agent of resource-gathering (as `agent::query`'s tests build).
-    fn port_agent() -> LoadedAgent {
+    fn port_agent() -> AnyAgent {
         let env = World::by_name("resource-gathering", Some(3), ObsKind::OneHot).unwrap();
         let vocab = Vocab::new(3);
         let config = TrainConfig {
@@ -330,11 +330,27 @@ mod tests {
         let model = config
             .logic_model(vocab.len(), env.obs_dim(), env.n_actions())
             .init_seeded(&device(), 5);
-        LoadedAgent {
+        AnyAgent {
             meta: AgentMeta::logic("untrained", &env, &vocab),
             config,
             env,
-            model,
+            model: AgentModel::Logic(model),
+        }
+    }
+
+    /// A successor-feature agent in the world of [`NAV`] (no observation met: its GPI values are
+    /// all 0).
+    fn sf_agent() -> AnyAgent {
+        let nav = agentfile::load_any(Path::new(NAV), &device()).unwrap();
+        let env = nav.env;
+        let policy = [spec_lang::parse("o1").unwrap()];
+        let (k, a, d) = (env.n_objectives(), env.n_actions(), env.obs_dim());
+        let model = agent::nets::successor::SfModel::new(k, a, d, &policy, 8).unwrap();
+        AnyAgent {
+            meta: AgentMeta::sf_gpi("sf-gpi", &env),
+            config: nav.config,
+            env,
+            model: AgentModel::SfGpi(model),
         }
     }
 
@@ -342,7 +358,7 @@ mod tests {
         let loaded = vec![
             (
                 NAV.to_string(),
-                agentfile::load(Path::new(NAV), &device()).unwrap(),
+                agentfile::load_any(Path::new(NAV), &device()).unwrap(),
             ),
             (PORT.to_string(), port_agent()),
         ];
@@ -476,7 +492,7 @@ mod tests {
     fn a_query_is_query_json() {
         runtime().block_on(async {
             let fresh = QueryAgent::new(
-                agentfile::load(Path::new(NAV), &device()).unwrap(),
+                agentfile::load_any(Path::new(NAV), &device()).unwrap(),
                 device(),
             )
             .unwrap();
@@ -614,7 +630,7 @@ mod tests {
 
     #[test]
     fn agents_of_one_world_share_its_scorer_and_names_are_unique() {
-        let load = |n: &str| agentfile::load(Path::new(n), &device()).unwrap();
+        let load = |n: &str| agentfile::load_any(Path::new(n), &device()).unwrap();
         let agents = Agents::new(
             vec![
                 ("a".into(), load("12x12-o3")),
@@ -643,5 +659,40 @@ mod tests {
         ));
         let none = Agents::load(&[PathBuf::from("no-such-agent")], &device());
         assert!(matches!(none, Err(Failure::Input(m)) if m.contains("no-such-agent")));
+    }
+
+    #[test]
+    fn an_sf_gpi_agent_is_listed_with_its_kind_and_answers() {
+        let nav = agentfile::load_any(Path::new(NAV), &device()).unwrap();
+        let agents = Agents::new(
+            vec![(NAV.into(), nav), ("sf".into(), sf_agent())],
+            &device(),
+        )
+        .unwrap();
+        let worlds = agents.listing()["worlds"].as_array().unwrap().clone();
+        assert_eq!(worlds.len(), 1, "one world, one scorer");
+        let kinds: Vec<&Value> = worlds[0]["agents"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|a| &a["kind"])
+            .collect();
+        assert_eq!(kinds, [&json!("logic"), &json!("sf-gpi")]);
+        let app = router(agents, Duration::from_secs(60));
+        runtime().block_on(async {
+            let spec = "o1 & !o2";
+            let body = json!({"agent": "sf", "spec": spec}).to_string();
+            let (s, text) = send_text(app.clone(), post_req("/api/query", body)).await;
+            assert_eq!(s, StatusCode::OK, "{text}");
+            let fresh = QueryAgent::new(sf_agent(), device()).unwrap();
+            let parsed = specs::parse_for_agent(spec, fresh.agent()).unwrap();
+            let want = fresh.answer_json(&parsed, &fresh.answer(&parsed, 100, 0).unwrap());
+            assert_eq!(text, want.unwrap().to_string());
+            let body = json!({"agent": "sf", "spec": spec}).to_string();
+            let (s, v) = send_to(app, post_req("/api/view", body)).await;
+            assert_eq!(s, StatusCode::OK, "{v}");
+            assert_eq!(v["map"]["kind"], "grid");
+            assert_eq!(v["map"]["agent"], v["query"]["policy"]);
+        });
     }
 }

@@ -49,11 +49,16 @@ function el(name, attrs = {}, text) {
   return e;
 }
 
+/** An agent's kind and label ("logic curriculum"; "sf-gpi" when its label is its kind). */
+function kindAndLabel(a) {
+  return a.label === a.kind ? a.kind : `${a.kind} ${a.label}`;
+}
+
 /** Fills the agent list and the examples of the chosen world. */
 function showWorld(agentName) {
   const w = world();
   const agents = $("agent");
-  agents.replaceChildren(...w.agents.map((a) => option(a.name, `${a.name} (${a.label}, ${a.step} steps)`)));
+  agents.replaceChildren(...w.agents.map((a) => option(a.name, `${a.name} (${kindAndLabel(a)}, ${a.step} steps)`)));
   if (w.agents.some((a) => a.name === agentName)) agents.value = agentName;
   const ex = $("examples");
   ex.replaceChildren(...w.examples.map((s) => {

@@ -1,0 +1,492 @@
+//! The successor-feature GPI agent (issue 27): its learned features converge to the exact ones on
+//! a tiny world, its runs resume bit for bit, its alphabet cap is enforced, and its GPI values and
+//! fingerprints keep their laws.
+
+use std::sync::OnceLock;
+
+use agent::Error;
+use agent::learn::checkpoint::Checkpoint;
+use agent::learn::config::TrainConfig;
+use agent::learn::successor::SfGpiConfig;
+use agent::learn::train::{Linear, SfGpi, SfGpiTrainer, Trainer};
+use agent::nets::successor::SfModel;
+use burn::tensor::Device;
+use morl_env::{DiscountedModel, GridMap, MoEnv, NavEnv, ObsKind, RewardAlphabet, fingerprint};
+use proptest::prelude::*;
+use spec_lang::{CompiledSpec, GeneratorConfig, Spec};
+
+/// A 4×4 world with one road and one hazard cell; with four objectives (road, hazard, right,
+/// up) every cell has its own reward vector.
+const TINY: &str = ".#..\n....\n..H.\n....\n";
+
+fn tiny(slip: f64) -> NavEnv {
+    NavEnv::new(GridMap::parse(TINY).unwrap(), 4, ObsKind::OneHot)
+        .unwrap()
+        .with_slip(slip)
+        .unwrap()
+}
+
+fn nav5() -> NavEnv {
+    NavEnv::new(GridMap::builtin(5).unwrap(), 2, ObsKind::OneHot).unwrap()
+}
+
+fn parse_all(texts: &[&str]) -> Vec<Spec> {
+    texts.iter().map(|t| spec_lang::parse(t).unwrap()).collect()
+}
+
+/// The agent's settings with `policies` policies and discount `gamma` (the rest the defaults).
+fn sf_cfg(policies: usize, gamma: f64) -> SfGpiConfig {
+    SfGpiConfig {
+        policies,
+        gamma,
+        ..SfGpiConfig::default()
+    }
+}
+
+/// The loop's settings of a successor-feature run, as `zero-shot` makes them: the features'
+/// discount, batch size, update period and TD window are `sf`'s; ε falls from 1 to `eps_end`.
+fn loop_cfg(seed: u64, sf: &SfGpiConfig, eps_end: f64) -> TrainConfig {
+    TrainConfig {
+        seed,
+        learning_starts: 50,
+        buffer_size: 2_000,
+        eps_start: 1.0,
+        eps_end,
+        eps_decay_steps: 300,
+        gamma: sf.gamma,
+        batch_size: sf.batch_size,
+        n_step: sf.n_step,
+        update_every: sf.update_every,
+        ..TrainConfig::default()
+    }
+}
+
+/// A fresh sf-gpi trainer of `specs` (its policies the first `sf.policies`) in `env`.
+fn trainer<E: MoEnv + Clone>(
+    env: &E,
+    specs: &[Spec],
+    sf: &SfGpiConfig,
+    cfg: &TrainConfig,
+) -> SfGpiTrainer<E> {
+    let cond = SfGpi::new(specs, env.n_objectives(), sf).unwrap();
+    Trainer::new(env, cond, cfg, &Device::flex()).unwrap()
+}
+
+/// [`trainer`] after `steps` steps.
+fn trained<E: MoEnv + Clone>(
+    env: &E,
+    specs: &[Spec],
+    sf: &SfGpiConfig,
+    cfg: &TrainConfig,
+    steps: usize,
+) -> SfGpiTrainer<E> {
+    let mut t = trainer(env, specs, sf, cfg);
+    t.run(steps, &mut |_| {}).unwrap();
+    t
+}
+
+/// `ψ_k(s, a)[j]` of a model's row (0 for a symbol met after the row was last written).
+fn feature(m: &SfModel, row: usize, j: usize, a: usize, k: usize) -> f32 {
+    let ka = m.n_policies() * m.n_actions();
+    m.psi(row)
+        .get(j * ka + a * m.n_policies() + k)
+        .copied()
+        .unwrap_or(0.0)
+}
+
+/// `ψ_k(s, a) · w` of a model's row, in `f64`, over the symbols `w` and the row both have.
+fn dot(m: &SfModel, row: usize, a: usize, k: usize, w: &[f32]) -> f64 {
+    w.iter()
+        .enumerate()
+        .map(|(j, &x)| f64::from(feature(m, row, j, a, k)) * f64::from(x))
+        .sum()
+}
+
+/// The best action of reachable state `s` under the values `q` (`[state × action]`) and its lead
+/// over every action of other outcomes (infinite when all actions have its outcomes): where the
+/// lead is clear, the greedy action is determined.
+fn best_and_lead(model: &DiscountedModel, q: &[f64], s: usize) -> (usize, f64) {
+    let n = model.n_actions();
+    let qs = &q[s * n..(s + 1) * n];
+    let best = (0..n).fold(0, |b, a| if qs[a] > qs[b] { a } else { b });
+    let lead = (0..n)
+        .filter(|&a| model.outcomes(s, a) != model.outcomes(s, best))
+        .map(|a| qs[best] - qs[a])
+        .fold(f64::INFINITY, f64::min);
+    (best, lead)
+}
+
+/// Whether every state reached after taking `a` in `s` and then following `policy` (outcomes of
+/// non-zero probability) is marked in `clear`.
+fn reaches_only(
+    model: &DiscountedModel,
+    policy: &[usize],
+    clear: &[bool],
+    s: usize,
+    a: usize,
+) -> bool {
+    let next = |s: usize, a: usize| {
+        model
+            .outcomes(s, a)
+            .iter()
+            .filter(|t| !t.terminated())
+            .map(|t| t.next as usize)
+            .collect::<Vec<_>>()
+    };
+    let mut seen = vec![false; model.n_reached()];
+    let mut todo = next(s, a);
+    while let Some(x) = todo.pop() {
+        if !std::mem::replace(&mut seen[x], true) {
+            if !clear[x] {
+                return false;
+            }
+            todo.extend(next(x, policy[x]));
+        }
+    }
+    true
+}
+
+/// The policies of the tiny world's tests: specs whose optimal policies meet few ties between
+/// actions of different outcomes there.
+const TINY_SPECS: [&str; 4] = [
+    "!o1 & o4",
+    "!o2 & o4",
+    "o1 <= 1 & (o1 | o4 <= .9 & o2 <= .8) & !o4",
+    "(!o3 & o2 | !o3 | o3 <= .3 & o2 >= .4) & (!o2 | o1 >= .1)",
+];
+
+/// A trainer of [`TINY_SPECS`] on the 4×4 world with `slip` after `steps` steps of uniformly
+/// random behaviour: every policy learns off-policy from the same transitions, each `(s, a)`
+/// replayed about `steps / 2` times.
+fn tiny_trained(slip: f64, steps: usize) -> (NavEnv, SfGpiTrainer<NavEnv>) {
+    let env = tiny(slip);
+    let sf = sf_cfg(TINY_SPECS.len(), 0.9);
+    let t = trained(
+        &env,
+        &parse_all(&TINY_SPECS),
+        &sf,
+        &loop_cfg(11, &sf, 1.0),
+        steps,
+    );
+    (env, t)
+}
+
+/// Checks a tiny-world run against the exact solution (γ = 0.9, the features' discount; value
+/// iteration and `DiscountedModel::successor_features` to 1e-10), for each policy and every cell
+/// and action:
+/// - the value `ψ_k(s, a)·w_k` is within `q_tol` of the exact optimal `Q*_k(s, a)`;
+/// - wherever the exact optimal action leads every action of other outcomes by more than
+///   `2·q_tol` (a *clear* choice), the learned greedy action (on the learner's own values
+///   `SfModel::own_q`) has the optimal action's outcomes;
+/// - each feature `ψ_k(s, a)[j]` is within `psi_tol` of the exact successor features of the
+///   learned greedy policy (one step of lookahead by `sf_q` with a one-hot weight), for every
+///   `(s, a)` from which that policy meets clear choices only (where actions of other outcomes
+///   tie, the tied policies' features differ while their values do not, and a learner may hold
+///   any mixture of them).
+///
+/// Returns how many choices were clear and how many `(policy, s, a)` had their features compared.
+fn check_against_the_exact_solution(
+    env: &NavEnv,
+    t: &SfGpiTrainer<NavEnv>,
+    q_tol: f64,
+    psi_tol: f64,
+) -> (usize, usize) {
+    let specs = t.conditioning().policies();
+    let learned = t.learner().sf();
+    let exact = DiscountedModel::new(env, 64).unwrap();
+    let alphabet = exact.alphabet();
+    assert_eq!(
+        learned.alphabet().len(),
+        alphabet.len(),
+        "every symbol is met"
+    );
+    // The learned symbols' indices in the exact alphabet.
+    let to_exact: Vec<usize> = learned
+        .alphabet()
+        .vectors()
+        .map(|v| alphabet.index_of(v).expect("a symbol of the world"))
+        .collect();
+    let (gamma, tol) = (0.9, 1e-10);
+    let (n_s, n_a) = (exact.n_reached(), env.n_actions());
+    let mut obs = vec![0.0; env.obs_dim()];
+    let rows: Vec<usize> = exact
+        .states()
+        .iter()
+        .map(|&cell| {
+            env.observe_cell(cell, &mut obs);
+            learned.row(&obs).expect("every cell is met")
+        })
+        .collect();
+    let (mut decided, mut compared) = (0, 0);
+    let (mut q_err, mut psi_err) = (0f64, 0f64);
+    for (k, spec) in specs.iter().enumerate() {
+        let at = |s: usize| format!("{spec}, cell {}", exact.states()[s]);
+        let w = fingerprint(&CompiledSpec::new(spec), alphabet);
+        let v = exact.optimal_values(&w, gamma, tol).unwrap();
+        let mut q_star = Vec::new();
+        for s in 0..n_s {
+            q_star.extend((0..n_a).map(|a| exact.lookahead(s, a, &w, &v, gamma)));
+        }
+        let own = |s: usize, a: usize| learned.own_q(rows[s])[k * n_a + a];
+        let greedy: Vec<usize> = (0..n_s)
+            .map(|s| (0..n_a).fold(0, |b, a| if own(s, a) > own(s, b) { a } else { b }))
+            .collect();
+        let mut clear = vec![false; n_s];
+        for s in 0..n_s {
+            for a in 0..n_a {
+                let got = dot(learned, rows[s], a, k, learned.policy_weights(k));
+                let want = q_star[s * n_a + a];
+                q_err = q_err.max((got - want).abs());
+                assert!(
+                    (got - want).abs() <= q_tol,
+                    "{}, action {a}: value {got} vs exact {want}",
+                    at(s)
+                );
+            }
+            let (best, lead) = best_and_lead(&exact, &q_star, s);
+            if lead > 2.0 * q_tol {
+                clear[s] = true;
+                decided += 1;
+                assert_eq!(
+                    exact.outcomes(s, greedy[s]),
+                    exact.outcomes(s, best),
+                    "{}: the learned greedy action is not optimal",
+                    at(s)
+                );
+            }
+        }
+        let sf_exact = exact.successor_features(&greedy, gamma, tol).unwrap();
+        for (s, &row) in rows.iter().enumerate() {
+            for a in (0..n_a).filter(|&a| reaches_only(&exact, &greedy, &clear, s, a)) {
+                compared += 1;
+                for (j, &jx) in to_exact.iter().enumerate() {
+                    let mut onehot = vec![0.0; alphabet.len()];
+                    onehot[jx] = 1.0;
+                    let want = exact.sf_q(&sf_exact, s, a, &onehot);
+                    let got = f64::from(feature(learned, row, j, a, k));
+                    psi_err = psi_err.max((got - want).abs());
+                    assert!(
+                        (got - want).abs() <= psi_tol,
+                        "{}, action {a}, symbol {j}: feature {got} vs exact {want}",
+                        at(s)
+                    );
+                }
+            }
+        }
+    }
+    let all = specs.len() * n_s;
+    eprintln!(
+        "{decided} clear choices of {all}, {compared} features compared of {}; largest errors: \
+         value {q_err}, feature {psi_err}",
+        all * n_a
+    );
+    (decided, compared)
+}
+
+/// Learned successor features converge to the exact ones in a deterministic world: after 6000
+/// steps on the 4×4 world with slip 0, the values to within 1e-3 and the features to within 1e-3
+/// ([`check_against_the_exact_solution`]), most choices clear and most features compared (a test
+/// of the policies and the features, not only of the values). The features are bounded by
+/// `1/(1−γ)` = 10, so both tolerances are 1e-4 of their range: a sound TD learner reaches them
+/// in a deterministic world whatever its step sizes, as long as they do not fall below a few
+/// hundredths.
+#[test]
+fn learned_features_converge_to_the_exact_ones_on_a_tiny_world() {
+    let (env, t) = tiny_trained(0.0, 6_000);
+    let (decided, compared) = check_against_the_exact_solution(&env, &t, 1e-3, 1e-3);
+    let all = TINY_SPECS.len() * env.n_cells();
+    assert!(2 * decided > all, "{decided} clear choices of {all}");
+    assert!(
+        2 * compared > all * 4,
+        "{compared} features compared of {}",
+        all * 4
+    );
+}
+
+/// The same in the stochastic world (slip 0.1), after 100 000 steps (each pair experienced some
+/// 1500 times): the values to within 0.15 (1.5e-2 of their range: what the sampling error of the
+/// outcomes experienced allows, about `1/√1500` of a value's spread between neighbours, amplified
+/// by `γ/(1−γ)`), and most choices (those led by more than 0.3) optimal. Every state is reachable
+/// from every pair when moves slip, so the features are compared only for policies with clear
+/// choices everywhere (the deterministic world checks them).
+#[test]
+fn learned_values_converge_to_the_exact_ones_on_a_slippery_tiny_world() {
+    let (env, t) = tiny_trained(0.1, 100_000);
+    let (decided, _) = check_against_the_exact_solution(&env, &t, 0.15, 0.15);
+    let all = TINY_SPECS.len() * env.n_cells();
+    assert!(2 * decided > all, "{decided} clear choices of {all}");
+}
+
+/// Policy `k`'s own values stay its features' values under its fingerprint: after a long run
+/// (20 000 steps on the slippery tiny world, each `(s, a)` updated about 10 000 times, long after
+/// the features settled), `Q_k(s, a)` kept beside the features agrees with `ψ_k(s, a)·w_k` to within
+/// 1e-4 of `max(1, |Q|)` on every row (what rounding in other orders of summation allows; the own
+/// values pick the greedy actions the features bootstrap from, the features' values are what
+/// GPI ranks).
+#[test]
+fn own_values_stay_the_features_values_over_a_long_run() {
+    let (_, t) = tiny_trained(0.1, 20_000);
+    let m = t.learner().sf();
+    let n_a = m.n_actions();
+    let mut worst = (0f64, String::new());
+    for row in 0..m.n_observations() {
+        for k in 0..m.n_policies() {
+            for a in 0..n_a {
+                let q = f64::from(m.own_q(row)[k * n_a + a]);
+                let by_psi = dot(m, row, a, k, m.policy_weights(k));
+                let off = (q - by_psi).abs() / q.abs().max(1.0);
+                if off > worst.0 {
+                    worst = (
+                        off,
+                        format!("row {row}, policy {k}, action {a}: {q} vs {by_psi}"),
+                    );
+                }
+            }
+        }
+    }
+    assert!(
+        worst.0 <= 1e-4,
+        "own values drift from the features' values: {}",
+        worst.1
+    );
+}
+
+/// A model learned on the 5×5 world (slip 0.1) with four policies, ε falling to 0.05 (so that the
+/// policies act by GPI): what the property tests read.
+fn learned_model() -> &'static SfModel {
+    static MODEL: OnceLock<SfModel> = OnceLock::new();
+    MODEL.get_or_init(|| {
+        let sf = sf_cfg(4, 0.95);
+        let t = trained(&nav5(), &nav5_specs(), &sf, &loop_cfg(3, &sf, 0.05), 1_500);
+        t.learner().sf().clone()
+    })
+}
+
+/// The training specifications of the 5×5 runs.
+fn nav5_specs() -> Vec<Spec> {
+    spec_lang::spec_set(2, 40, 7).train
+}
+
+/// The sf-gpi trainer resumes bit for bit: a run checkpointed (with its replay) at step 417,
+/// inside an episode, written to bytes, read back and resumed for 300 steps ends with the same
+/// progress, the same model bytes and the same checkpoint bytes as the uninterrupted run of 717
+/// steps; the checkpoint is refused by another conditioning and by other policies.
+#[test]
+fn an_sf_gpi_run_resumes_bit_for_bit() {
+    let env = nav5();
+    let specs = nav5_specs();
+    let sf = sf_cfg(4, 0.95);
+    let cfg = loop_cfg(5, &sf, 0.05);
+    let dev = Device::flex();
+    let full = trained(&env, &specs, &sf, &cfg, 717);
+    let first = trained(&env, &specs, &sf, &cfg, 417);
+    assert_ne!(417 % env.horizon(), 0, "the cut falls inside an episode");
+    let bytes = first.checkpoint(true).unwrap().to_bytes().unwrap();
+    drop(first);
+    let ck = Checkpoint::from_bytes(&bytes).unwrap();
+    assert_eq!((ck.header.kind.as_str(), ck.header.step), ("sf-gpi", 417));
+    let cond = || SfGpi::new(&specs, 2, &sf).unwrap();
+    let mut resumed = Trainer::resume(&env, cond(), &ck, &dev).unwrap();
+    assert_eq!(resumed.step(), 417);
+    resumed.run(300, &mut |_| {}).unwrap();
+    assert_eq!(resumed.progress(), full.progress());
+    assert!(full.progress().updates > 0);
+    assert!(
+        resumed.learner().sf().to_bytes() == full.learner().sf().to_bytes(),
+        "the resumed run's successor features differ"
+    );
+    assert!(
+        resumed.checkpoint(true).unwrap().to_bytes().unwrap()
+            == full.checkpoint(true).unwrap().to_bytes().unwrap(),
+        "the resumed run's checkpoint differs"
+    );
+    // Another conditioning, or other policies, do not resume it.
+    assert!(Trainer::resume(&env, Linear::new(2), &ck, &dev).is_err());
+    let others = SfGpi::new(&specs[1..], 2, &sf).unwrap();
+    let e = Trainer::resume(&env, others, &ck, &dev).err().unwrap();
+    assert!(matches!(e, Error::Checkpoint(_)), "{e}");
+}
+
+/// A world emitting more distinct reward vectors than `alphabet_cap` stops training with an input
+/// error naming the cap and the count; a cap of exactly the world's alphabet trains.
+#[test]
+fn a_world_beyond_the_alphabet_cap_is_refused_naming_the_cap_and_the_count() {
+    let env = tiny(0.0);
+    let n = RewardAlphabet::of_model(&env, 1_000).unwrap().len();
+    assert!(n > 3, "{n}");
+    let specs = parse_all(&["o1", "o2"]);
+    let capped = |cap: usize| SfGpiConfig {
+        alphabet_cap: cap,
+        ..sf_cfg(2, 0.9)
+    };
+    let sf = capped(2);
+    let mut t = trainer(&env, &specs, &sf, &loop_cfg(1, &sf, 1.0));
+    let e = t.run(500, &mut |_| {}).unwrap_err();
+    let text = e.to_string();
+    assert!(matches!(e, Error::Input(_)), "{text}");
+    assert!(
+        text.contains("3 distinct reward vectors") && text.contains("cap of 2"),
+        "{text}"
+    );
+    let sf = capped(n);
+    let t = trained(&env, &specs, &sf, &loop_cfg(1, &sf, 1.0), 2_000);
+    assert_eq!(t.learner().sf().alphabet().len(), n);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// GPI's value of every action at every met observation is the best of the policies' own
+    /// values `ψ_k(s, a)·w` for any fingerprint `w` (of the whole alphabet, a prefix, or longer):
+    /// never below any of them, and equal to the largest (both to within 1e-5 of `max(1, |v|)`,
+    /// the rounding of `f32` sums in another order).
+    #[test]
+    fn gpi_values_are_the_best_policys_values(
+        w in prop::collection::vec(-2.0f32..2.0, 1..40),
+    ) {
+        let m = learned_model();
+        let (n_a, n_k) = (m.n_actions(), m.n_policies());
+        let mut out = vec![0.0; n_a];
+        let mut scratch = Vec::new();
+        for row in 0..m.n_observations() {
+            m.gpi_q(Some(row), &w, &mut out, &mut scratch);
+            for (a, &g) in out.iter().enumerate() {
+                let g = f64::from(g);
+                let own: Vec<f64> = (0..n_k).map(|k| dot(m, row, a, k, &w)).collect();
+                let best = own.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                let tol = 1e-5 * best.abs().max(1.0);
+                for (k, &v) in own.iter().enumerate() {
+                    prop_assert!(g >= v - tol, "row {}, action {}: GPI {} < policy {}'s {}", row, a, g, k, v);
+                }
+                prop_assert!((g - best).abs() <= tol, "row {}, action {}: GPI {} vs best {}", row, a, g, best);
+            }
+        }
+    }
+
+    /// Specs the rewriter calls equivalent have equal fingerprints in the agent's model (bit for
+    /// bit), equal to the exact fingerprint of `morl_env` on the same alphabet (the 12×12 world
+    /// with three objectives), and a policy's weights are its spec's fingerprint.
+    #[test]
+    fn equivalent_specs_have_equal_agent_fingerprints(seed in any::<u64>()) {
+        let env = NavEnv::new(GridMap::builtin(12).unwrap(), 3, ObsKind::OneHot).unwrap();
+        let alphabet = RewardAlphabet::of_model(&env, 1_000).unwrap();
+        let specs = spec_lang::generate_unique(&GeneratorConfig::new(3), 4, seed);
+        let mut m = SfModel::new(3, 4, env.obs_dim(), &specs, 1_000).unwrap();
+        for v in alphabet.vectors() {
+            m.symbol(v).unwrap();
+        }
+        for (i, spec) in specs.iter().enumerate() {
+            let want = m.fingerprint(&CompiledSpec::new(spec));
+            prop_assert_eq!(m.policy_weights(i), &want[..]);
+            let exact = fingerprint(&CompiledSpec::new(spec), &alphabet);
+            let widened: Vec<f64> = want.iter().map(|&x| f64::from(x)).collect();
+            prop_assert_eq!(&widened, &exact, "{}", spec);
+            let variants = spec_lang::equivalent_variants(spec, 6, seed ^ i as u64);
+            prop_assert!(!variants.is_empty(), "{}", spec);
+            for text in variants {
+                let v = CompiledSpec::new(&spec_lang::parse(&text).unwrap());
+                prop_assert_eq!(m.fingerprint(&v), want.clone(), "{} vs {}", spec, text);
+            }
+        }
+    }
+}
