@@ -300,9 +300,15 @@ fn sf_model(bytes: &[u8], env: &World) -> Result<SfModel> {
     let model = (m.n_objectives(), m.n_actions(), m.obs_dim());
     let world = (env.n_objectives(), env.n_actions(), env.obs_dim());
     if model != world {
+        let of = |(k, a, d): (usize, usize, usize)| {
+            format!("{k} objectives, {a} actions, observations of {d} values")
+        };
         return Err(bad(format!(
-            "the successor-feature model (objectives, actions, observation length) {model:?} \
-             does not fit its world's {world:?}"
+            "the successor-feature model was learned in another world ({}) and does not fit the \
+             file's world `{}` ({})",
+            of(model),
+            env.name(),
+            of(world)
         )));
     }
     Ok(m)
@@ -570,7 +576,10 @@ mod tests {
             "{e}"
         );
         let e = err(file_of("sf-gpi", "sf-gpi", sf_bytes(env.obs_dim() + 1)));
-        assert!(e.contains("does not fit"), "{e}");
+        assert!(
+            e.contains("another world") && e.contains("does not fit the file's world `nav-"),
+            "{e}"
+        );
         let e = err(file_of("sf-gpi", "sf-gpi", vec![1, 2, 3]));
         assert!(e.contains("cannot load the model"), "{e}");
     }
