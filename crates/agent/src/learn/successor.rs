@@ -33,6 +33,10 @@ pub struct SfGpiConfig {
     /// The share of episodes run under one of the policies' own specifications (drawn uniformly
     /// among them); the others run under a training specification drawn uniformly from all.
     pub policy_episodes: f64,
+    /// Whether the behaviour takes, at an observation met before, an action never taken there
+    /// before the greedy one, and breaks ties among greedy actions by the observation and step
+    /// (off: ties go to the lowest action).
+    pub try_untried: bool,
     /// The most distinct reward vectors the alphabet may hold; a world emitting more is refused.
     pub alphabet_cap: usize,
     /// The step size `α` of a TD update towards the expected target.
@@ -57,6 +61,7 @@ impl Default for SfGpiConfig {
         Self {
             policies: 50,
             policy_episodes: 0.5,
+            try_untried: false,
             alphabet_cap: 4096,
             step_size: 1.0,
             gamma: 0.95,

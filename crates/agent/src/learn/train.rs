@@ -725,7 +725,21 @@ impl Conditioning for SfGpi {
             .map(|(obs, c)| match sf.row(obs) {
                 Some(row) => {
                     sf.gpi_q(Some(row), w, &mut q, &mut self.scratch);
-                    crate::learn::successor::argmax(&q)
+                    if self.cfg.try_untried {
+                        // An action never taken here first, then a tie spread as at unmet
+                        // observations: a greedy step never pushes against one wall for good.
+                        let untried: Vec<usize> =
+                            (0..a).filter(|&x| sf.seen(row, x).1 == 0).collect();
+                        let best = q.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+                        let pool: Vec<usize> = if untried.is_empty() {
+                            (0..a).filter(|&x| q[x] == best).collect()
+                        } else {
+                            untried
+                        };
+                        pool[unmet_action(obs, c.actions.len(), pool.len())]
+                    } else {
+                        crate::learn::successor::argmax(&q)
+                    }
                 }
                 None => unmet_action(obs, c.actions.len(), a),
             })
