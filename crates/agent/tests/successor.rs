@@ -53,11 +53,7 @@ fn loop_cfg(seed: u64, sf: &SfGpiConfig, eps_end: f64) -> TrainConfig {
         eps_start: 1.0,
         eps_end,
         eps_decay_steps: 300,
-        gamma: sf.gamma,
-        batch_size: sf.batch_size,
-        n_step: sf.n_step,
-        update_every: sf.update_every,
-        ..TrainConfig::default()
+        ..sf.train_config(&TrainConfig::default())
     }
 }
 

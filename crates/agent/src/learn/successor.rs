@@ -51,9 +51,6 @@ pub struct SfGpiConfig {
     /// `train.eps_start`). The features are learned off-policy, so exploring more costs the
     /// answers nothing and finds more of the world (the ports' pickups).
     pub eps_end: f64,
-    /// The replay's window (the learner reads only each window's first pair; 1 keeps the
-    /// replay from building windows it does not read).
-    pub n_step: usize,
 }
 
 impl Default for SfGpiConfig {
@@ -68,14 +65,14 @@ impl Default for SfGpiConfig {
             batch_size: 32,
             update_every: 1,
             eps_end: 0.05,
-            n_step: 1,
         }
     }
 }
 
 impl SfGpiConfig {
     /// The loop settings of this agent's runs: `base` with this agent's discount, batch size,
-    /// update period, replay window and final exploration rate.
+    /// update period and final exploration rate, and one-step replay windows (the learner reads
+    /// only each window's first pair, so longer ones would be built for nothing).
     pub fn train_config(
         &self,
         base: &crate::learn::config::TrainConfig,
@@ -84,7 +81,7 @@ impl SfGpiConfig {
             gamma: self.gamma,
             batch_size: self.batch_size,
             update_every: self.update_every,
-            n_step: self.n_step,
+            n_step: 1,
             eps_end: self.eps_end,
             ..base.clone()
         }
@@ -121,9 +118,6 @@ impl SfGpiConfig {
         }
         if self.batch_size == 0 || self.update_every == 0 {
             return Err("batch_size and update_every must be at least 1".into());
-        }
-        if self.n_step == 0 {
-            return Err("n_step must be at least 1".into());
         }
         Ok(())
     }

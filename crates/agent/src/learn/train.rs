@@ -659,11 +659,6 @@ impl SfGpi {
     pub fn policies(&self) -> &[Spec] {
         &self.policies
     }
-
-    /// The settings.
-    pub fn config(&self) -> &SfGpiConfig {
-        &self.cfg
-    }
 }
 
 /// An action for an observation the learner never met: spread over the actions by the
@@ -728,15 +723,17 @@ impl Conditioning for SfGpi {
                     if self.cfg.try_untried {
                         // An action never taken here first, then a tie spread as at unmet
                         // observations: a greedy step never pushes against one wall for good.
-                        let untried: Vec<usize> =
-                            (0..a).filter(|&x| sf.seen(row, x).1 == 0).collect();
                         let best = q.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-                        let pool: Vec<usize> = if untried.is_empty() {
-                            (0..a).filter(|&x| q[x] == best).collect()
+                        let untried = |x: &usize| sf.seen(row, *x).1 == 0;
+                        let greedy = |x: &usize| q[*x] == best;
+                        let pick: &dyn Fn(&usize) -> bool = if (0..a).any(|x| untried(&x)) {
+                            &untried
                         } else {
-                            untried
+                            &greedy
                         };
-                        pool[unmet_action(obs, c.actions.len(), pool.len())]
+                        let n = (0..a).filter(pick).count();
+                        let i = unmet_action(obs, c.actions.len(), n);
+                        (0..a).filter(pick).nth(i).expect("i < n")
                     } else {
                         crate::learn::successor::argmax(&q)
                     }

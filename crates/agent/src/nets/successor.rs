@@ -152,11 +152,6 @@ impl SfModel {
         self.index.len()
     }
 
-    /// The number of feature values stored (every row's length together).
-    pub fn n_values(&self) -> usize {
-        self.psi.iter().map(Vec::len).sum()
-    }
-
     /// The symbol of a reward vector, added to the alphabet (and to every policy's fingerprint)
     /// if new.
     ///
