@@ -24,6 +24,7 @@ use crate::learn::config::TrainConfig;
 use crate::learn::train::{Conditioning, Logic, SfGpi};
 use crate::nets::model::LogicQ;
 use crate::nets::successor::SfModel;
+use crate::nets::successor_compact;
 use crate::{Error, Result};
 
 const MAGIC: &[u8; 8] = b"MORLAGNT";
@@ -296,7 +297,12 @@ fn world_of(meta: &AgentMeta, config: &TrainConfig) -> Result<World> {
 
 /// A successor-feature model's bytes, checked against the world it acts in.
 fn sf_model(bytes: &[u8], env: &World) -> Result<SfModel> {
-    let m = SfModel::from_bytes(bytes).map_err(|e| bad(format!("cannot load the model: {e}")))?;
+    let m = if successor_compact::is_compact(bytes) {
+        successor_compact::decode(bytes)
+    } else {
+        SfModel::from_bytes(bytes)
+    }
+    .map_err(|e| bad(format!("cannot load the model: {e}")))?;
     let model = (m.n_objectives(), m.n_actions(), m.obs_dim());
     let world = (env.n_objectives(), env.n_actions(), env.obs_dim());
     if model != world {
@@ -353,16 +359,29 @@ pub fn load_bytes(bytes: &[u8], device: &Device) -> Result<LoadedAgent> {
 /// The part of a checkpoint an agent needs to act and to be fine-tuned: its header (counters,
 /// configuration) and online model, without the target network, optimiser state, replay buffers
 /// and cached encodings that only an exact resume needs (about a quarter of the bytes). Loading
-/// it gives the same model; a fine-tuning run from it starts a fresh optimiser, as from any agent.
-pub fn slim(ck: &Checkpoint) -> Checkpoint {
-    Checkpoint {
+/// it gives the same logic model; a fine-tuning run from it starts a fresh optimiser, as from any
+/// agent. A successor-feature model is kept in its compact form (`nets::successor_compact`): its
+/// experience and greedy policies, its features rebuilt from them on loading (the exact
+/// evaluation of those policies on the counts, not the learned table itself).
+///
+/// # Errors
+/// [`Error::Checkpoint`] if a successor-feature checkpoint's model or configuration cannot be
+/// read.
+pub fn slim(ck: &Checkpoint) -> Result<Checkpoint> {
+    let model = if ck.header.kind == SfGpi::KIND && !successor_compact::is_compact(&ck.model) {
+        let m = SfModel::from_bytes(&ck.model)?;
+        successor_compact::encode(&m, ck.config()?.gamma as f32)?
+    } else {
+        ck.model.clone()
+    };
+    Ok(Checkpoint {
         header: ck.header.clone(),
-        model: ck.model.clone(),
+        model,
         target: Vec::new(),
         optimizer: Vec::new(),
         replays: None,
         encodings: Default::default(),
-    }
+    })
 }
 
 /// Loads an agent from the `bytes` read from `path` (or the error reading them); the caller does
@@ -494,7 +513,7 @@ mod tests {
     #[test]
     fn a_slim_agent_keeps_its_header_and_model_only() {
         let ck = small_checkpoint();
-        let s = slim(&ck);
+        let s = slim(&ck).unwrap();
         assert_eq!((&s.header, &s.model), (&ck.header, &ck.model));
         assert!(s.target.is_empty() && s.optimizer.is_empty() && s.replays.is_none());
         let bytes = to_bytes(&meta(), &s).unwrap();
@@ -528,7 +547,7 @@ mod tests {
             kind: kind.into(),
             ..meta()
         };
-        to_bytes(&m, &slim(&ck)).unwrap()
+        to_bytes(&m, &ck).unwrap()
     }
 
     /// A successor-feature model of `o1`'s policy, one observation met, in a world of
@@ -582,6 +601,46 @@ mod tests {
         );
         let e = err(file_of("sf-gpi", "sf-gpi", vec![1, 2, 3]));
         assert!(e.contains("cannot load the model"), "{e}");
+    }
+
+    /// `slim` keeps an sf-gpi model in its compact form, which loads as the same alphabet,
+    /// observations, policies and counts; a logic model is kept as it is.
+    #[test]
+    fn slim_keeps_a_successor_feature_model_compact() {
+        let device = Device::flex();
+        let env = world_of(&meta(), &TrainConfig::default()).unwrap();
+        let mut ck = small_checkpoint();
+        ck.header.kind = SfGpi::KIND.into();
+        let mut m = SfModel::from_bytes(&sf_bytes(env.obs_dim())).unwrap();
+        let (o, next) = (vec![0.5; env.obs_dim()], vec![0.25; env.obs_dim()]);
+        m.experience(&o, 1, &[1.0, 0.0], &next, false).unwrap();
+        m.experience(&next, 0, &[0.0, 1.0], &o, true).unwrap();
+        ck.model = m.to_bytes();
+        let slimmed = slim(&ck).unwrap();
+        assert!(successor_compact::is_compact(&slimmed.model));
+        let file = to_bytes(
+            &AgentMeta {
+                kind: SfGpi::KIND.into(),
+                ..meta()
+            },
+            &slimmed,
+        )
+        .unwrap();
+        let AgentModel::SfGpi(back) = load_bytes(&file, &device).unwrap().model else {
+            panic!("an sf-gpi model expected")
+        };
+        assert_eq!(back.alphabet().rows(), m.alphabet().rows());
+        assert_eq!(back.observations(), m.observations());
+        assert_eq!(back.policy_specs(), m.policy_specs());
+        for row in 0..m.n_observations() {
+            for a in 0..m.n_actions() {
+                assert_eq!(back.seen(row, a), m.seen(row, a));
+            }
+        }
+        assert_eq!(
+            slim(&small_checkpoint()).unwrap().model,
+            small_checkpoint().model
+        );
     }
 
     proptest::proptest! {

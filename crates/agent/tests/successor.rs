@@ -10,6 +10,7 @@ use agent::learn::config::TrainConfig;
 use agent::learn::successor::SfGpiConfig;
 use agent::learn::train::{Linear, SfGpi, SfGpiTrainer, Trainer};
 use agent::nets::successor::SfModel;
+use agent::nets::successor_compact;
 use burn::tensor::Device;
 use morl_env::{DiscountedModel, GridMap, MoEnv, NavEnv, ObsKind, RewardAlphabet, fingerprint};
 use proptest::prelude::*;
@@ -183,12 +184,11 @@ fn tiny_trained(slip: f64, steps: usize) -> (NavEnv, SfGpiTrainer<NavEnv>) {
 /// Returns how many choices were clear and how many `(policy, s, a)` had their features compared.
 fn check_against_the_exact_solution(
     env: &NavEnv,
-    t: &SfGpiTrainer<NavEnv>,
+    specs: &[Spec],
+    learned: &SfModel,
     q_tol: f64,
     psi_tol: f64,
 ) -> (usize, usize) {
-    let specs = t.conditioning().policies();
-    let learned = t.learner().sf();
     let exact = DiscountedModel::new(env, 64).unwrap();
     let alphabet = exact.alphabet();
     assert_eq!(
@@ -289,7 +289,13 @@ fn check_against_the_exact_solution(
 #[test]
 fn learned_features_converge_to_the_exact_ones_on_a_tiny_world() {
     let (env, t) = tiny_trained(0.0, 6_000);
-    let (decided, compared) = check_against_the_exact_solution(&env, &t, 1e-3, 1e-3);
+    let (decided, compared) = check_against_the_exact_solution(
+        &env,
+        t.conditioning().policies(),
+        t.learner().sf(),
+        1e-3,
+        1e-3,
+    );
     let all = TINY_SPECS.len() * env.n_cells();
     assert!(2 * decided > all, "{decided} clear choices of {all}");
     assert!(
@@ -308,9 +314,66 @@ fn learned_features_converge_to_the_exact_ones_on_a_tiny_world() {
 #[test]
 fn learned_values_converge_to_the_exact_ones_on_a_slippery_tiny_world() {
     let (env, t) = tiny_trained(0.1, 100_000);
-    let (decided, _) = check_against_the_exact_solution(&env, &t, 0.15, 0.15);
+    let (decided, _) = check_against_the_exact_solution(
+        &env,
+        t.conditioning().policies(),
+        t.learner().sf(),
+        0.15,
+        0.15,
+    );
     let all = TINY_SPECS.len() * env.n_cells();
     assert!(2 * decided > all, "{decided} clear choices of {all}");
+}
+
+/// An agent file's compact form of a learned model (its counted outcomes and greedy policies,
+/// `nets::successor_compact`) rebuilds features that pass the same checks against the exact
+/// solution as the learned ones, in the deterministic world and the slippery one; it is a small
+/// fraction of the full model's bytes.
+#[test]
+fn compact_models_rebuild_features_that_match_the_exact_solution() {
+    for (slip, steps, tol) in [(0.0, 6_000, 1e-3), (0.1, 100_000, 0.15)] {
+        let (env, t) = tiny_trained(slip, steps);
+        let full = t.learner().sf();
+        let bytes = successor_compact::encode(full, 0.9).unwrap();
+        assert!(bytes.len() * 4 < full.to_bytes().len());
+        let back = successor_compact::decode(&bytes).unwrap();
+        let (decided, _) =
+            check_against_the_exact_solution(&env, t.conditioning().policies(), &back, tol, tol);
+        let all = TINY_SPECS.len() * env.n_cells();
+        assert!(2 * decided > all, "{decided} clear choices of {all}");
+    }
+}
+
+/// The behaviour tries every action at an observation before repeating one (`try_untried`, on by
+/// default): with no exploration at all (ε = 0), every observation met more than `A` times as
+/// the start of a step has every action experienced. Off, greedy steps repeat an action there
+/// for good, and some observation is left with an action never taken.
+#[test]
+fn untried_actions_are_taken_first() {
+    let env = nav5();
+    let untried_after_visits = |try_untried: bool| {
+        let sf = SfGpiConfig {
+            try_untried,
+            ..sf_cfg(4, 0.95)
+        };
+        let cfg = TrainConfig {
+            eps_start: 0.0,
+            eps_end: 0.0,
+            ..loop_cfg(7, &sf, 0.0)
+        };
+        let t = trained(&env, &nav5_specs(), &sf, &cfg, 1_500);
+        let m = t.learner().sf();
+        let a = m.n_actions();
+        (0..m.n_observations())
+            .filter(|&row| {
+                let visits: u32 = (0..a).map(|x| m.seen(row, x).1).sum();
+                visits as usize > a && (0..a).any(|x| m.seen(row, x).1 == 0)
+            })
+            .count()
+    };
+    assert!(SfGpiConfig::default().try_untried);
+    assert_eq!(untried_after_visits(true), 0);
+    assert!(untried_after_visits(false) > 0);
 }
 
 /// Policy `k`'s own values stay its features' values under its fingerprint: after a long run

@@ -631,8 +631,23 @@ fn sf_gpi_agents_answer_on_grids_and_ports_and_refuse_what_only_logic_agents_hav
         "agents", "export", &sf, "--name", "sf", "--specs", "2", "--to", &ship,
     ]);
     ok(&["agents", "check", "--dir", &ship]);
+    // The exported file is the compact form (experience and greedy policies, features rebuilt
+    // on loading): smaller, and it answers as agents.json records.
     let shipped = format!("{ship}/sf.ckpt");
-    assert_eq!(query(&shipped, spec), query(&sf, spec));
+    let size = |p: &str| std::fs::metadata(p).unwrap().len();
+    assert!(
+        size(&shipped) * 4 < size(&sf),
+        "{} vs {}",
+        size(&shipped),
+        size(&sf)
+    );
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(format!("{ship}/agents.json")).unwrap())
+            .unwrap();
+    let recorded = &manifest["agents"][0]["test_specs"][0];
+    let q = query(&shipped, recorded["spec"].as_str().unwrap());
+    assert_eq!(q["normalised"], recorded["normalised"]);
+    assert_eq!(keys(&q), keys(&query(&sf, spec)));
     // Encodings and fine-tuning need a logic agent: exit 2 naming the file and its kind.
     let err = input_error(&["encodings", "--quick", "--agent", &sf, "--out", &s("enc")]);
     assert!(

@@ -58,7 +58,7 @@ impl Default for SfGpiConfig {
         Self {
             policies: 50,
             policy_episodes: 0.5,
-            try_untried: false,
+            try_untried: true,
             alphabet_cap: 4096,
             step_size: 1.0,
             gamma: 0.95,

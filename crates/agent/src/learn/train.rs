@@ -677,9 +677,15 @@ impl Conditioning for SfGpi {
     type Learner = SfLearner;
     const KIND: &'static str = "sf-gpi";
 
-    fn init(&self, _: &TrainConfig, obs: usize, actions: usize, _: &Device, _: u64) -> SfLearner {
-        SfLearner::new(&self.cfg, &self.policies, self.n_objectives, actions, obs)
-            .expect("checked by SfGpi::new")
+    /// The features' discount is the loop's (`SfGpiConfig::train_config` sets it from the
+    /// agent's `gamma`), so that a checkpoint's configuration states it.
+    fn init(&self, cfg: &TrainConfig, obs: usize, actions: usize, _: &Device, _: u64) -> SfLearner {
+        let sf = SfGpiConfig {
+            gamma: cfg.gamma,
+            ..self.cfg.clone()
+        };
+        SfLearner::new(&sf, &self.policies, self.n_objectives, actions, obs)
+            .expect("checked by SfGpi::new and the loop's configuration")
     }
     fn scoring(&self) -> Scoring<'_> {
         Scoring::Specs(&self.set)

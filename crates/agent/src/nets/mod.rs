@@ -7,3 +7,4 @@ pub mod model;
 pub mod qnet;
 pub(crate) mod simd;
 pub mod successor;
+pub mod successor_compact;

@@ -254,6 +254,45 @@ impl SfModel {
         Ok(())
     }
 
+    /// The observations met, row-major `[N × obs_dim]`, in row order.
+    pub fn observations(&self) -> &[f32] {
+        &self.obs
+    }
+
+    /// Replaces the counted outcomes, `[N × A]` lists (a compact model's, see
+    /// `nets::successor_compact`), and their totals.
+    pub(crate) fn set_outcomes(&mut self, outcomes: Vec<Vec<SeenOutcome>>) {
+        debug_assert_eq!(outcomes.len(), self.outcomes.len());
+        // Each list's counts sum within 32 bits (checked by the compact reader).
+        self.totals = outcomes
+            .iter()
+            .map(|l| l.iter().fold(0u32, |t, o| t.saturating_add(o.count)))
+            .collect();
+        self.outcomes = outcomes;
+    }
+
+    /// Replaces every row's features, `[N][d × A × K]` over the whole alphabet, and sets the
+    /// own values to `ψ_k · w_k` from them.
+    pub(crate) fn set_features(&mut self, psi: Vec<Vec<f32>>) {
+        let (k, a) = (self.n_policies(), self.n_actions);
+        debug_assert_eq!(psi.len(), self.psi.len());
+        for (row, features) in psi.iter().enumerate() {
+            let q = &mut self.q[row * k * a..(row + 1) * k * a];
+            q.fill(0.0);
+            for (block, wj) in features
+                .chunks_exact(k * a)
+                .zip(self.weights_t.chunks_exact(k))
+            {
+                for (act, per_policy) in block.chunks_exact(k).enumerate() {
+                    for (p, (&f, &w)) in per_policy.iter().zip(wj).enumerate() {
+                        q[p * a + act] += f * w;
+                    }
+                }
+            }
+        }
+        self.psi = psi;
+    }
+
     /// Mutable access (tests): the features (grown to the whole alphabet) and the own values of
     /// a row.
     #[cfg(test)]

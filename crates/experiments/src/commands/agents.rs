@@ -252,12 +252,12 @@ fn list() -> CmdResult {
     );
     for e in &m.agents {
         println!(
-            "{:<20} {:<20} {:>4} {:>8} {:>8.1}M {:>9}",
+            "{:<20} {:<20} {:>4} {:>8} {:>9} {:>9}",
             e.name,
             e.env,
             e.objectives,
             e.steps,
-            e.bytes as f64 / 1e6,
+            size_text(e.bytes),
             e.test_mean.map_or("-".into(), |v| format!("{v:.3}"))
         );
     }
@@ -304,16 +304,20 @@ fn export(a: ExportArgs) -> CmdResult {
     }
     let (device, _) = backend::device().map_err(Failure::other)?;
     let path = agentfile::resolve(&a.agent)?;
-    let q = QueryAgent::new(agentfile::load_any(&path, &device)?, device)?;
-    let ag = q.agent();
+    // Checked as any agent file first (its errors name the file), then slimmed; the scores are
+    // those of the agent as written (a successor-feature model is rebuilt from its compact form).
+    agentfile::load_any(&path, &device)?;
     let bytes = std::fs::read(&path)
         .map_err(|e| Failure::input(format!("error: cannot read {}: {e}", path.display())))?;
     let (meta, ck) = agent::agentfile::from_bytes(&bytes)?;
+    let written = agent::agentfile::to_bytes(&meta, &agent::agentfile::slim(&ck)?)?;
+    let q = QueryAgent::new(agent::agentfile::load_bytes(&written, &device)?, device)?;
+    let ag = q.agent();
     let (_, test) = specs::load_spec_set(ag.meta.objectives, a.constant_steps)?;
     let specs: Vec<Spec> = test.into_iter().take(a.specs).collect();
     let scores = score(&q, &specs)?;
     std::fs::create_dir_all(&dir).map_err(|e| files::io_failure("create", &dir, &e))?;
-    agentfile::save(&out, &meta, &agent::agentfile::slim(&ck))?;
+    files::write_file(&out, &written)?;
     let size = std::fs::metadata(&out).map(|m| m.len()).unwrap_or(0);
     let entry = Entry {
         name: a.name.clone(),
@@ -333,8 +337,18 @@ fn export(a: ExportArgs) -> CmdResult {
     let manifest = manifest_path(&dir);
     files::write_json(&manifest, &m)
         .map_err(|e| Failure::other(format!("cannot write {}: {e}", manifest.display())))?;
-    println!("wrote {} ({:.1} MB)", out.display(), size as f64 / 1e6);
+    println!("wrote {} ({})", out.display(), size_text(size));
     Ok(())
+}
+
+/// A file size in words: megabytes to one decimal, or kilobytes below one megabyte (a compact
+/// successor-feature agent is a few kilobytes).
+fn size_text(bytes: u64) -> String {
+    if bytes >= 1_000_000 {
+        format!("{:.1} MB", bytes as f64 / 1e6)
+    } else {
+        format!("{:.0} kB", bytes as f64 / 1e3)
+    }
 }
 
 /// `assets/agents/` of the checkout the current directory is in: the nearest folder upwards
