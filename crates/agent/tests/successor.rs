@@ -466,6 +466,69 @@ fn an_sf_gpi_run_resumes_bit_for_bit() {
     assert!(matches!(e, Error::Checkpoint(_)), "{e}");
 }
 
+/// A warm start gains the spec as one more policy and keeps the rest: before training, every
+/// other policy's features and own values and every count are the loaded model's, the new
+/// policy's features and values zero; training on the spec learns its values from the counts
+/// and new experience; the warm run resumes bit for bit; a spec beyond the world's objectives
+/// is refused.
+#[test]
+fn a_warm_start_adds_the_spec_as_one_more_policy() {
+    let env = nav5();
+    let base = learned_model();
+    let spec = spec_lang::parse("o2 >= .5 & !o1").unwrap();
+    let m = base.with_policy(&spec).unwrap();
+    let (k, a) = (base.n_policies(), base.n_actions());
+    assert_eq!(m.n_policies(), k + 1);
+    assert_eq!(m.policy_specs()[k], spec);
+    for row in 0..base.n_observations() {
+        for j in 0..base.alphabet().len() {
+            for x in 0..a {
+                for p in 0..k {
+                    assert_eq!(
+                        feature(&m, row, j, x, p).to_bits(),
+                        feature(base, row, j, x, p).to_bits()
+                    );
+                }
+                assert_eq!(feature(&m, row, j, x, k), 0.0);
+            }
+        }
+        for x in 0..a {
+            assert_eq!(m.seen(row, x), base.seen(row, x));
+            assert_eq!(m.own_q(row)[k * a + x], 0.0);
+            for p in 0..k {
+                assert_eq!(m.own_q(row)[p * a + x], base.own_q(row)[p * a + x]);
+            }
+        }
+    }
+    let sf = sf_cfg(4, 0.95);
+    let cfg = loop_cfg(9, &sf, 0.05);
+    let dev = Device::flex();
+    let warm = |steps: usize| {
+        let mut t = Trainer::warm_start_sf(base, &env, &spec, &cfg, &sf, &dev).unwrap();
+        t.run(steps, &mut |_| {}).unwrap();
+        t
+    };
+    let full = warm(500);
+    let learned = full.learner().sf();
+    assert_eq!(learned.n_policies(), k + 1);
+    let valued = (0..learned.n_observations())
+        .filter(|&row| learned.own_q(row)[k * a..].iter().any(|&q| q != 0.0))
+        .count();
+    assert!(
+        2 * valued > learned.n_observations(),
+        "the new policy learned values at {valued} of {} observations",
+        learned.n_observations()
+    );
+    let first = warm(300);
+    let ck = Checkpoint::from_bytes(&first.checkpoint(true).unwrap().to_bytes().unwrap()).unwrap();
+    let cond = SfGpi::warm(&spec, first.conditioning().policies(), 2, &sf).unwrap();
+    let mut resumed = Trainer::resume(&env, cond, &ck, &dev).unwrap();
+    resumed.run(200, &mut |_| {}).unwrap();
+    assert!(resumed.learner().sf().to_bytes() == full.learner().sf().to_bytes());
+    let beyond = spec_lang::parse("o3").unwrap();
+    assert!(base.with_policy(&beyond).is_err());
+}
+
 /// A world emitting more distinct reward vectors than `alphabet_cap` stops training with an input
 /// error naming the cap and the count; a cap of exactly the world's alphabet trains.
 #[test]

@@ -100,8 +100,9 @@ experiments! {
     /// Zero-shot generalisation: logic agents (with / without curriculum) on unseen specs vs
     /// single-spec DQN baselines (the paper's left plot). The main job.
     ZeroShot => commands::zero_shot::ZeroShot,
-    /// Warm start: the curriculum agent fine-tuned on single test specs vs baselines from scratch
-    /// (the paper's middle plot).
+    /// Warm start: the curriculum agent fine-tuned on single test specs (or a `--from` sf-gpi
+    /// agent given each spec as one more policy) vs baselines from scratch (the paper's middle
+    /// plot).
     WarmStart => commands::compare::WarmStart,
     /// The logic agent vs a linear Dirichlet-weights agent on the conjunctions of soft objectives,
     /// each scored by both scalarisations (the paper's right plot).

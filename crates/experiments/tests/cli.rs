@@ -648,7 +648,7 @@ fn sf_gpi_agents_answer_on_grids_and_ports_and_refuse_what_only_logic_agents_hav
     let q = query(&shipped, recorded["spec"].as_str().unwrap());
     assert_eq!(q["normalised"], recorded["normalised"]);
     assert_eq!(keys(&q), keys(&query(&sf, spec)));
-    // Encodings and fine-tuning need a logic agent: exit 2 naming the file and its kind.
+    // Encodings need a logic agent: exit 2 naming the file and its kind.
     let err = input_error(&["encodings", "--quick", "--agent", &sf, "--out", &s("enc")]);
     assert!(
         err.contains(&format!(
@@ -660,11 +660,23 @@ fn sf_gpi_agents_answer_on_grids_and_ports_and_refuse_what_only_logic_agents_hav
         !dir.join("enc").exists(),
         "refused before the run folder is made"
     );
-    let err = input_error(&["warm-start", "--quick", "--from", &sf, "--out", &s("ws")]);
-    assert!(
-        err.contains("needs a logic agent") && err.contains(&sf),
-        "{err}"
-    );
+    // A warm start from it (the spec as one more policy) beside the baselines, from the shipped
+    // compact file too.
+    for (from, out) in [(&sf, "ws"), (&shipped, "ws-shipped")] {
+        ok(&["warm-start", "--quick", "--from", from, "--out", &s(out)]);
+        let summary: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.join(out).join("summary.json")).unwrap(),
+        )
+        .unwrap();
+        let agents: Vec<&str> = summary["agents"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|a| a["agent"].as_str().unwrap())
+            .collect();
+        assert_eq!(agents, ["warm start", "baseline"], "{summary}");
+        assert_figure(&dir.join(out), "warm-start-normalised");
+    }
     // `policies` draws an agent of any kind.
     ok(&["policies", "--quick", "--agent", &sf, "--out", &s("pol")]);
     assert_figure(&dir.join("pol"), "policies");

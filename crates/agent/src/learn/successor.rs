@@ -154,6 +154,20 @@ impl SfLearner {
         })
     }
 
+    /// A learner continuing `model` (a warm start's) with `cfg`'s step size and discount.
+    ///
+    /// # Errors
+    /// [`Error::Config`] for settings out of range.
+    pub fn from_model(model: SfModel, cfg: &SfGpiConfig) -> Result<Self> {
+        cfg.validate().map_err(Error::Config)?;
+        Ok(Self {
+            model,
+            step_size: cfg.step_size as f32,
+            gamma: cfg.gamma as f32,
+            last_q: None,
+        })
+    }
+
     /// The model being learned (no copy).
     pub fn sf(&self) -> &SfModel {
         &self.model

@@ -41,6 +41,7 @@ use crate::nets::model::HostBatched;
 use crate::nets::model::{
     BatchedQ, BatchedQConfig, LogicQ, PlainQ, PlainQConfig, WeightQ, WeightQConfig,
 };
+use crate::nets::successor::SfModel;
 use crate::{Error, Result};
 
 /// What a trainer reports to its hook after every environment step.
@@ -659,6 +660,33 @@ impl SfGpi {
     pub fn policies(&self) -> &[Spec] {
         &self.policies
     }
+
+    /// A warm start's conditioning: every episode under `spec`, acting by GPI over `policies`
+    /// (an existing model's, `spec`'s own last), in a world of `n_objectives` objectives.
+    ///
+    /// # Errors
+    /// [`Error::Config`] with settings out of range.
+    pub fn warm(
+        spec: &Spec,
+        policies: &[Spec],
+        n_objectives: usize,
+        cfg: &SfGpiConfig,
+    ) -> Result<Self> {
+        let cfg = SfGpiConfig {
+            policies: policies.len(),
+            policy_episodes: 0.0,
+            ..cfg.clone()
+        };
+        cfg.validate().map_err(Error::Config)?;
+        Ok(Self {
+            set: SpecSet::new(std::slice::from_ref(spec)),
+            policies: policies.to_vec(),
+            n_objectives,
+            cfg,
+            fingerprint: None,
+            scratch: Vec::new(),
+        })
+    }
 }
 
 /// An action for an observation the learner never met: spread over the actions by the
@@ -1263,6 +1291,43 @@ impl<E: MoEnv + Clone, C: Conditioning> Trainer<E, C> {
             .restore_caches(&ck.encodings, &mut t.learner, device)?;
         t.acting = None;
         Ok(())
+    }
+}
+
+impl<E: MoEnv + Clone> Trainer<E, SfGpi> {
+    /// Warm start of a successor-feature agent on `spec`: the model gains `spec` as one more
+    /// policy (`SfModel::with_policy`), and every episode runs under `spec`, acting by GPI over
+    /// all the policies, while every policy's features keep learning from the counts (the
+    /// model's and the new experience). `cfg` is the loop's (its `gamma` the features' discount,
+    /// as `SfGpiConfig::train_config` makes it), `sf` the agent's other settings.
+    ///
+    /// # Errors
+    /// As [`Trainer::with_learner`]; [`Error::Input`] if `spec` reads an objective the world
+    /// lacks or the model was learned in another world.
+    pub fn warm_start_sf(
+        model: &SfModel,
+        env: &E,
+        spec: &Spec,
+        cfg: &TrainConfig,
+        sf: &SfGpiConfig,
+        device: &Device,
+    ) -> Result<Self> {
+        let fits = (model.n_objectives(), model.n_actions(), model.obs_dim())
+            == (env.n_objectives(), env.n_actions(), env.obs_dim());
+        if !fits {
+            return Err(Error::Input(format!(
+                "the successor-feature model was learned in another world than `{}`",
+                env.name()
+            )));
+        }
+        let model = model.with_policy(spec)?;
+        let sf = SfGpiConfig {
+            gamma: cfg.gamma,
+            ..sf.clone()
+        };
+        let cond = SfGpi::warm(spec, model.policy_specs(), env.n_objectives(), &sf)?;
+        let learner = SfLearner::from_model(model, &sf)?;
+        Self::with_learner(env, cond, cfg, device, learner)
     }
 }
 

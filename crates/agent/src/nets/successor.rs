@@ -254,6 +254,44 @@ impl SfModel {
         Ok(())
     }
 
+    /// This model with one more policy, greedy for `spec`, after the others (a warm start's):
+    /// the alphabet, the observations, the counted outcomes and every other policy's features
+    /// and values unchanged, the new policy's features and values zero, to be learned from the
+    /// counts and new experience.
+    ///
+    /// # Errors
+    /// [`Error::Input`] if `spec` reads an objective the world lacks.
+    pub fn with_policy(&self, spec: &Spec) -> Result<SfModel> {
+        let compiled = CompiledSpec::new(spec);
+        if compiled.max_objective() > self.n_objectives() {
+            return Err(Error::Input(format!(
+                "policy spec `{spec}` uses an objective beyond the environment's {}",
+                self.n_objectives()
+            )));
+        }
+        let (k, a) = (self.n_policies(), self.n_actions);
+        let w = self.fingerprint(&compiled);
+        // Every `[K]` block (per symbol and action, per row and action) gains one entry.
+        let grow = |v: &[f32], block: usize, new: &[f32]| -> Vec<f32> {
+            v.chunks_exact(block)
+                .zip(new.iter().cycle())
+                .flat_map(|(c, &x)| c.iter().copied().chain(std::iter::once(x)))
+                .collect()
+        };
+        let mut m = self.clone();
+        m.weights_t = grow(&self.weights_t, k, &w);
+        m.weights.push(w);
+        m.policy_specs.push(spec.clone());
+        m.compiled.push(compiled);
+        m.psi = self.psi.iter().map(|p| grow(p, k, &[0.0])).collect();
+        m.q = self
+            .q
+            .chunks_exact(k * a)
+            .flat_map(|row| row.iter().copied().chain(std::iter::repeat_n(0.0, a)))
+            .collect();
+        Ok(m)
+    }
+
     /// The observations met, row-major `[N × obs_dim]`, in row order.
     pub fn observations(&self) -> &[f32] {
         &self.obs
@@ -388,26 +426,26 @@ impl SfModel {
     /// [`Error::Checkpoint`] if the bytes are not such a model.
     pub fn from_bytes(bytes: &[u8]) -> Result<Self> {
         let bad = |what: &str| Error::Checkpoint(format!("successor-feature model: {what}"));
-        let mut r = Reader { bytes, at: 0 };
+        let mut r = Reader::new(bytes);
         if r.take(8).ok_or_else(|| bad("truncated"))? != MAGIC {
             return Err(bad("not a successor-feature model (bad magic)"));
         }
-        let mut num = || r_num(&mut r).ok_or_else(|| bad("truncated"));
+        let mut num = || r.num().ok_or_else(|| bad("truncated"));
         let (k_obj, n_actions, obs_dim, cap, n_pol) = (num()?, num()?, num()?, num()?, num()?);
         let mut specs = Vec::with_capacity(n_pol.min(1 << 16));
         for _ in 0..n_pol {
-            let len = r_num(&mut r).ok_or_else(|| bad("truncated"))?;
+            let len = r.num().ok_or_else(|| bad("truncated"))?;
             let text = r.take(len).ok_or_else(|| bad("truncated"))?;
             let text = std::str::from_utf8(text).map_err(|_| bad("a policy spec is not UTF-8"))?;
             specs.push(spec_lang::parse(text).map_err(|e| bad(&format!("policy spec: {e}")))?);
         }
         let mut m = SfModel::new(k_obj, n_actions, obs_dim, &specs, cap)
             .map_err(|e| bad(&e.to_string()))?;
-        let alphabet = r_floats(&mut r).ok_or_else(|| bad("truncated"))?;
+        let alphabet = r.floats().ok_or_else(|| bad("truncated"))?;
         for v in alphabet.chunks_exact(k_obj.max(1)) {
             m.symbol(v).map_err(|e| bad(&e.to_string()))?;
         }
-        let obs = r_floats(&mut r).ok_or_else(|| bad("truncated"))?;
+        let obs = r.floats().ok_or_else(|| bad("truncated"))?;
         if obs_dim == 0 || !obs.len().is_multiple_of(obs_dim) {
             return Err(bad("observation rows do not fit the observation length"));
         }
@@ -416,20 +454,20 @@ impl SfModel {
         }
         let ka = n_pol * n_actions;
         for i in 0..m.index.len() {
-            let p = r_floats(&mut r).ok_or_else(|| bad("truncated"))?;
+            let p = r.floats().ok_or_else(|| bad("truncated"))?;
             if !p.len().is_multiple_of(ka.max(1)) || p.len() > m.alphabet.len() * ka {
                 return Err(bad("a feature row does not fit the alphabet"));
             }
             m.psi[i] = p;
         }
-        let q = r_floats(&mut r).ok_or_else(|| bad("truncated"))?;
+        let q = r.floats().ok_or_else(|| bad("truncated"))?;
         if q.len() != m.q.len() {
             return Err(bad("own values do not fit"));
         }
         m.q = q;
         let (rows, symbols) = (m.index.len() as u32, m.alphabet.len() as u32);
         for (list, total) in m.outcomes.iter_mut().zip(m.totals.iter_mut()) {
-            let n = r_num(&mut r).ok_or_else(|| bad("truncated"))?;
+            let n = r.num().ok_or_else(|| bad("truncated"))?;
             for _ in 0..n {
                 let mut x = [0u32; 3];
                 for v in &mut x {
@@ -448,7 +486,7 @@ impl SfModel {
                 *total = total.saturating_add(count);
             }
         }
-        if r.at != bytes.len() {
+        if r.remaining() != 0 {
             return Err(bad("trailing bytes"));
         }
         Ok(m)
@@ -462,33 +500,46 @@ fn full(e: AlphabetFull) -> Error {
     ))
 }
 
-struct Reader<'a> {
+/// Little-endian fields read in order from bytes (the model formats' reader); `None` past the
+/// end.
+pub(crate) struct Reader<'a> {
     bytes: &'a [u8],
     at: usize,
 }
 
 impl<'a> Reader<'a> {
-    fn take(&mut self, n: usize) -> Option<&'a [u8]> {
+    pub(crate) fn new(bytes: &'a [u8]) -> Self {
+        Self { bytes, at: 0 }
+    }
+
+    /// The next `n` bytes.
+    pub(crate) fn take(&mut self, n: usize) -> Option<&'a [u8]> {
         let end = self.at.checked_add(n)?;
         let out = self.bytes.get(self.at..end)?;
         self.at = end;
         Some(out)
     }
-}
 
-fn r_num(r: &mut Reader<'_>) -> Option<usize> {
-    let b = r.take(8)?;
-    usize::try_from(u64::from_le_bytes(b.try_into().ok()?)).ok()
-}
+    /// A `u64` length or count.
+    pub(crate) fn num(&mut self) -> Option<usize> {
+        usize::try_from(u64::from_le_bytes(self.take(8)?.try_into().ok()?)).ok()
+    }
 
-fn r_floats(r: &mut Reader<'_>) -> Option<Vec<f32>> {
-    let n = r_num(r)?;
-    let b = r.take(n.checked_mul(4)?)?;
-    Some(
-        b.chunks_exact(4)
-            .map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes")))
-            .collect(),
-    )
+    /// A length, then that many `f32`s.
+    pub(crate) fn floats(&mut self) -> Option<Vec<f32>> {
+        let n = self.num()?;
+        let b = self.take(n.checked_mul(4)?)?;
+        Some(
+            b.chunks_exact(4)
+                .map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes")))
+                .collect(),
+        )
+    }
+
+    /// The bytes not read yet.
+    pub(crate) fn remaining(&self) -> usize {
+        self.bytes.len() - self.at
+    }
 }
 
 #[cfg(test)]

@@ -22,7 +22,7 @@ use std::io::{Read, Write};
 
 use spec_lang::Spec;
 
-use crate::nets::successor::{SeenOutcome, SfModel};
+use crate::nets::successor::{Reader, SeenOutcome, SfModel};
 use crate::{Error, Result};
 
 /// The magic of [`encode`].
@@ -121,7 +121,7 @@ pub fn decode(bytes: &[u8]) -> Result<SfModel> {
     flate2::read::DeflateDecoder::new(&bytes[MAGIC.len()..])
         .read_to_end(&mut body)
         .map_err(|e| bad(&format!("cannot inflate: {e}")))?;
-    let mut r = Reader(&body);
+    let mut r = Reader::new(&body);
     let t = || bad("truncated");
     let mut head = [0usize; 5];
     for h in &mut head {
@@ -174,7 +174,7 @@ pub fn decode(bytes: &[u8]) -> Result<SfModel> {
     if n != obs.len() / obs_dim {
         return Err(bad("an observation is stored twice"));
     }
-    if r.0.len() / 2 < n * n_pol {
+    if r.remaining() / 2 < n * n_pol {
         return Err(t());
     }
     let mut greedy = vec![0usize; n * n_pol];
@@ -188,7 +188,7 @@ pub fn decode(bytes: &[u8]) -> Result<SfModel> {
     let mut outcomes: Vec<Vec<SeenOutcome>> = Vec::with_capacity(n * n_act);
     for _ in 0..n * n_act {
         let len = r.num().ok_or_else(t)?;
-        let mut list = Vec::with_capacity(len.min(r.0.len() / 12));
+        let mut list = Vec::with_capacity(len.min(r.remaining() / 12));
         for _ in 0..len {
             let mut x = [0u32; 3];
             for v in &mut x {
@@ -212,7 +212,7 @@ pub fn decode(bytes: &[u8]) -> Result<SfModel> {
         }
         outcomes.push(list);
     }
-    if !r.0.is_empty() {
+    if r.remaining() != 0 {
         return Err(bad("trailing bytes"));
     }
     m.set_outcomes(outcomes);
@@ -335,28 +335,6 @@ fn l1_distance(a: &[f32], b: &[f32]) -> f32 {
         }
     }
     lanes.iter().sum::<f32>() + tail
-}
-
-struct Reader<'a>(&'a [u8]);
-
-impl<'a> Reader<'a> {
-    fn take(&mut self, n: usize) -> Option<&'a [u8]> {
-        let (head, rest) = (self.0.get(..n)?, self.0.get(n..)?);
-        self.0 = rest;
-        Some(head)
-    }
-    fn num(&mut self) -> Option<usize> {
-        usize::try_from(u64::from_le_bytes(self.take(8)?.try_into().ok()?)).ok()
-    }
-    fn floats(&mut self) -> Option<Vec<f32>> {
-        let n = self.num()?;
-        let b = self.take(n.checked_mul(4)?)?;
-        Some(
-            b.chunks_exact(4)
-                .map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes")))
-                .collect(),
-        )
-    }
 }
 
 #[cfg(test)]

@@ -6,6 +6,7 @@ use std::time::Instant;
 
 use agent::learn::config::TrainConfig;
 
+use agent::learn::successor::SfGpiConfig;
 use agent::learn::train::{self, LinearTrainer, Logic, LogicTrainer, Trainer};
 use agent::score::scoring::Scorer;
 use burn::tensor::Device;
@@ -16,7 +17,7 @@ use serde_json::json;
 use spec_lang::Spec;
 
 use crate::figures::runs;
-use crate::inputs::agentfile::{self, AgentMeta, LoadedAgent};
+use crate::inputs::agentfile::{self, AgentMeta, AgentModel, AnyAgent};
 use crate::inputs::specs;
 use crate::results::metrics::{self, Row, rows_of};
 use crate::results::stats::{self, print_summary};
@@ -180,7 +181,9 @@ impl ExperimentConfig for WarmStartConfig {
 /// `warm-start`'s own flags.
 #[derive(Args, Debug)]
 pub struct WarmStartArgs {
-    /// The curriculum agent to fine-tune (a `.ckpt`); without it, one is pretrained first.
+    /// The agent to start from (a `.ckpt`: a logic agent is fine-tuned on each spec, an sf-gpi
+    /// agent gains each spec as one more policy); without it, a curriculum agent is pretrained
+    /// first.
     #[arg(long)]
     pub from: Option<PathBuf>,
     /// Number of test specs.
@@ -245,13 +248,13 @@ fn warm_agents(
     device: &Device,
     threads: usize,
     bars: &Bars,
-    given: Option<LoadedAgent>,
-) -> Result<Vec<LoadedAgent>, Failure> {
+    given: Option<AnyAgent>,
+) -> Result<Vec<AnyAgent>, Failure> {
     if let Some(ag) = given {
         return Ok(vec![ag]);
     }
     if c.from.is_some() {
-        return Ok(vec![agentfile::load(
+        return Ok(vec![agentfile::load_any(
             &start_agent_path(c, dir, c.seed),
             device,
         )?]);
@@ -267,17 +270,17 @@ fn warm_agents(
     zero_shot::run_config(&pre, dir.root(), device, threads, bars, "pretrain ", None)?;
     run_seeds(c)
         .into_iter()
-        .map(|seed| agentfile::load(&start_agent_path(c, dir, seed), device))
+        .map(|seed| agentfile::load_any(&start_agent_path(c, dir, seed), device))
         .collect()
 }
 
 /// The starting agent of the `s`-th seed (all seeds share a given one).
-fn start_of(agents: &[LoadedAgent], s: usize) -> &LoadedAgent {
+fn start_of(agents: &[AnyAgent], s: usize) -> &AnyAgent {
     &agents[s.min(agents.len() - 1)]
 }
 
 /// The test specs fine-tuned on.
-fn warm_specs(c: &WarmStartConfig, ag: &LoadedAgent) -> Result<Vec<Spec>, Failure> {
+fn warm_specs(c: &WarmStartConfig, ag: &AnyAgent) -> Result<Vec<Spec>, Failure> {
     let (_, test) = specs::load_spec_set(ag.meta.objectives, c.pretrain.constant_steps)?;
     Ok(test.into_iter().take(c.specs).collect())
 }
@@ -290,7 +293,7 @@ pub struct WarmStart;
 impl Experiment for WarmStart {
     type Args = WarmStartArgs;
     type Config = WarmStartConfig;
-    type Given = Option<LoadedAgent>;
+    type Given = Option<AnyAgent>;
 
     fn figures(dir: &Path, _: &WarmStartConfig, rows: &[Row]) -> Result<Vec<PathBuf>, Failure> {
         runs::compare_figures(Self::Config::NAME, dir, &summary_title(dir)?, rows)
@@ -304,9 +307,9 @@ impl Experiment for WarmStart {
     }
 
     /// The starting agent, when given, is read before the run folder is written.
-    fn given(c: &WarmStartConfig) -> Result<Option<LoadedAgent>, Failure> {
+    fn given(c: &WarmStartConfig) -> Result<Option<AnyAgent>, Failure> {
         match &c.from {
-            Some(p) => Ok(Some(agentfile::load(
+            Some(p) => Ok(Some(agentfile::load_any(
                 p,
                 &backend::device().map_err(Failure::other)?.0,
             )?)),
@@ -319,7 +322,7 @@ impl Experiment for WarmStart {
         dir: &RunDir,
         device: &Device,
         threads: usize,
-        given: Option<LoadedAgent>,
+        given: Option<AnyAgent>,
     ) -> CmdResult {
         let bars = Bars::new().in_folder(dir.root(), c);
         warm_agents(c, dir, device, threads, &bars, given).map(|_| ())
@@ -330,7 +333,7 @@ impl Experiment for WarmStart {
         dir: &RunDir,
         device: &Device,
     ) -> Result<Vec<PlannedJob>, Failure> {
-        let ag = agentfile::load(&start_agent_path(c, dir, c.seed), device)?;
+        let ag = agentfile::load_any(&start_agent_path(c, dir, c.seed), device)?;
         Ok(plan::planned(
             "",
             "",
@@ -343,7 +346,7 @@ impl Experiment for WarmStart {
         dir: &RunDir,
         device: &Device,
         threads: usize,
-        given: Option<LoadedAgent>,
+        given: Option<AnyAgent>,
         only: Option<usize>,
     ) -> CmdResult {
         let start = Instant::now();
@@ -404,28 +407,46 @@ impl Experiment for WarmStart {
                         eval_every: c.eval_every,
                         ..ws.warm_cfg.clone()
                     };
-                    let mut t = Trainer::warm_start(
-                        ws.ag.model.clone(),
-                        env_ref,
-                        spec,
-                        &ws.ag.meta.vocab,
-                        &cfg,
-                        device_ref,
-                    )?;
                     let name = warm_label(c, i, seed);
                     let pb = bars_ref.bar(c.steps as u64, &name);
                     let out = bars_ref.outputs(&name, ws.warm_cfg.checkpoint_every);
-                    let recs = training::logic_run(
-                        &mut t,
-                        &plan,
-                        &ws.ag.meta.vocab,
-                        device_ref,
-                        c.steps,
-                        &pb,
-                        out,
-                        None,
-                        &[],
-                    )?;
+                    let recs = match &ws.ag.model {
+                        AgentModel::Logic(model) => {
+                            let mut t = Trainer::warm_start(
+                                model.clone(),
+                                env_ref,
+                                spec,
+                                &ws.ag.meta.vocab,
+                                &cfg,
+                                device_ref,
+                            )?;
+                            training::logic_run(
+                                &mut t,
+                                &plan,
+                                &ws.ag.meta.vocab,
+                                device_ref,
+                                c.steps,
+                                &pb,
+                                out,
+                                None,
+                                &[],
+                            )?
+                        }
+                        AgentModel::SfGpi(model) => {
+                            // The agent's own discount (its features'), `[sf]`'s other settings,
+                            // and the warm start's exploration.
+                            let sf = SfGpiConfig {
+                                gamma: ws.ag.config.gamma,
+                                ..c.pretrain.sf.clone()
+                            };
+                            let mut sf_cfg = sf.train_config(&cfg);
+                            sf_cfg.eps_end = sf_cfg.eps_end.min(c.warm_eps_start);
+                            let mut t = Trainer::warm_start_sf(
+                                model, env_ref, spec, &sf_cfg, &sf, device_ref,
+                            )?;
+                            training::sf_run(&mut t, &plan, c.steps, &pb, out, None)?
+                        }
+                    };
                     Ok(rows_of("warm start", seed, recs))
                 }));
             }
@@ -455,7 +476,11 @@ impl Experiment for WarmStart {
             dir,
             "warm-start",
             &format!(
-                "Warm start from the curriculum agent at {} steps vs baselines ({} specs)",
+                "Warm start from the {} agent at {} steps vs baselines ({} specs)",
+                match agents[0].model {
+                    AgentModel::Logic(_) => "curriculum",
+                    AgentModel::SfGpi(_) => "sf-gpi",
+                },
                 agents[0].meta.step,
                 specs.len()
             ),
@@ -473,7 +498,7 @@ impl Experiment for WarmStart {
 /// the warm agent and of the baselines, and its evaluation plan.
 struct WarmSeed<'a> {
     seed: u64,
-    ag: &'a LoadedAgent,
+    ag: &'a AnyAgent,
     warm_cfg: TrainConfig,
     fine: TrainConfig,
     plan: EvalPlan<'a>,

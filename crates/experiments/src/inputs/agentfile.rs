@@ -1,13 +1,12 @@
 //! Trained-agent files (`*.ckpt`) as the commands use them: the format is `agent::agentfile`;
 //! here its errors become [`Failure`]s (a bad, corrupt or foreign file is bad input, exit 2), and
 //! an agent may be named by the short name of a shipped agent (`assets/agents/<name>.ckpt`).
-//! Commands that answer specs take an agent of any kind ([`load_any`]); fine-tuning takes a
-//! logic agent ([`load`]).
+//! Every command takes an agent of any kind ([`load_any`]); `encodings` checks that it is a
+//! logic agent ([`needs_logic`]).
 
 use std::path::{Path, PathBuf};
 
 use agent::learn::checkpoint::Checkpoint;
-use agent::nets::model::LogicQ;
 use burn::tensor::Device;
 
 use agent::agentfile::shipped;
@@ -25,9 +24,6 @@ pub fn save(path: &Path, meta: &AgentMeta, ck: &Checkpoint) -> Result<(), Failur
 /// A loaded agent of any kind.
 pub type AnyAgent = agent::agentfile::LoadedAgent;
 
-/// A loaded logic agent: what fine-tuning starts from.
-pub type LoadedAgent = agent::agentfile::LoadedAgent<LogicQ>;
-
 /// Reads an agent file of any kind, given by path or by the name of a shipped agent; a bad or
 /// foreign file, or a name that is neither, is an input error naming it.
 pub fn load_any(path: &Path, device: &Device) -> Result<AnyAgent, Failure> {
@@ -37,13 +33,6 @@ pub fn load_any(path: &Path, device: &Device) -> Result<AnyAgent, Failure> {
         std::fs::read(&path),
         device,
     )?)
-}
-
-/// Reads a logic agent's file, as [`load_any`]; an agent of another kind is an input error
-/// naming the file and its kind.
-pub fn load(path: &Path, device: &Device) -> Result<LoadedAgent, Failure> {
-    let who = format!("`{}`", path.display());
-    Ok(load_any(path, device)?.into_logic("fine-tuning", &who)?)
 }
 
 /// Checks that `ag`, read from `path`, is a logic agent, which `what` needs (`encodings`).
