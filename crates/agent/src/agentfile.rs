@@ -84,7 +84,7 @@ pub struct LoadedAgent<M = AgentModel> {
     pub model: M,
 }
 
-/// The error of `what`, which only a logic agent has (`encodings`, fine-tuning), asked of an
+/// The error of `what`, which only a logic agent has (`encodings`; `into_logic`), asked of an
 /// agent of `kind` that `who` names (its file, or `this`).
 pub fn needs_logic(what: &str, who: &str, kind: &str) -> Error {
     Error::Input(format!(

@@ -519,12 +519,21 @@ fn a_warm_start_adds_the_spec_as_one_more_policy() {
         "the new policy learned values at {valued} of {} observations",
         learned.n_observations()
     );
+    // Resumed as a killed job is (`train_run`): a fresh warm start restored from the checkpoint.
     let first = warm(300);
     let ck = Checkpoint::from_bytes(&first.checkpoint(true).unwrap().to_bytes().unwrap()).unwrap();
-    let cond = SfGpi::warm(&spec, first.conditioning().policies(), 2, &sf).unwrap();
-    let mut resumed = Trainer::resume(&env, cond, &ck, &dev).unwrap();
+    drop(first);
+    let mut resumed = Trainer::warm_start_sf(base, &env, &spec, &cfg, &sf, &dev).unwrap();
+    resumed.restore(&ck).unwrap();
+    assert_eq!(resumed.step(), 300);
     resumed.run(200, &mut |_| {}).unwrap();
+    assert_eq!(resumed.progress(), full.progress());
     assert!(resumed.learner().sf().to_bytes() == full.learner().sf().to_bytes());
+    assert!(
+        resumed.checkpoint(true).unwrap().to_bytes().unwrap()
+            == full.checkpoint(true).unwrap().to_bytes().unwrap(),
+        "the resumed warm run's checkpoint differs"
+    );
     let beyond = spec_lang::parse("o3").unwrap();
     assert!(base.with_policy(&beyond).is_err());
 }

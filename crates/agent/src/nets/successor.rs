@@ -24,6 +24,13 @@ use crate::{Error, Result};
 /// The magic of [`SfModel::to_bytes`].
 const MAGIC: &[u8; 8] = b"MORLSF02";
 
+/// The most feature values (and own values) a model read from bytes may hold: 2^28 `f32`, 1 GiB
+/// (a 20x20 model of 50 policies has 3.2·10⁷).
+pub(crate) const MAX_VALUES: usize = 1 << 28;
+
+/// The most actions a model read from bytes may have.
+pub(crate) const MAX_ACTIONS: usize = 1 << 16;
+
 /// One outcome experienced from an observation and action, with how often it came.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct SeenOutcome {
@@ -272,18 +279,21 @@ impl SfModel {
         let (k, a) = (self.n_policies(), self.n_actions);
         let w = self.fingerprint(&compiled);
         // Every `[K]` block (per symbol and action, per row and action) gains one entry.
-        let grow = |v: &[f32], block: usize, new: &[f32]| -> Vec<f32> {
-            v.chunks_exact(block)
-                .zip(new.iter().cycle())
-                .flat_map(|(c, &x)| c.iter().copied().chain(std::iter::once(x)))
+        let grow = |v: &[f32], new: &mut dyn FnMut() -> f32| -> Vec<f32> {
+            v.chunks_exact(k)
+                .flat_map(|c| c.iter().copied().chain(std::iter::once(new())))
                 .collect()
         };
+        debug_assert_eq!(self.weights_t.len(), w.len() * k);
         let mut m = self.clone();
-        m.weights_t = grow(&self.weights_t, k, &w);
+        let mut next = w.iter().copied();
+        m.weights_t = grow(&self.weights_t, &mut || {
+            next.next().expect("one per symbol")
+        });
         m.weights.push(w);
         m.policy_specs.push(spec.clone());
         m.compiled.push(compiled);
-        m.psi = self.psi.iter().map(|p| grow(p, k, &[0.0])).collect();
+        m.psi = self.psi.iter().map(|p| grow(p, &mut || 0.0)).collect();
         m.q = self
             .q
             .chunks_exact(k * a)
@@ -448,6 +458,23 @@ impl SfModel {
         let obs = r.floats().ok_or_else(|| bad("truncated"))?;
         if obs_dim == 0 || !obs.len().is_multiple_of(obs_dim) {
             return Err(bad("observation rows do not fit the observation length"));
+        }
+        // Each row holds `K × A` own values and `A` outcome lists (a length each in the bytes):
+        // refused before they are allocated if they cannot fit.
+        let rows = obs.len() / obs_dim;
+        let fits = n_actions <= MAX_ACTIONS
+            && rows
+                .checked_mul(n_pol)
+                .and_then(|x| x.checked_mul(n_actions))
+                .is_some_and(|x| x <= MAX_VALUES)
+            && rows
+                .checked_mul(n_actions)
+                .and_then(|x| x.checked_mul(8))
+                .is_some_and(|x| x <= r.remaining());
+        if !fits {
+            return Err(bad(
+                "the rows do not fit the actions, the policies or the bytes",
+            ));
         }
         for o in obs.chunks_exact(obs_dim) {
             m.row_or_insert(o);

@@ -22,7 +22,7 @@ use std::io::{Read, Write};
 
 use spec_lang::Spec;
 
-use crate::nets::successor::{Reader, SeenOutcome, SfModel};
+use crate::nets::successor::{MAX_ACTIONS, MAX_VALUES, Reader, SeenOutcome, SfModel};
 use crate::{Error, Result};
 
 /// The magic of [`encode`].
@@ -38,9 +38,8 @@ const MAX_SWEEPS: usize = 100_000;
 /// The largest discount a compact model may have (its evaluation's sweeps grow as `1 / (1 − γ)`).
 const MAX_GAMMA: f32 = 0.999;
 
-/// The most feature values a compact model may expand to (2^28 `f32`, 1 GiB; a 20x20 model of
-/// 50 policies has 3.2·10⁷).
-const MAX_VALUES: usize = 1 << 28;
+/// The most bytes a compact model's body may inflate to (a 20x20 model's is under 1 MB).
+const MAX_BODY: u64 = 1 << 30;
 
 /// The compact bytes of `m`, learned with discount `gamma`: the header, the policies' specs, the
 /// alphabet, the observations met, each policy's greedy action per observation (`u16`) and the
@@ -51,7 +50,7 @@ const MAX_VALUES: usize = 1 << 28;
 /// or a discount outside `(0, 0.999]`.
 pub fn encode(m: &SfModel, gamma: f32) -> Result<Vec<u8>> {
     let (k, a) = (m.n_policies(), m.n_actions());
-    if a == 0 || a > usize::from(u16::MAX) + 1 {
+    if a == 0 || a > MAX_ACTIONS {
         return Err(Error::Input(format!(
             "a compact successor-feature model stores 1 to 65,536 actions, not {a}"
         )));
@@ -119,8 +118,12 @@ pub fn decode(bytes: &[u8]) -> Result<SfModel> {
     }
     let mut body = Vec::new();
     flate2::read::DeflateDecoder::new(&bytes[MAGIC.len()..])
+        .take(MAX_BODY + 1)
         .read_to_end(&mut body)
         .map_err(|e| bad(&format!("cannot inflate: {e}")))?;
+    if body.len() as u64 > MAX_BODY {
+        return Err(bad(&format!("inflates to more than {MAX_BODY} bytes")));
+    }
     let mut r = Reader::new(&body);
     let t = || bad("truncated");
     let mut head = [0usize; 5];
@@ -128,7 +131,7 @@ pub fn decode(bytes: &[u8]) -> Result<SfModel> {
         *h = r.num().ok_or_else(t)?;
     }
     let [n_obj, n_act, obs_dim, cap, n_pol] = head;
-    if n_act == 0 || n_act > usize::from(u16::MAX) + 1 || n_obj == 0 || obs_dim == 0 {
+    if n_act == 0 || n_act > MAX_ACTIONS || n_obj == 0 || obs_dim == 0 {
         return Err(bad(
             "no actions, objectives or observation values, or too many actions",
         ));
@@ -167,6 +170,16 @@ pub fn decode(bytes: &[u8]) -> Result<SfModel> {
         .filter(|&x| x <= MAX_VALUES)
         .ok_or_else(|| bad(&format!("more than {MAX_VALUES} feature values")))?;
     debug_assert!(values <= MAX_VALUES);
+    // Per row: a greedy action (2 bytes) per policy and an outcome list (its 8-byte length at
+    // least) per action, refused before the rows are allocated if the bytes cannot hold them.
+    let rows = obs.len() / obs_dim;
+    let need = n_pol
+        .checked_mul(2)
+        .and_then(|x| x.checked_add(n_act.checked_mul(8)?))
+        .and_then(|x| x.checked_mul(rows));
+    if need.is_none_or(|x| x > r.remaining()) {
+        return Err(t());
+    }
     for o in obs.chunks_exact(obs_dim) {
         m.row_or_insert(o);
     }

@@ -174,6 +174,11 @@ impl ExperimentConfig for WarmStartConfig {
         if !(0.0..=1.0).contains(&self.warm_eps_start) {
             return Err("warm_eps_start must be in [0, 1]".into());
         }
+        // An sf-gpi agent's warm start reads `pretrain.sf`'s settings.
+        self.pretrain
+            .sf
+            .validate()
+            .map_err(|e| format!("pretrain.sf: {e}"))?;
         self.train.validate().map_err(|e| format!("train: {e}"))
     }
 }
