@@ -396,13 +396,7 @@ impl SfModel {
     /// The model as bytes (every field, in order, little-endian).
     pub fn to_bytes(&self) -> Vec<u8> {
         let mut out = MAGIC.to_vec();
-        let put = |out: &mut Vec<u8>, x: usize| out.extend_from_slice(&(x as u64).to_le_bytes());
-        let floats = |out: &mut Vec<u8>, v: &[f32]| {
-            put(out, v.len());
-            for x in v {
-                out.extend_from_slice(&x.to_le_bytes());
-            }
-        };
+        let (put, floats) = (put_num, put_floats);
         put(&mut out, self.n_objectives());
         put(&mut out, self.n_actions);
         put(&mut out, self.obs_dim);
@@ -525,6 +519,19 @@ fn full(e: AlphabetFull) -> Error {
         "the world emitted {} distinct reward vectors, more than the successor-feature agent's alphabet cap of {} (raise `alphabet_cap`)",
         e.count, e.cap
     ))
+}
+
+/// Writes a `u64` length or count (what [`Reader::num`] reads).
+pub(crate) fn put_num(out: &mut Vec<u8>, x: usize) {
+    out.extend_from_slice(&(x as u64).to_le_bytes());
+}
+
+/// Writes a length, then that many `f32`s (what [`Reader::floats`] reads).
+pub(crate) fn put_floats(out: &mut Vec<u8>, v: &[f32]) {
+    put_num(out, v.len());
+    for x in v {
+        out.extend_from_slice(&x.to_le_bytes());
+    }
 }
 
 /// Little-endian fields read in order from bytes (the model formats' reader); `None` past the

@@ -22,7 +22,9 @@ use std::io::{Read, Write};
 
 use spec_lang::Spec;
 
-use crate::nets::successor::{MAX_ACTIONS, MAX_VALUES, Reader, SeenOutcome, SfModel};
+use crate::nets::successor::{
+    MAX_ACTIONS, MAX_VALUES, Reader, SeenOutcome, SfModel, put_floats, put_num,
+};
 use crate::{Error, Result};
 
 /// The magic of [`encode`].
@@ -61,13 +63,7 @@ pub fn encode(m: &SfModel, gamma: f32) -> Result<Vec<u8>> {
         )));
     }
     let mut body = Vec::new();
-    let put = |out: &mut Vec<u8>, x: usize| out.extend_from_slice(&(x as u64).to_le_bytes());
-    let floats = |out: &mut Vec<u8>, v: &[f32]| {
-        put(out, v.len());
-        for x in v {
-            out.extend_from_slice(&x.to_le_bytes());
-        }
-    };
+    let (put, floats) = (put_num, put_floats);
     for x in [m.n_objectives(), a, m.obs_dim(), m.alphabet().cap(), k] {
         put(&mut body, x);
     }

@@ -304,14 +304,18 @@ fn export(a: ExportArgs) -> CmdResult {
     }
     let (device, _) = backend::device().map_err(Failure::other)?;
     let path = agentfile::resolve(&a.agent)?;
-    // Checked as any agent file first (its errors name the file), then slimmed; the scores are
-    // those of the agent as written (a successor-feature model is rebuilt from its compact form).
-    agentfile::load_any(&path, &device)?;
-    let bytes = std::fs::read(&path)
-        .map_err(|e| Failure::input(format!("error: cannot read {}: {e}", path.display())))?;
-    let (meta, ck) = agent::agentfile::from_bytes(&bytes)?;
-    let written = agent::agentfile::to_bytes(&meta, &agent::agentfile::slim(&ck)?)?;
-    let q = QueryAgent::new(agent::agentfile::load_bytes(&written, &device)?, device)?;
+    // Read once and slimmed; what is loaded (every check, its errors naming the file) and scored
+    // is the agent as written (a successor-feature model rebuilt from its compact form). Bytes
+    // that do not slim go to the loader as they are, which says what is wrong with them.
+    let written = std::fs::read(&path).map(|bytes| {
+        agent::agentfile::from_bytes(&bytes)
+            .and_then(|(meta, ck)| agent::agentfile::to_bytes(&meta, &agent::agentfile::slim(&ck)?))
+            .unwrap_or(bytes)
+    });
+    let kept = written.as_ref().ok().cloned();
+    let loaded = agent::agentfile::load_read(&path, written, &device)?;
+    let written = kept.expect("the loader read it");
+    let q = QueryAgent::new(loaded, device)?;
     let ag = q.agent();
     let (_, test) = specs::load_spec_set(ag.meta.objectives, a.constant_steps)?;
     let specs: Vec<Spec> = test.into_iter().take(a.specs).collect();
