@@ -1,4 +1,5 @@
-//! Throughput of the logic agent's learning step at the paper's sizes, on Flex (CPU).
+//! Throughput of the logic agent's and the single-spec baselines' learning steps at the paper's
+//! sizes, on Flex (CPU).
 //!
 //! `cargo bench -p agent --bench train -- --warm-up-time 1 --measurement-time 3`
 //!
@@ -6,6 +7,9 @@
 //! 3-objective language, 21 tokens), state = one-hot of the 12×12 grid (144), 4 actions,
 //! Double DQN; with one thread and with two (the encoder's directions side by side). The
 //! yardstick: `shared/bench/torch_ref.py` (the same update in PyTorch), run in the same minute.
+//!
+//! Baselines: 25 single-spec networks in one batched network (one `zero-shot` baseline chunk),
+//! each on its own 32 one-hot states of the 12×12 grid, Double DQN, gradient clipping 10.
 //!
 //! Besides criterion's figures, the bench prints updates/s and the time of one update broken
 //! down into its phases (from [`Learner::update_timed`]), and the acting cost.
@@ -15,7 +19,7 @@ use std::time::{Duration, Instant};
 
 use agent::learn::update::{Learner, PairBatch, UpdateConfig, UpdateTimings};
 use agent::nets::encoder::SpecEncoderConfig;
-use agent::nets::model::{LogicQ, LogicQConfig};
+use agent::nets::model::{BatchedQ, BatchedQConfig, LogicQ, LogicQConfig};
 use burn::tensor::{Device, Tensor, TensorData};
 use criterion::{Criterion, criterion_group, criterion_main};
 use rand::RngExt;
@@ -27,6 +31,8 @@ const STATE: usize = 144;
 const B: usize = 32;
 const M: usize = 8;
 const T: usize = 24;
+/// Baselines per chunk (`zero-shot`'s `baseline_chunk`).
+const NETS: usize = 25;
 
 fn batch(rng: &mut ChaCha8Rng) -> PairBatch {
     let one_hot = |rng: &mut ChaCha8Rng| {
@@ -41,6 +47,82 @@ fn batch(rng: &mut ChaCha8Rng) -> PairBatch {
         rewards: (0..M * B).map(|_| rng.random_range(0.0..1.0)).collect(),
         bootstrap: (0..B).map(|_| 0.95).collect(),
     }
+}
+
+/// `NETS` networks' batches of `B` one-hot states each, network-major (rewards and bootstraps
+/// per row).
+fn batched_batch(rng: &mut ChaCha8Rng) -> PairBatch {
+    let mut states = Vec::with_capacity(NETS * B * STATE);
+    let mut next_states = Vec::with_capacity(NETS * B * STATE);
+    for _ in 0..NETS * B {
+        for v in [&mut states, &mut next_states] {
+            let at = v.len() + rng.random_range(0..STATE);
+            v.resize(v.len() + STATE, 0.0);
+            v[at] = 1.0;
+        }
+    }
+    PairBatch {
+        states,
+        next_states,
+        actions: (0..NETS * B).map(|_| rng.random_range(0..4)).collect(),
+        rewards: (0..NETS * B).map(|_| rng.random_range(0.0..1.0)).collect(),
+        bootstrap: (0..NETS * B).map(|_| 0.8).collect(),
+    }
+}
+
+fn batched_learner(device: &Device) -> Learner<BatchedQ> {
+    let cfg = UpdateConfig::new().with_lr(2e-3);
+    Learner::new(&cfg, device, |ad| {
+        BatchedQConfig::new(NETS, STATE, 4).init_seeded(ad, 0)
+    })
+}
+
+/// `n` updates by `update(i)`: their wall time, CPU time and summed phases.
+fn timed_updates(
+    n: u32,
+    mut update: impl FnMut(usize) -> UpdateTimings,
+) -> (Duration, Duration, UpdateTimings) {
+    let mut tm = UpdateTimings::default();
+    let cpu0 = cpu_time();
+    let start = Instant::now();
+    for i in 0..n as usize {
+        tm += update(i);
+    }
+    let wall = start.elapsed();
+    let cpu = cpu0.zip(cpu_time()).map(|(a, b)| b - a).unwrap_or_default();
+    (wall, cpu, tm)
+}
+
+/// Updates/s of the batched baselines and the time of one update by phase (target synced every
+/// 100 updates, as the loop does).
+fn batched_report(device: &Device, n: u32) {
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let mut l = batched_learner(device);
+    let batches: Vec<PairBatch> = (0..16).map(|_| batched_batch(&mut rng)).collect();
+    for b in batches.iter().take(5) {
+        l.update(b, &());
+    }
+    l.sync_target();
+    let (wall, cpu, tm) = timed_updates(n, |i| {
+        if i > 0 && i % 100 == 0 {
+            l.sync_target();
+        }
+        l.update_timed(&batches[i % batches.len()], &()).1
+    });
+    println!(
+        "baselines update, {NETS} networks × B={B}, Double DQN, Flex: {:.1} updates/s ({:.2} ms \
+         wall, {:.2} ms CPU per update)",
+        f64::from(n) / wall.as_secs_f64(),
+        ms(wall, n),
+        ms(cpu, n),
+    );
+    println!(
+        "    Q fwd {:.2} | target Q + online Q(s') {:.2} | backward {:.2} | optimiser {:.2} ms",
+        ms(tm.q_forward, n),
+        ms(tm.target_q, n),
+        ms(tm.backward, n),
+        ms(tm.optimizer, n)
+    );
 }
 
 fn specs(rng: &mut ChaCha8Rng) -> Vec<Vec<u32>> {
@@ -97,18 +179,13 @@ fn run(device: &Device, pool: usize, sync: usize, n: u32, parallel: bool) {
         l.update(b, &s);
     }
     l.sync_target();
-    let mut tm = UpdateTimings::default();
-    let cpu0 = cpu_time();
-    let start = Instant::now();
-    for i in 0..n as usize {
+    let (wall, cpu, tm) = timed_updates(n, |i| {
         if i > 0 && i % sync == 0 {
             l.sync_target();
         }
         let s = draw(&mut rng);
-        tm += l.update_timed(&batches[i % batches.len()], &s).1;
-    }
-    let wall = start.elapsed();
-    let cpu = cpu0.zip(cpu_time()).map(|(a, b)| b - a).unwrap_or_default();
+        l.update_timed(&batches[i % batches.len()], &s).1
+    });
     let rate = f64::from(n) / wall.as_secs_f64();
     println!(
         "{} thread{}, specs {}, target sync {}: {rate:.1} updates/s ({:.2} ms wall, {:.2} ms CPU \
@@ -145,6 +222,7 @@ fn run(device: &Device, pool: usize, sync: usize, n: u32, parallel: bool) {
 
 /// Prints updates/s and the per-phase breakdown, and the acting cost.
 fn report(device: &Device) {
+    batched_report(device, 300);
     println!("logic update, B={B} tuples × M={M} specs, T={T} tokens, Double DQN, Flex:");
     for parallel in [false, true] {
         run(device, 0, usize::MAX, 200, parallel);
@@ -199,6 +277,19 @@ fn bench(c: &mut Criterion) {
             })
         });
     }
+
+    let mut bl = batched_learner(&device);
+    let bdata: Vec<PairBatch> = (0..8).map(|_| batched_batch(&mut rng)).collect();
+    let mut i = 0;
+    c.bench_function("baselines_update_25x32", |bch| {
+        bch.iter(|| {
+            i += 1;
+            if i % 100 == 0 {
+                bl.sync_target();
+            }
+            black_box(bl.update(&bdata[i % bdata.len()], &()))
+        })
+    });
 
     let model = learner(&device, false).model();
     let enc = model.encode_specs(&data[0].1[..1], &device);

@@ -303,20 +303,11 @@ fn sf_model(bytes: &[u8], env: &World) -> Result<SfModel> {
         SfModel::from_bytes(bytes)
     }
     .map_err(|e| bad(format!("cannot load the model: {e}")))?;
-    let model = (m.n_objectives(), m.n_actions(), m.obs_dim());
-    let world = (env.n_objectives(), env.n_actions(), env.obs_dim());
-    if model != world {
-        let of = |(k, a, d): (usize, usize, usize)| {
-            format!("{k} objectives, {a} actions, observations of {d} values")
-        };
-        return Err(bad(format!(
-            "the successor-feature model was learned in another world ({}) and does not fit the \
-             file's world `{}` ({})",
-            of(model),
-            env.name(),
-            of(world)
-        )));
-    }
+    m.check_fits(
+        &format!("the file's world `{}`", env.name()),
+        (env.n_objectives(), env.n_actions(), env.obs_dim()),
+    )
+    .map_err(bad)?;
     Ok(m)
 }
 

@@ -11,7 +11,7 @@ use std::sync::Arc;
 use burn::tensor::{Device, Tensor, TensorData};
 use morl_env::{MoEnv, PathStep, ReachedPolicy, TabularModel, World};
 use serde_json::{Value, json};
-use spec_lang::{CompiledSpec, Spec};
+use spec_lang::Spec;
 
 use crate::agentfile::{AgentModel, LoadedAgent};
 use crate::nets::host::to_host;
@@ -265,9 +265,8 @@ impl QueryAgent {
                 Ok(m.q_values_pairs(state, m.encode_specs(&[tokens], &self.device)))
             }
             AgentModel::SfGpi(m) => {
-                let c = CompiledSpec::new(spec);
-                self.scorer.oracle().check_spec(&c)?;
-                Ok(m.gpi_values(&[m.fingerprint(&c)], &rows))
+                let w = self.scorer.sf_fingerprints(m, std::slice::from_ref(spec))?;
+                Ok(m.gpi_values(&w, &rows))
             }
         }
     }
@@ -366,7 +365,7 @@ mod tests {
     use crate::learn::config::TrainConfig;
     use crate::nets::successor::SfModel;
     use morl_env::{ObsKind, Oracle};
-    use spec_lang::Vocab;
+    use spec_lang::{CompiledSpec, Vocab};
 
     /// An untrained small logic agent in the built-in world `name`.
     fn agent(name: &str, objectives: usize) -> QueryAgent {

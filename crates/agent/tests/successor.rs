@@ -464,6 +464,23 @@ fn an_sf_gpi_run_resumes_bit_for_bit() {
     let others = SfGpi::new(&specs[1..], 2, &sf).unwrap();
     let e = Trainer::resume(&env, others, &ck, &dev).err().unwrap();
     assert!(matches!(e, Error::Checkpoint(_)), "{e}");
+    // Nor do other agent settings that the loop's configuration does not hold: the error names
+    // each of them.
+    let other_sf = SfGpiConfig {
+        step_size: 0.5,
+        try_untried: !sf.try_untried,
+        ..sf.clone()
+    };
+    let e = Trainer::resume(&env, SfGpi::new(&specs, 2, &other_sf).unwrap(), &ck, &dev)
+        .err()
+        .unwrap();
+    let msg = e.to_string();
+    assert!(
+        matches!(e, Error::Checkpoint(_))
+            && msg.contains("step_size")
+            && msg.contains("try_untried"),
+        "{msg}"
+    );
 }
 
 /// A warm start gains the spec as one more policy and keeps the rest: before training, every

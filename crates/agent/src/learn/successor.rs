@@ -128,6 +128,9 @@ pub struct SfLearner {
     model: SfModel,
     step_size: f32,
     gamma: f32,
+    /// The agent's settings the run was built with, kept in its checkpoints so that a resume
+    /// with other ones is refused.
+    settings: SfGpiConfig,
     last_q: Option<f32>,
 }
 
@@ -150,6 +153,7 @@ impl SfLearner {
             model: SfModel::new(n_objectives, n_actions, obs_dim, policies, cfg.alphabet_cap)?,
             step_size: cfg.step_size as f32,
             gamma: cfg.gamma as f32,
+            settings: cfg.clone(),
             last_q: None,
         })
     }
@@ -164,6 +168,7 @@ impl SfLearner {
             model,
             step_size: cfg.step_size as f32,
             gamma: cfg.gamma as f32,
+            settings: cfg.clone(),
             last_q: None,
         })
     }
@@ -298,10 +303,25 @@ impl Learn for SfLearner {
     fn model(&self) -> SfModel {
         self.model.clone()
     }
+    /// The model, and the agent's settings as JSON where a DQN learner keeps its target network.
     fn save(&self) -> Result<[Vec<u8>; 3]> {
-        Ok([self.model.to_bytes(), Vec::new(), Vec::new()])
+        let settings = serde_json::to_vec(&self.settings)
+            .map_err(|e| Error::Checkpoint(format!("the sf settings: {e}")))?;
+        Ok([self.model.to_bytes(), settings, Vec::new()])
     }
-    fn restore(&mut self, model: &[u8], _: &[u8], _: &[u8], _: &Device) -> Result<()> {
+    fn restore(&mut self, model: &[u8], settings: &[u8], _: &[u8], _: &Device) -> Result<()> {
+        // Checkpoints written before the settings were kept have none to compare.
+        if !settings.is_empty() {
+            let saved: SfGpiConfig = serde_json::from_slice(settings)
+                .map_err(|e| Error::Checkpoint(format!("the saved sf settings: {e}")))?;
+            let differ = settings_differ(&saved, &self.settings);
+            if !differ.is_empty() {
+                return Err(Error::Checkpoint(format!(
+                    "the checkpoint was written with other sf settings: {}",
+                    differ.join(", ")
+                )));
+            }
+        }
         let m = SfModel::from_bytes(model)?;
         if m.n_policies() != self.model.n_policies()
             || m.n_actions() != self.model.n_actions()
@@ -316,6 +336,22 @@ impl Learn for SfLearner {
         self.model = m;
         Ok(())
     }
+}
+
+/// The settings in which `saved` and `this` differ, as `name saved (saved), this (this run)`.
+fn settings_differ(saved: &SfGpiConfig, this: &SfGpiConfig) -> Vec<String> {
+    let (Ok(serde_json::Value::Object(a)), Ok(serde_json::Value::Object(b))) =
+        (serde_json::to_value(saved), serde_json::to_value(this))
+    else {
+        return Vec::new();
+    };
+    a.iter()
+        .filter(|(k, v)| b.get(k.as_str()) != Some(v))
+        .map(|(k, v)| {
+            let now = b.get(k.as_str()).map_or("none".into(), ToString::to_string);
+            format!("{k} {v} (saved), {now} (this run)")
+        })
+        .collect()
 }
 
 /// The first index of the largest value.

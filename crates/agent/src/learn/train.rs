@@ -1312,14 +1312,12 @@ impl<E: MoEnv + Clone> Trainer<E, SfGpi> {
         sf: &SfGpiConfig,
         device: &Device,
     ) -> Result<Self> {
-        let fits = (model.n_objectives(), model.n_actions(), model.obs_dim())
-            == (env.n_objectives(), env.n_actions(), env.obs_dim());
-        if !fits {
-            return Err(Error::Input(format!(
-                "the successor-feature model was learned in another world than `{}`",
-                env.name()
-            )));
-        }
+        model
+            .check_fits(
+                &format!("`{}`", env.name()),
+                (env.n_objectives(), env.n_actions(), env.obs_dim()),
+            )
+            .map_err(Error::Input)?;
         let model = model.with_policy(spec)?;
         let sf = SfGpiConfig {
             gamma: cfg.gamma,

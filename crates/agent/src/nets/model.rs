@@ -13,8 +13,8 @@ use burn::tensor::{Device, Int, Tensor};
 use crate::nets::encoder::{SpecEncoder, SpecEncoderConfig};
 use crate::nets::host::{HostParam, HostValues, ParamInit, greedy_rows, to_host};
 use crate::nets::qnet::{
-    DistinctRows, LinRef, QNetwork, QNetworkConfig, col_sums, input_weight_grad, mlp_tail,
-    mlp_tail_backward,
+    DistinctRows, GradsMut, LinRef, QNetwork, QNetworkConfig, col_sums_into,
+    input_weight_grad_into, mlp_tail, mlp_tail_backward_into,
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -446,10 +446,11 @@ impl HostBatched {
     pub(crate) fn backward(&self, tape: BatchedTape, dq: &[f32]) -> Vec<(Vec<f32>, Vec<f32>)> {
         let n = self.n.max(1);
         let b = tape.rows / n;
+        // Each network's gradients are written straight into its part of the `[N, …]` buffers.
         let mut grads: Vec<(Vec<f32>, Vec<f32>)> = self
             .layers
             .iter()
-            .map(|(w, bias, _, _)| (Vec::with_capacity(w.len()), Vec::with_capacity(bias.len())))
+            .map(|(w, bias, _, _)| (vec![0.0f32; w.len()], vec![0.0f32; bias.len()]))
             .collect();
         let a_out = self.layers.last().map_or(0, |l| l.3);
         for i in 0..self.n {
@@ -457,15 +458,19 @@ impl HostBatched {
             let distinct = &tape.distinct[i];
             let d = distinct.reduce(dq[i * b * a_out..(i + 1) * b * a_out].to_vec(), 1, a_out);
             let rows = distinct.len();
-            let (g_rest, da) = mlp_tail_backward(&rest, &tape.acts[i], d, rows);
+            let mut parts = grads.iter_mut().zip(&self.layers).map(|((gw, gb), l)| {
+                let (d_in, d_out) = (l.2, l.3);
+                (
+                    &mut gw[i * d_in * d_out..(i + 1) * d_in * d_out],
+                    &mut gb[i * d_out..(i + 1) * d_out],
+                )
+            });
+            let (dw0, db0) = parts.next().expect("at least one layer");
+            let mut out: Vec<GradsMut<'_>> = parts.collect();
+            let da = mlp_tail_backward_into(&rest, &tape.acts[i], d, rows, &mut out);
             let first = self.layer(i, 0);
-            let dw = input_weight_grad(&tape.states[i], rows, &da, first.d_in, first.d_out);
-            grads[0].0.extend_from_slice(&dw);
-            grads[0].1.extend_from_slice(&col_sums(&da, first.d_out));
-            for (l, (dw, db)) in g_rest.into_iter().enumerate() {
-                grads[l + 1].0.extend_from_slice(&dw);
-                grads[l + 1].1.extend_from_slice(&db);
-            }
+            input_weight_grad_into(dw0, &tape.states[i], rows, &da, first.d_in, first.d_out);
+            col_sums_into(db0, &da);
         }
         grads
     }

@@ -8,6 +8,8 @@
 //! seeded ChaCha8 stream, so that a seed fixes the initial weights on every backend.
 
 use std::collections::HashMap;
+use std::collections::hash_map::Entry;
+use std::hash::{BuildHasherDefault, Hasher};
 
 use burn::config::Config;
 use burn::module::Module;
@@ -281,6 +283,26 @@ pub(crate) struct DistinctRows {
     index: Vec<usize>,
 }
 
+/// A hasher for keys that are already 64-bit hashes ([`DistinctRows`]' row hashes): one
+/// multiply-xorshift, so that every bit of the key reaches the bits a hash table indexes by.
+#[derive(Default)]
+struct Mix64(u64);
+
+impl Hasher for Mix64 {
+    fn finish(&self) -> u64 {
+        let x = self.0.wrapping_mul(0x9e37_79b9_7f4a_7c15);
+        x ^ (x >> 29)
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0 << 8 | u64::from(b)) ^ (self.0 >> 56);
+        }
+    }
+    fn write_u64(&mut self, x: u64) {
+        self.0 = x;
+    }
+}
+
 /// The run of entries the scans for nonzeros test at once (see [`all_zero_bits`]).
 const ZERO_RUN: usize = 16;
 
@@ -292,8 +314,31 @@ fn all_zero_bits(x: &[f32]) -> bool {
     x.iter().fold(0u32, |acc, v| acc | v.to_bits()) == 0
 }
 
+/// An FNV-1a hash of a row's nonzero entries (column and bits), skipping its runs of `+0.0`.
+fn nonzero_hash(row: &[f32]) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    for (k, chunk) in row.chunks(ZERO_RUN).enumerate() {
+        if all_zero_bits(chunk) {
+            continue;
+        }
+        for (i, v) in chunk.iter().enumerate() {
+            let (c, bits) = (k * ZERO_RUN + i, v.to_bits());
+            if bits != 0 {
+                h = (h ^ ((c as u64) << 32 | u64::from(bits))).wrapping_mul(0x0100_0000_01b3);
+            }
+        }
+    }
+    h
+}
+
 impl DistinctRows {
     pub(crate) fn of(x: &[f32], rows: usize, cols: usize) -> Self {
+        Self::of_hashed(x, rows, cols, nonzero_hash)
+    }
+
+    /// [`Self::of`] with rows bucketed by `hash` (any function of a row's bits: equal rows must
+    /// hash equal; rows that collide are told apart by their bits).
+    fn of_hashed(x: &[f32], rows: usize, cols: usize, hash: impl Fn(&[f32]) -> u64) -> Self {
         if rows <= 1 {
             return Self {
                 rows: None,
@@ -302,39 +347,55 @@ impl DistinctRows {
             };
         }
         let row = |r: usize| &x[r * cols..(r + 1) * cols];
-        // Rows by a hash of their nonzero entries; equal hashes are compared in full.
-        let mut by_hash: HashMap<u64, Vec<usize>> = HashMap::with_capacity(rows);
+        // Rows by a hash of their nonzero entries: the first distinct row of each hash, the
+        // others of that hash chained behind it; equal hashes are compared in full.
+        let mut heads: HashMap<u64, usize, BuildHasherDefault<Mix64>> =
+            HashMap::with_capacity_and_hasher(rows, Default::default());
+        let mut chain: Vec<usize> = Vec::with_capacity(rows);
         let mut firsts: Vec<usize> = Vec::with_capacity(rows);
         let mut index = Vec::with_capacity(rows);
+        let same_bits = |a: usize, b: usize| {
+            row(a)
+                .iter()
+                .map(|v| v.to_bits())
+                .eq(row(b).iter().map(|v| v.to_bits()))
+        };
         for r in 0..rows {
-            let mut h = 0xcbf2_9ce4_8422_2325u64;
-            for (k, chunk) in row(r).chunks(ZERO_RUN).enumerate() {
-                if all_zero_bits(chunk) {
-                    continue;
+            let h = hash(row(r));
+            let new = firsts.len();
+            let d = match heads.entry(h) {
+                Entry::Vacant(e) => {
+                    e.insert(new);
+                    new
                 }
-                for (i, v) in chunk.iter().enumerate() {
-                    let (c, bits) = (k * ZERO_RUN + i, v.to_bits());
-                    if bits != 0 {
-                        h = (h ^ ((c as u64) << 32 | u64::from(bits)))
-                            .wrapping_mul(0x0100_0000_01b3);
+                Entry::Occupied(e) => {
+                    let mut d = *e.get();
+                    loop {
+                        if same_bits(firsts[d], r) {
+                            break d;
+                        }
+                        if chain[d] == usize::MAX {
+                            chain[d] = new;
+                            break new;
+                        }
+                        d = chain[d];
                     }
                 }
-            }
-            let same = by_hash.entry(h).or_default();
-            let found = same.iter().copied().find(|&d| {
-                row(firsts[d])
-                    .iter()
-                    .map(|v| v.to_bits())
-                    .eq(row(r).iter().map(|v| v.to_bits()))
-            });
-            index.push(found.unwrap_or_else(|| {
-                same.push(firsts.len());
+            };
+            if d == new {
                 firsts.push(r);
-                firsts.len() - 1
-            }));
+                chain.push(usize::MAX);
+            }
+            index.push(d);
         }
         let n = firsts.len();
-        let rows = (n < rows).then(|| firsts.iter().flat_map(|&r| row(r)).copied().collect());
+        let rows = (n < rows).then(|| {
+            let mut out = Vec::with_capacity(n * cols);
+            for &r in &firsts {
+                out.extend_from_slice(row(r));
+            }
+            out
+        });
         Self { rows, n, index }
     }
 
@@ -482,6 +543,19 @@ pub(crate) fn input_weight_grad(
     d_out: usize,
 ) -> Vec<f32> {
     let mut dw = vec![0.0f32; d_in * d_out];
+    input_weight_grad_into(&mut dw, x, rows, d, d_in, d_out);
+    dw
+}
+
+/// [`input_weight_grad`] written into `dw` `[in, out]`, which must hold zeros.
+pub(crate) fn input_weight_grad_into(
+    dw: &mut [f32],
+    x: &[f32],
+    rows: usize,
+    d: &[f32],
+    d_in: usize,
+    d_out: usize,
+) {
     match SparseRows::of(x, rows, d_in) {
         Some(sp) => {
             for (r, dr) in d.chunks_exact(d_out).enumerate().take(rows) {
@@ -493,9 +567,8 @@ pub(crate) fn input_weight_grad(
                 }
             }
         }
-        None => gemm(&mut dw, x, true, d, false, [d_in, rows, d_out], false),
+        None => gemm(dw, x, true, d, false, [d_in, rows, d_out], false),
     }
-    dw
 }
 
 impl LinRef<'_> {
@@ -523,12 +596,17 @@ pub(crate) fn add_bias(y: &mut [f32], bias: &[f32]) {
 /// Column sums of a row-major `[·, cols]` buffer.
 pub(crate) fn col_sums(m: &[f32], cols: usize) -> Vec<f32> {
     let mut acc = vec![0.0f32; cols];
-    for row in m.chunks_exact(cols) {
+    col_sums_into(&mut acc, m);
+    acc
+}
+
+/// [`col_sums`] written into `acc` `[cols]`, which must hold zeros.
+pub(crate) fn col_sums_into(acc: &mut [f32], m: &[f32]) {
+    for row in m.chunks_exact(acc.len()) {
         for (a, &x) in acc.iter_mut().zip(row) {
             *a += x;
         }
     }
-    acc
 }
 
 widened! {
@@ -561,26 +639,49 @@ fn mlp_tail_body(
     (a, acts)
 }
 
-widened! {
-    /// The backward pass of [`mlp_tail`]: given `d` (the output's gradient, `rows` rows), the
-    /// gradients `(W, b)` of each `rest` layer (in order) and the gradient of the first layer's
-    /// pre-activations.
-    pub(crate) fn mlp_tail_backward<'a>(rest: &'a [LinRef<'a>], acts: &'a [Vec<f32>], d: Vec<f32>, rows: usize) -> (Vec<LinearGrads>, Vec<f32>) = mlp_tail_backward_body;
+/// The backward pass of [`mlp_tail`]: given `d` (the output's gradient, `rows` rows), the
+/// gradients `(W, b)` of each `rest` layer (in order) and the gradient of the first layer's
+/// pre-activations.
+pub(crate) fn mlp_tail_backward(
+    rest: &[LinRef<'_>],
+    acts: &[Vec<f32>],
+    d: Vec<f32>,
+    rows: usize,
+) -> (Vec<LinearGrads>, Vec<f32>) {
+    let mut grads: Vec<LinearGrads> = rest
+        .iter()
+        .map(|l| (vec![0.0f32; l.d_in * l.d_out], vec![0.0f32; l.d_out]))
+        .collect();
+    let mut out: Vec<GradsMut<'_>> = grads
+        .iter_mut()
+        .map(|(w, b)| (w.as_mut_slice(), b.as_mut_slice()))
+        .collect();
+    let da = mlp_tail_backward_into(rest, acts, d, rows, &mut out);
+    (grads, da)
 }
 
-/// The body of [`mlp_tail_backward`] (inlined into its SIMD-dispatched copies).
+/// One layer's gradients `(W [in·out], b [out])` to be written, zeros on entry.
+pub(crate) type GradsMut<'a> = (&'a mut [f32], &'a mut [f32]);
+
+widened! {
+    /// [`mlp_tail_backward`] writing each `rest` layer's gradients into `out` (in layer order,
+    /// zeros on entry; the batched networks' gradients go straight into their `[N, …]`
+    /// buffers): returns the gradient of the first layer's pre-activations.
+    pub(crate) fn mlp_tail_backward_into<'a>(rest: &'a [LinRef<'a>], acts: &'a [Vec<f32>], d: Vec<f32>, rows: usize, out: &'a mut [GradsMut<'a>]) -> Vec<f32> = mlp_tail_backward_body;
+}
+
+/// The body of [`mlp_tail_backward_into`] (inlined into its SIMD-dispatched copies).
 #[inline(always)]
 fn mlp_tail_backward_body(
     rest: &[LinRef<'_>],
     acts: &[Vec<f32>],
     mut d: Vec<f32>,
     rows: usize,
-) -> (Vec<LinearGrads>, Vec<f32>) {
-    let mut grads = Vec::with_capacity(rest.len());
-    for (l, x) in rest.iter().zip(acts).rev() {
-        let mut dw = vec![0.0f32; l.d_in * l.d_out];
-        gemm(&mut dw, x, true, &d, false, [l.d_in, rows, l.d_out], false);
-        let db = col_sums(&d, l.d_out);
+    out: &mut [GradsMut<'_>],
+) -> Vec<f32> {
+    for ((l, x), (dw, db)) in rest.iter().zip(acts).zip(out.iter_mut()).rev() {
+        gemm(dw, x, true, &d, false, [l.d_in, rows, l.d_out], false);
+        col_sums_into(db, &d);
         let mut dx = vec![0.0f32; rows * l.d_in];
         gemm(
             &mut dx,
@@ -597,11 +698,9 @@ fn mlp_tail_backward_body(
                 *g = 0.0;
             }
         }
-        grads.push((dw, db));
         d = dx;
     }
-    grads.reverse();
-    (grads, d)
+    d
 }
 
 /// The gradients `(W, b)` of one linear layer on the host.
@@ -947,6 +1046,23 @@ mod tests {
         assert_eq!(
             d.reduce(g, m, a),
             [4.0, 2.0, 4.0, 5.0, 14.0, 7.0, 9.0, 10.0]
+        );
+        // Rows whose hashes collide are told apart by their bits: with one hash for every row,
+        // the same distinct rows in the same order.
+        let chained = DistinctRows::of_hashed(&x, 5, 2, |_| 7);
+        assert_eq!(
+            (chained.n, &chained.index, &chained.rows),
+            (d.n, &d.index, &d.rows)
+        );
+        let y: Vec<f32> = (0..60).map(|i| ((i * 7) % 5) as f32).collect();
+        let (plain, one) = (
+            DistinctRows::of(&y, 20, 3),
+            DistinctRows::of_hashed(&y, 20, 3, |_| 0),
+        );
+        assert!(plain.len() < 20);
+        assert_eq!(
+            (plain.n, &plain.index, &plain.rows),
+            (one.n, &one.index, &one.rows)
         );
         // Every row distinct: the input is used as it is.
         let all = DistinctRows::of(&x[..4], 2, 2);

@@ -149,6 +149,31 @@ impl SfModel {
         self.alphabet.n_objectives()
     }
 
+    /// Whether the model fits a world of `world` = (objectives, actions, observation length),
+    /// called `name` in the message, which names both shapes when it does not.
+    ///
+    /// # Errors
+    /// The message, when the shapes differ.
+    pub fn check_fits(
+        &self,
+        name: &str,
+        world: (usize, usize, usize),
+    ) -> std::result::Result<(), String> {
+        let model = (self.n_objectives(), self.n_actions, self.obs_dim);
+        if model == world {
+            return Ok(());
+        }
+        let of = |(k, a, d): (usize, usize, usize)| {
+            format!("{k} objectives, {a} actions, observations of {d} values")
+        };
+        Err(format!(
+            "the successor-feature model was learned in another world ({}) and does not fit \
+             {name} ({})",
+            of(model),
+            of(world)
+        ))
+    }
+
     /// The reward alphabet met so far.
     pub fn alphabet(&self) -> &RewardAlphabet {
         &self.alphabet

@@ -208,16 +208,27 @@ impl<M: TabularModel> Scorer<M> {
     /// # Errors
     /// [`Error::Input`] for a spec naming an objective the world lacks.
     pub fn sf_policies(&self, model: &SfModel, specs: &[Spec]) -> Result<Vec<ReachedPolicy>> {
-        let compiled: Vec<CompiledSpec> = specs.iter().map(CompiledSpec::new).collect();
-        for c in &compiled {
-            self.oracle.check_spec(c)?;
-        }
-        let fingerprints: Vec<Vec<f32>> = compiled.iter().map(|c| model.fingerprint(c)).collect();
+        let fingerprints = self.sf_fingerprints(model, specs)?;
         let mut out = Vec::with_capacity(specs.len());
         for chunk in fingerprints.chunks(CHUNK) {
             out.extend(self.reach(chunk.len(), &mut |rows, _| model.gpi_values(chunk, rows))?);
         }
         Ok(out)
+    }
+
+    /// Each spec's fingerprint on the alphabet a successor-feature agent learned.
+    ///
+    /// # Errors
+    /// [`Error::Input`] for a spec naming an objective the world lacks.
+    pub fn sf_fingerprints(&self, model: &SfModel, specs: &[Spec]) -> Result<Vec<Vec<f32>>> {
+        specs
+            .iter()
+            .map(|spec| {
+                let c = CompiledSpec::new(spec);
+                self.oracle.check_spec(&c)?;
+                Ok(model.fingerprint(&c))
+            })
+            .collect()
     }
 
     /// Greedy policies of a linear agent under weight vectors.
