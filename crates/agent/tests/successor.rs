@@ -551,6 +551,22 @@ fn a_warm_start_adds_the_spec_as_one_more_policy() {
             == full.checkpoint(true).unwrap().to_bytes().unwrap(),
         "the resumed warm run's checkpoint differs"
     );
+    // The settings a warm start overrides (its policies, its episodes' specs) do not stop a
+    // resume; one it acts on does.
+    let moot = SfGpiConfig {
+        policies: sf.policies + 7,
+        policy_episodes: 0.25,
+        ..sf.clone()
+    };
+    let mut again = Trainer::warm_start_sf(base, &env, &spec, &cfg, &moot, &dev).unwrap();
+    again.restore(&ck).unwrap();
+    let other = SfGpiConfig {
+        step_size: sf.step_size / 2.0,
+        ..sf.clone()
+    };
+    let mut refused = Trainer::warm_start_sf(base, &env, &spec, &cfg, &other, &dev).unwrap();
+    let e = refused.restore(&ck).err().unwrap();
+    assert!(e.to_string().contains("step_size"), "{e}");
     let beyond = spec_lang::parse("o3").unwrap();
     assert!(base.with_policy(&beyond).is_err());
 }

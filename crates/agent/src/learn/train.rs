@@ -708,8 +708,10 @@ impl Conditioning for SfGpi {
     /// The features' discount is the loop's (`SfGpiConfig::train_config` sets it from the
     /// agent's `gamma`), so that a checkpoint's configuration states it.
     fn init(&self, cfg: &TrainConfig, obs: usize, actions: usize, _: &Device, _: u64) -> SfLearner {
+        // The settings as they act (the policies there are), which the checkpoints keep.
         let sf = SfGpiConfig {
             gamma: cfg.gamma,
+            policies: self.policies.len(),
             ..self.cfg.clone()
         };
         SfLearner::new(&sf, &self.policies, self.n_objectives, actions, obs)
@@ -1324,7 +1326,8 @@ impl<E: MoEnv + Clone> Trainer<E, SfGpi> {
             ..sf.clone()
         };
         let cond = SfGpi::warm(spec, model.policy_specs(), env.n_objectives(), &sf)?;
-        let learner = SfLearner::from_model(model, &sf)?;
+        // The settings as the warm start acts on them (all policies, every episode the spec's).
+        let learner = SfLearner::from_model(model, &cond.cfg)?;
         Self::with_learner(env, cond, cfg, device, learner)
     }
 }
