@@ -126,10 +126,8 @@ impl SfGpiConfig {
 /// The successor-feature learner: the model and the step-size settings.
 pub struct SfLearner {
     model: SfModel,
-    step_size: f32,
-    gamma: f32,
-    /// The agent's settings the run was built with, kept in its checkpoints so that a resume
-    /// with other ones is refused.
+    /// The agent's settings as the learner acts on them (its step size and discount among
+    /// them), kept in its checkpoints so that a resume with other ones is refused.
     settings: SfGpiConfig,
     last_q: Option<f32>,
 }
@@ -151,8 +149,6 @@ impl SfLearner {
         cfg.validate().map_err(Error::Config)?;
         Ok(Self {
             model: SfModel::new(n_objectives, n_actions, obs_dim, policies, cfg.alphabet_cap)?,
-            step_size: cfg.step_size as f32,
-            gamma: cfg.gamma as f32,
             settings: cfg.clone(),
             last_q: None,
         })
@@ -166,8 +162,6 @@ impl SfLearner {
         cfg.validate().map_err(Error::Config)?;
         Ok(Self {
             model,
-            step_size: cfg.step_size as f32,
-            gamma: cfg.gamma as f32,
             settings: cfg.clone(),
             last_q: None,
         })
@@ -200,7 +194,7 @@ impl Learn for SfLearner {
         let (k, a_n, od) = (m.n_policies(), m.n_actions, m.obs_dim());
         let ka = k * a_n;
         let d = m.alphabet.len();
-        let (alpha, gamma) = (self.step_size, self.gamma);
+        let (alpha, gamma) = (self.settings.step_size as f32, self.settings.gamma as f32);
         let mut target = vec![0f32; d * k];
         let mut dq = vec![0f32; k];
         let mut sq = vec![0f32; k];
@@ -288,7 +282,7 @@ impl Learn for SfLearner {
         // gradient learners.
     }
     fn lr(&self) -> f64 {
-        f64::from(self.step_size)
+        f64::from(self.settings.step_size as f32)
     }
     fn sync_target(&mut self) {
         // Tabular TD bootstraps from the current features: there is no target copy.
